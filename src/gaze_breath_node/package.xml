@@ -1,0 +1,20 @@
+<?xml version="1.0"?>
+<?xml-model href="http://download.ros.org/schema/package_format3.xsd" schematypens="http://www.w3.org/2001/XMLSchema"?>
+<package format="3">
+  <name>gaze_breath_node</name>
+  <version>0.1.0</version>
+  <description>Gaze target selection and diaphragmatic-respiration decoder (seed 002): adaptive two-level thresholds on the belt signal, dwell-time gaze selection and the shared command.</description>
+  <maintainer email="srl-control@users.noreply.github.com">SRL control maintainers</maintainer>
+  <license>Apache-2.0</license>
+
+  <exec_depend>rclpy</exec_depend>
+  <exec_depend>srl_common</exec_depend>
+  <exec_depend>srl_interfaces</exec_depend>
+  <exec_depend>geometry_msgs</exec_depend>
+
+  <test_depend>python3-pytest</test_depend>
+
+  <export>
+    <build_type>ament_python</build_type>
+  </export>
+</package>

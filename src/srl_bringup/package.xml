@@ -1,0 +1,20 @@
+<?xml version="1.0"?>
+<?xml-model href="http://download.ros.org/schema/package_format3.xsd" schematypens="http://www.w3.org/2001/XMLSchema"?>
+<package format="3">
+  <name>srl_bringup</name>
+  <version>0.1.0</version>
+  <description>Bring-up of the SRL control workspace: graph files, the demo, tools (play, record, calibrate, offline, evaluate) and evaluation.</description>
+  <maintainer email="srl-control@users.noreply.github.com">SRL control maintainers</maintainer>
+  <license>Apache-2.0</license>
+
+  <exec_depend>rclpy</exec_depend>
+  <exec_depend>srl_common</exec_depend>
+  <exec_depend>srl_interfaces</exec_depend>
+  <exec_depend>python3-numpy</exec_depend>
+
+  <test_depend>python3-pytest</test_depend>
+
+  <export>
+    <build_type>ament_python</build_type>
+  </export>
+</package>

@@ -1,0 +1,25 @@
+from setuptools import find_packages, setup
+
+package_name = 'srl_bringup'
+
+setup(
+    name=package_name,
+    version='0.1.0',
+    packages=find_packages(exclude=['test']),
+    data_files=[
+        ('share/ament_index/resource_index/packages', ['resource/' + package_name]),
+        ('share/' + package_name, ['package.xml']),
+    ],
+    install_requires=['setuptools'],
+    zip_safe=True,
+    maintainer='SRL control maintainers',
+    maintainer_email='srl-control@users.noreply.github.com',
+    description='Bring-up of the SRL control workspace: graphs, the demo, tools and evaluation.',
+    license='Apache-2.0',
+    entry_points={
+        'console_scripts': [
+            'command_echo = srl_bringup.command_echo:main',
+            'demo = srl_bringup.__main__:main',
+        ],
+    },
+)

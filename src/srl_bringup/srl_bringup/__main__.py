@@ -1,0 +1,59 @@
+"""``python -m srl_bringup demo``: the workspace's main job on bundled defaults.
+
+Until the decoders and robots land, the main job is the command round trip between two
+processes (see ``srl_bringup.roundtrip``); it prints what it did and what it measured.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+import numpy as np
+
+from srl_bringup.roundtrip import COMMAND_TOPIC, ECHO_TOPIC, run_round_trip
+
+
+def demo(args: argparse.Namespace) -> int:
+    print(f'srl demo: sending {args.count} shared commands (SrlCommand) at {args.rate:g} Hz on '
+          f'{COMMAND_TOPIC} to command_echo in a second process and back on {ECHO_TOPIC} ...',
+          flush=True)
+    result = run_round_trip(Path(args.out), count=args.count, rate_hz=args.rate)
+    rtt = result.round_trip_us
+    print()
+    print('  what                                  result')
+    print('  ------------------------------------  ------------------------------')
+    print(f'  commands sent / echoed back           {result.sent} / {result.received}')
+    if rtt.size:
+        print(f'  round trip over rmw_fastrtps_cpp      median {np.median(rtt):.0f} us, '
+              f'p99 {np.percentile(rtt, 99):.0f} us, max {rtt.max():.0f} us')
+    for topic in (COMMAND_TOPIC, ECHO_TOPIC):
+        print(f'  bag messages on {topic:<21} {result.bag_messages.get(topic, 0)}')
+    print(f'  echoes differing from what was sent   {result.bag_mismatches}')
+    print(f'  command_echo exit code after SIGINT   {result.echo_exit_code}')
+    print()
+    print(f'  MCAP bag (rosbags writer, read back with the srl_interfaces typestore): '
+          f'{result.bag_path}')
+    if not result.ok:
+        print('srl demo: FAILED (see above); command_echo log:\n' + result.echo_log,
+              file=sys.stderr)
+        return 1
+    print('srl demo: OK. The decoders, robots and feedback are not built yet (issues #3-#8); '
+          'this run exercised the interfaces, DDS between processes and bag writing/reading.')
+    return 0
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(prog='python -m srl_bringup', description=__doc__)
+    commands = parser.add_subparsers(dest='command', required=True)
+    demo_parser = commands.add_parser('demo', help='run the main job on bundled defaults')
+    demo_parser.add_argument('--count', type=int, default=500, help='commands to send')
+    demo_parser.add_argument('--rate', type=float, default=100.0, help='send rate [Hz]')
+    demo_parser.add_argument('--out', default='out/demo', help='output directory')
+    args = parser.parse_args(argv)
+    return {'demo': demo}[args.command](args)
+
+
+if __name__ == '__main__':
+    sys.exit(main())

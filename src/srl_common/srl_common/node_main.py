@@ -1,0 +1,70 @@
+"""The one entry-point pattern every node executable uses.
+
+``main()`` of each node package is ``run_node(SomeNode)``: it initialises rclpy, spins the
+node on the EventsExecutor (the MultiThreadedExecutor loses messages in this Jazzy rclpy,
+ros2/rclpy#1452), exits 0 on Ctrl-C, and turns a refused parameter or calibration file into
+one clear log line and exit code 2 instead of a traceback.
+"""
+
+from __future__ import annotations
+
+import sys
+from collections.abc import Callable, Sequence
+
+import rclpy
+from rclpy.executors import ExternalShutdownException
+from rclpy.experimental import EventsExecutor
+from rclpy.node import Node
+
+from srl_common.parameters import ParameterError
+
+#: Exit code of a node that refused its configuration at start.
+EXIT_BAD_CONFIGURATION = 2
+
+
+class ConfigurationError(ValueError):
+    """A configuration (parameter file, calibration file) the node refuses at start."""
+
+
+def run_node(node_factory: Callable[[], Node], args: Sequence[str] | None = None) -> int:
+    """Create the node with ``node_factory`` and spin it until shutdown; return the exit code."""
+    rclpy.init(args=args)
+    node = None
+    code = 0
+    try:
+        node = node_factory()
+        executor = EventsExecutor()
+        executor.add_node(node)
+        spin(executor)
+    except KeyboardInterrupt:
+        pass
+    except (ParameterError, ConfigurationError) as error:
+        rclpy.logging.get_logger('srl').fatal(str(error))
+        code = EXIT_BAD_CONFIGURATION
+    except ExternalShutdownException:
+        code = 1
+    finally:
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown()
+    return code
+
+
+def spin(executor: EventsExecutor, period: float = 0.1) -> None:
+    """Spin until the context shuts down, in slices so that Ctrl-C is seen.
+
+    ``EventsExecutor.spin()`` blocks in C++ and never lets Python raise KeyboardInterrupt
+    (measured here with rclpy 7.1.6): a node spun that way ignores SIGINT and hangs.
+    """
+    context = executor.context
+    while context.ok():
+        executor.spin_once(timeout_sec=period)
+
+
+def main_for(node_factory: Callable[[], Node]) -> Callable[[], None]:
+    """A console-script ``main`` for ``node_factory`` (``entry_points`` need a callable)."""
+
+    def main() -> None:
+        sys.exit(run_node(node_factory, sys.argv))
+
+    return main

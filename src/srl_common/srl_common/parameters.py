@@ -1,0 +1,146 @@
+"""Declared parameters with descriptors and ranges, from one spec table per node.
+
+A node lists its parameters as ``ParameterSpec`` rows; ``declare_parameters`` declares each
+with a descriptor (description, range, read-only), checks the values given at start-up and
+refuses bad ones with a message that names the parameter, the rule and how to fix it. The
+same checks guard later ``ros2 param set`` calls.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+from types import SimpleNamespace
+from typing import Any
+
+from rcl_interfaces.msg import (
+    FloatingPointRange,
+    IntegerRange,
+    ParameterDescriptor,
+    SetParametersResult,
+)
+from rclpy.exceptions import InvalidParameterTypeException, InvalidParameterValueException
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+
+
+class ParameterError(ValueError):
+    """A parameter value the node refuses; the message says how to fix it."""
+
+
+@dataclass(frozen=True)
+class ParameterSpec:
+    """One declared parameter.
+
+    ``minimum``/``maximum`` bound numbers (and every element of a numeric list); ``choices``
+    lists the accepted strings; ``unit`` is appended to the description (SI units).
+    ``type`` is needed only when ``default`` is an empty list.
+    """
+
+    name: str
+    default: Any
+    description: str
+    unit: str = ''
+    minimum: float | None = None
+    maximum: float | None = None
+    choices: tuple[str, ...] | None = None
+    read_only: bool = False
+    type: Parameter.Type | None = None
+
+    def parameter_type(self) -> Parameter.Type:
+        if self.type is not None:
+            return self.type
+        if isinstance(self.default, (list, tuple)) and not self.default:
+            raise ValueError(f'parameter {self.name}: an empty-list default needs an explicit type')
+        return Parameter.Type.from_parameter_value(
+            list(self.default) if isinstance(self.default, tuple) else self.default)
+
+    def descriptor(self) -> ParameterDescriptor:
+        text = self.description + (f' [{self.unit}]' if self.unit else '')
+        descriptor = ParameterDescriptor(
+            name=self.name, type=self.parameter_type().value, description=text,
+            read_only=self.read_only)
+        constraints = []
+        if self.choices:
+            constraints.append('one of: ' + ', '.join(self.choices))
+        # rclpy enforces ranges on scalars only; lists are checked by check_value.
+        is_list = isinstance(self.default, (list, tuple))
+        if self.minimum is not None or self.maximum is not None:
+            low = -math.inf if self.minimum is None else self.minimum
+            high = math.inf if self.maximum is None else self.maximum
+            constraints.append(f'range [{low}, {high}]')
+            if not is_list and isinstance(self.default, float):
+                descriptor.floating_point_range = [
+                    FloatingPointRange(from_value=float(low), to_value=float(high), step=0.0)]
+            elif not is_list and isinstance(self.default, int) and not isinstance(self.default, bool):
+                big = 2**63 - 1
+                descriptor.integer_range = [IntegerRange(
+                    from_value=int(max(low, -big)), to_value=int(min(high, big)), step=0)]
+        descriptor.additional_constraints = '; '.join(constraints)
+        return descriptor
+
+
+def check_value(spec: ParameterSpec, value: Any) -> str | None:
+    """Why ``value`` is not acceptable for ``spec``, or None when it is."""
+    if spec.choices is not None and value not in spec.choices:
+        return f'must be one of {list(spec.choices)}'
+    numbers = value if isinstance(value, (list, tuple, Sequence)) and not isinstance(
+        value, str) else [value]
+    for number in numbers:
+        if isinstance(number, bool) or not isinstance(number, (int, float)):
+            continue
+        if not math.isfinite(number):
+            return 'must be finite'
+        if spec.minimum is not None and number < spec.minimum:
+            return f'must be >= {spec.minimum}'
+        if spec.maximum is not None and number > spec.maximum:
+            return f'must be <= {spec.maximum}'
+    return None
+
+
+def _refusal(node: Node, spec: ParameterSpec, value: Any, reason: str) -> str:
+    return (f"{node.get_name()}: parameter '{spec.name}' = {value!r} {reason} "
+            f'({spec.description}). Fix it in the parameter file or with '
+            f'--ros-args -p {spec.name}:=<value>')
+
+
+def declare_parameters(node: Node, specs: Sequence[ParameterSpec]) -> SimpleNamespace:
+    """Declare ``specs`` on ``node``; return their start-up values as attributes.
+
+    Raises ``ParameterError`` for a value outside its range or choices. Installs an on-set
+    callback that rejects the same values when set at run time.
+    """
+    by_name = {spec.name: spec for spec in specs}
+    values = {}
+    for spec in specs:
+        try:
+            default = list(spec.default) if isinstance(spec.default, tuple) else spec.default
+            param = node.declare_parameter(spec.name, default, spec.descriptor())
+        except InvalidParameterValueException as error:
+            raise ParameterError(_refusal(node, spec, getattr(error, 'value', '?'),
+                                          'is out of range ' + spec.descriptor()
+                                          .additional_constraints)) from None
+        except InvalidParameterTypeException as error:
+            raise ParameterError(_refusal(
+                node, spec, getattr(error, 'value', '?'),
+                f'has the wrong type, expected {spec.parameter_type().name.lower()}')) from None
+        value = param.value
+        reason = check_value(spec, value)
+        if reason is not None:
+            raise ParameterError(_refusal(node, spec, value, reason))
+        values[spec.name.replace('.', '_')] = value
+
+    def _on_set(params: list[Parameter]) -> SetParametersResult:
+        for param in params:
+            spec = by_name.get(param.name)
+            if spec is None:
+                continue
+            reason = check_value(spec, param.value)
+            if reason is not None:
+                return SetParametersResult(
+                    successful=False, reason=_refusal(node, spec, param.value, reason))
+        return SetParametersResult(successful=True)
+
+    node.add_on_set_parameters_callback(_on_set)
+    return SimpleNamespace(**values)
