@@ -105,6 +105,13 @@ def _refusal(node: Node, spec: ParameterSpec, value: Any, reason: str) -> str:
             f'--ros-args -p {spec.name}:=<value>')
 
 
+def _override(node: Node, name: str) -> Any:
+    """The value given for ``name`` on the command line or in a parameter file."""
+    # rclpy keeps overrides in a private dict; only used to word an error message.
+    override = getattr(node, '_parameter_overrides', {}).get(name)
+    return '?' if override is None else override.value
+
+
 def declare_parameters(node: Node, specs: Sequence[ParameterSpec]) -> SimpleNamespace:
     """Declare ``specs`` on ``node``; return their start-up values as attributes.
 
@@ -117,13 +124,13 @@ def declare_parameters(node: Node, specs: Sequence[ParameterSpec]) -> SimpleName
         try:
             default = list(spec.default) if isinstance(spec.default, tuple) else spec.default
             param = node.declare_parameter(spec.name, default, spec.descriptor())
-        except InvalidParameterValueException as error:
-            raise ParameterError(_refusal(node, spec, getattr(error, 'value', '?'),
-                                          'is out of range ' + spec.descriptor()
-                                          .additional_constraints)) from None
-        except InvalidParameterTypeException as error:
+        except InvalidParameterValueException:
+            raise ParameterError(_refusal(node, spec, _override(node, spec.name),
+                                          'is outside ' + spec.descriptor().additional_constraints)
+                                 ) from None
+        except InvalidParameterTypeException:
             raise ParameterError(_refusal(
-                node, spec, getattr(error, 'value', '?'),
+                node, spec, _override(node, spec.name),
                 f'has the wrong type, expected {spec.parameter_type().name.lower()}')) from None
         value = param.value
         reason = check_value(spec, value)

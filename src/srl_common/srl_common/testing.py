@@ -14,6 +14,7 @@ pytest plugin (loaded by the workspace's root ``conftest.py``):
 
 from __future__ import annotations
 
+import dataclasses
 import fcntl
 import os
 import tempfile
@@ -143,17 +144,23 @@ class NodeProcesses:
         """Start ``ros2 run package executable --ros-args ...``; wait until ``ready()``."""
         command = [str(executable_path(package, executable)), *extra_args,
                    *ros_args(parameters, remappings, params_file, name)]
+        return self.command(command, ready=ready, timeout=timeout)
+
+    def command(self, command: Sequence[str], *, ready: Callable[[], bool] | None = None,
+                timeout: float = 20.0) -> NodeProcess:
+        """Start any command as a node process; wait until ``ready()`` (polled) is true."""
         proc = NodeProcess(command, self.log_dir)
         self.started.append(proc)
         if ready is not None:
             deadline = time.monotonic() + timeout
             while not ready():
+                name = Path(command[0]).name
                 if not proc.running():
                     raise AssertionError(
-                        f'{executable} exited with {proc.process.returncode} before it was ready:'
+                        f'{name} exited with {proc.process.returncode} before it was ready:'
                         f'\n{proc.output()}')
                 if time.monotonic() > deadline:
-                    raise AssertionError(f'{executable} not ready after {timeout} s:\n{proc.output()}')
+                    raise AssertionError(f'{name} not ready after {timeout} s:\n{proc.output()}')
         return proc
 
     def stop_all(self) -> list[tuple[NodeProcess, int]]:
@@ -231,8 +238,9 @@ def message_to_dict(msg: Any) -> Any:
         return [message_to_dict(v) for v in (msg.tolist() if isinstance(msg, np.ndarray) else msg)]
     if hasattr(msg, 'get_fields_and_field_types'):
         names = list(msg.get_fields_and_field_types())
-    elif hasattr(msg, '__dataclass_fields__'):
-        names = [n for n in msg.__dataclass_fields__ if n != '__msgtype__']
+    elif dataclasses.is_dataclass(msg):
+        names = [f.name for f in dataclasses.fields(msg)
+                 if not f.name.startswith('__') and not f.name.isupper()]  # constants, __msgtype__
     else:
         names = [n for n in dir(msg) if not n.startswith('_') and not n.isupper()
                  and not callable(getattr(msg, n))]

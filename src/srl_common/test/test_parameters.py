@@ -1,0 +1,72 @@
+"""srl_common.parameters: descriptors, ranges and refusals on a real in-process node."""
+
+import pytest
+import rclpy
+from rclpy.parameter import Parameter
+
+from srl_common.parameters import ParameterError, ParameterSpec, check_value, declare_parameters
+
+SPECS = [
+    ParameterSpec('rate', 100.0, 'output rate', unit='Hz', minimum=1.0, maximum=1000.0),
+    ParameterSpec('clusters', 10, 'number of calibration points', minimum=4, maximum=64),
+    ParameterSpec('mapping', 'closure', 'output mapping', choices=('closure', 'velocity')),
+    ParameterSpec('joint_names', ['a', 'b'], 'joints, by name'),
+    ParameterSpec('limits', [0.1, 0.9], 'limits', minimum=0.0, maximum=1.0),
+    ParameterSpec('excluded', [], 'excluded channels', type=Parameter.Type.INTEGER_ARRAY),
+]
+
+
+@pytest.fixture
+def context():
+    ctx = rclpy.Context()
+    rclpy.init(context=ctx)
+    yield ctx
+    rclpy.try_shutdown(context=ctx)
+
+
+def make_node(context, **overrides):
+    return rclpy.create_node('p', context=context, parameter_overrides=[
+        Parameter(name, value=value) for name, value in overrides.items()])
+
+
+def test_defaults_and_descriptors(context):
+    node = make_node(context)
+    params = declare_parameters(node, SPECS)
+    assert (params.rate, params.clusters, params.mapping) == (100.0, 10, 'closure')
+    assert params.joint_names == ['a', 'b'] and list(params.excluded) == []
+    rate = node.describe_parameter('rate')
+    assert rate.description == 'output rate [Hz]'
+    assert (rate.floating_point_range[0].from_value, rate.floating_point_range[0].to_value) == (1.0, 1000.0)
+    assert node.describe_parameter('clusters').integer_range[0].to_value == 64
+    assert 'one of: closure, velocity' in node.describe_parameter('mapping').additional_constraints
+    node.destroy_node()
+
+
+@pytest.mark.parametrize(('overrides', 'words'), [
+    ({'rate': 0.5}, "parameter 'rate' = 0.5 is outside range [1.0, 1000.0]"),
+    ({'clusters': 2}, "parameter 'clusters' = 2 is outside"),
+    ({'mapping': 'radius'}, "must be one of ['closure', 'velocity']"),
+    ({'limits': [0.1, 2.0]}, 'must be <= 1.0'),
+    ({'rate': 'fast'}, 'has the wrong type, expected double'),
+])
+def test_start_up_refusals_say_what_and_how(context, overrides, words):
+    node = make_node(context, **overrides)
+    with pytest.raises(ParameterError) as error:
+        declare_parameters(node, SPECS)
+    assert words in str(error.value)
+    assert '--ros-args -p' in str(error.value)
+    node.destroy_node()
+
+
+def test_run_time_set_is_checked_too(context):
+    node = make_node(context)
+    declare_parameters(node, SPECS)
+    assert not node.set_parameters([Parameter('mapping', value='radius')])[0].successful
+    assert not node.set_parameters([Parameter('limits', value=[-1.0, 0.5])])[0].successful
+    assert node.set_parameters([Parameter('mapping', value='velocity')])[0].successful
+    node.destroy_node()
+
+
+def test_check_value_rejects_non_finite():
+    assert check_value(SPECS[0], float('nan')) == 'must be finite'
+    assert check_value(SPECS[0], 10.0) is None
