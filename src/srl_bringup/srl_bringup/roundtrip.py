@@ -59,11 +59,12 @@ class RoundTripResult:
                 and self.bag_messages.get(ECHO_TOPIC) == self.received)
 
 
-def closure_command(index: int, rate_hz: float, stamp_ns: int) -> SrlCommand:
+def closure_command(index: int, rate_hz: float, stamp_ns: int, frame_id: str = 'demo'
+                    ) -> SrlCommand:
     """Command ``index``: finger closure 0.5 + 0.5 sin(2 pi 0.5 Hz t)."""
     msg = SrlCommand()
     set_stamp(msg.header.stamp, stamp_ns)
-    msg.header.frame_id = 'demo'
+    msg.header.frame_id = frame_id
     closure = 0.5 + 0.5 * math.sin(2.0 * math.pi * 0.5 * index / rate_hz)
     return fill_command(msg, source='demo', dof_names=['closure'], dof_modes=[MODE_POSITION],
                         values=[closure])
@@ -97,10 +98,17 @@ def run_round_trip(out_dir: Path, count: int = 500, rate_hz: float = 100.0,
                 executor.spin_once(timeout_sec=0.01)
             return predicate()
 
-        if not spin_until(lambda: publisher.get_subscription_count() > 0
-                          and node.count_publishers(ECHO_TOPIC) > 0, timeout):
-            raise RuntimeError(f'command_echo did not join the graph in {timeout} s:\n'
-                               f'{echo.output()}')
+        # Graph discovery says the echo exists before DDS has matched its publisher to our
+        # subscription; warm up until one echo comes back, so no measured command is lost.
+        def warm_up() -> bool:
+            publisher.publish(closure_command(0, rate_hz, time.time_ns(), frame_id='warmup'))
+            spin_until(lambda: bool(echoed), 0.05)
+            return bool(echoed)
+
+        if not spin_until(warm_up, timeout):
+            raise RuntimeError(f'command_echo did not answer within {timeout} s:\n{echo.output()}')
+        spin_until(lambda: False, 0.2)  # let in-flight warm-up echoes arrive
+        echoed.clear()
 
         def send() -> None:
             if len(sent) >= count:

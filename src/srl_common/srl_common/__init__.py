@@ -7,7 +7,10 @@ Modules:
     bag_types    A rosbags typestore that knows the srl_interfaces types.
     diagnostics  Once-per-cause problem reporting and /diagnostics publishing.
     node_main    The one ``main()`` pattern every node executable uses.
+    lifecycle    Managed nodes that configure and activate themselves (``autostart``).
+    processes    Node executables as separate processes (``--ros-args``, SIGINT).
+    robot_models The Panda arm (7 joints) from example-robot-data as a Pinocchio model.
     testing      Process and message helpers for tests (the launch_testing stand-in).
 
-Only ``conversions`` and ``bag_types`` are importable without rclpy.
+``conversions``, ``bag_types``, ``processes`` and ``robot_models`` do not import rclpy.
 """

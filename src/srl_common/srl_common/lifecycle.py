@@ -1,0 +1,36 @@
+"""Managed (lifecycle) nodes that also start by themselves under ``ros2 run``.
+
+The PyPI wheels have no ``ros2 lifecycle`` command and most users start nodes with
+``ros2 run``; a node made with ``declare_autostart`` reads its ``autostart`` parameter
+(default true) and, if set, configures and activates itself once spinning starts. A
+lifecycle manager sets ``autostart:=false`` and drives the transitions itself through the
+standard ``~/change_state`` service.
+"""
+
+from __future__ import annotations
+
+from rclpy.lifecycle import LifecycleNode, TransitionCallbackReturn
+
+from srl_common.parameters import ParameterSpec, declare_parameters
+
+AUTOSTART = ParameterSpec(
+    'autostart', True, 'configure and activate at start (false: wait for a lifecycle manager)',
+    read_only=True)
+
+
+def declare_autostart(node: LifecycleNode) -> bool:
+    """Declare ``autostart``; if true, configure and activate ``node`` on the first spin.
+
+    A failed configure is logged by the node's own ``on_configure``; the node then stays
+    unconfigured (and keeps running) so that a corrected file can be loaded.
+    """
+    if not declare_parameters(node, [AUTOSTART]).autostart:
+        return False
+
+    def _start() -> None:
+        node.destroy_timer(timer)
+        if node.trigger_configure() == TransitionCallbackReturn.SUCCESS:
+            node.trigger_activate()
+
+    timer = node.create_timer(0.0, _start)
+    return True

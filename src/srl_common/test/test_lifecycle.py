@@ -1,0 +1,50 @@
+"""srl_common.lifecycle: a managed node that starts itself unless told to wait."""
+
+import pytest
+import rclpy
+from rclpy.experimental import EventsExecutor
+from rclpy.lifecycle import LifecycleNode, TransitionCallbackReturn
+from rclpy.parameter import Parameter
+
+from srl_common.lifecycle import declare_autostart
+
+
+class Managed(LifecycleNode):
+    def __init__(self, context, autostart, configure_ok=True):
+        super().__init__('managed', context=context,
+                         parameter_overrides=[Parameter('autostart', value=autostart)])
+        self.configure_ok = configure_ok
+        self.calls = []
+        declare_autostart(self)
+
+    def on_configure(self, state):
+        self.calls.append('configure')
+        return TransitionCallbackReturn.SUCCESS if self.configure_ok else TransitionCallbackReturn.FAILURE
+
+    def on_activate(self, state):
+        self.calls.append('activate')
+        return super().on_activate(state)
+
+
+@pytest.fixture
+def context():
+    ctx = rclpy.Context()
+    rclpy.init(context=ctx)
+    yield ctx
+    rclpy.try_shutdown(context=ctx)
+
+
+@pytest.mark.parametrize(('autostart', 'configure_ok', 'expected'), [
+    (True, True, ['configure', 'activate']),
+    (True, False, ['configure']),
+    (False, True, []),
+])
+def test_autostart(context, autostart, configure_ok, expected):
+    node = Managed(context, autostart, configure_ok)
+    executor = EventsExecutor(context=context)
+    executor.add_node(node)
+    for _ in range(5):
+        executor.spin_once(timeout_sec=0.05)
+    assert node.calls == expected
+    executor.shutdown()
+    node.destroy_node()
