@@ -119,6 +119,17 @@ class RosTestNode:
 
 
 @pytest.fixture
+def ros_context() -> Iterator[Any]:
+    """A private, initialised rclpy Context for one test (for nodes the test builds itself)."""
+    import rclpy
+
+    context = rclpy.Context()
+    rclpy.init(context=context)
+    yield context
+    rclpy.try_shutdown(context=context)
+
+
+@pytest.fixture
 def ros_node(request: pytest.FixtureRequest) -> Iterator[RosTestNode]:
     """An in-process rclpy node (private context, EventsExecutor) for one test."""
     node = RosTestNode('test_' + ''.join(c if c.isalnum() else '_' for c in request.node.name)[:50])

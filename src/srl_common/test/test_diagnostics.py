@@ -20,9 +20,8 @@ def test_tracker_reports_each_cause_once_until_resolved():
     assert tracker.total == {'non_finite': 3, 'rate': 1}
 
 
-def test_reporter_publishes_level_message_and_counts(ros_node):
-    context = rclpy.Context()
-    rclpy.init(context=context)
+def test_reporter_publishes_level_message_and_counts(ros_node, ros_context):
+    context = ros_context
     node = rclpy.create_node('reporting', context=context)
     reporter = DiagnosticsReporter(node, hardware_id='belt', period=0.05)
     reporter.set_value('input_rate_hz', 512.0)
@@ -47,4 +46,3 @@ def test_reporter_publishes_level_message_and_counts(ros_node):
     assert values['input_rate_hz'] == '512.0' and values['count.non_finite'] == '2'
     executor.shutdown()
     node.destroy_node()
-    rclpy.try_shutdown(context=context)

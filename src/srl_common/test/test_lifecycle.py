@@ -1,7 +1,6 @@
 """srl_common.lifecycle: a managed node that starts itself unless told to wait."""
 
 import pytest
-import rclpy
 from rclpy.experimental import EventsExecutor
 from rclpy.lifecycle import LifecycleNode, TransitionCallbackReturn
 from rclpy.parameter import Parameter
@@ -27,11 +26,8 @@ class Managed(LifecycleNode):
 
 
 @pytest.fixture
-def context():
-    ctx = rclpy.Context()
-    rclpy.init(context=ctx)
-    yield ctx
-    rclpy.try_shutdown(context=ctx)
+def context(ros_context):
+    return ros_context
 
 
 @pytest.mark.parametrize(('autostart', 'configure_ok', 'expected'), [
