@@ -10,7 +10,11 @@ Modules:
     lifecycle    Managed nodes that configure and activate themselves (``autostart``).
     processes    Node executables as separate processes (``--ros-args``, SIGINT).
     robot_models The Panda arm (7 joints) from example-robot-data as a Pinocchio model.
+    signal_filters       Streaming Butterworth (SOS) filters with carried state.
+    calibration_files    Versioned calibration files (.npz), atomic writes, clear refusals.
+    calibration_phases   Calibration segments from CalibrationPhase markers, live or offline.
     testing      Process and message helpers for tests (the launch_testing stand-in).
 
-``conversions``, ``bag_types``, ``processes`` and ``robot_models`` do not import rclpy.
+``conversions``, ``bag_types``, ``processes``, ``robot_models``, ``signal_filters`` and the
+``calibration_*`` modules do not import rclpy: cores may use them.
 """

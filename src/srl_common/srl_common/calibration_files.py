@@ -1,0 +1,95 @@
+"""Versioned calibration files, written atomically, refused clearly when they do not fit.
+
+A calibration file is an ``.npz`` archive: a ``header`` entry holding JSON (schema name,
+schema version, creation date, source recording and any scalar metadata) and one entry per
+array. ``save_calibration`` writes to a temporary file in the same directory and renames
+it over the target, so a crash never leaves a half-written calibration. ``load_calibration``
+checks the schema name and version and reports, in words, what is wrong and what to do.
+"""
+
+from __future__ import annotations
+
+import datetime as dt
+import json
+import os
+import tempfile
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+
+class CalibrationFileError(ValueError):
+    """A calibration file that cannot be used; the message says why and how to fix it."""
+
+
+@dataclass
+class Calibration:
+    """A loaded calibration: its header (JSON-compatible metadata) and arrays."""
+
+    schema: str
+    version: int
+    metadata: dict[str, Any] = field(default_factory=dict)
+    arrays: dict[str, np.ndarray] = field(default_factory=dict)
+
+
+def save_calibration(path: Path | str, schema: str, version: int, metadata: Mapping[str, Any],
+                     arrays: Mapping[str, np.ndarray]) -> Path:
+    """Write a calibration file atomically; return its path.
+
+    ``metadata`` must be JSON-serialisable; ``created`` (UTC, ISO 8601) is added unless given.
+    """
+    path = Path(path)
+    if 'header' in arrays:
+        raise ValueError("'header' is reserved for the file header")
+    header = {'schema': schema, 'version': int(version),
+              'created': dt.datetime.now(dt.UTC).isoformat(timespec='seconds'),
+              **dict(metadata)}
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f'.{path.name}.', suffix='.npz')
+    try:
+        with os.fdopen(fd, 'wb') as stream:
+            np.savez(stream, header=np.array(json.dumps(header)),
+                     **{k: np.asarray(v) for k, v in arrays.items()})
+            stream.flush()
+            os.fsync(stream.fileno())
+        os.replace(tmp, path)
+    except BaseException:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+        raise
+    return path
+
+
+def load_calibration(path: Path | str, schema: str, version: int) -> Calibration:
+    """Load a calibration file of ``schema`` at ``version``.
+
+    Raises ``CalibrationFileError`` for a missing or unreadable file, another schema, or
+    another version, with a message that names the file and what to do.
+    """
+    path = Path(path)
+    if not path.is_file():
+        raise CalibrationFileError(
+            f'calibration file {path} does not exist: run a calibration (ComputeCalibration '
+            'service, or the calibrate tool on a recorded session) or set calibration_file')
+    try:
+        with np.load(path, allow_pickle=False) as archive:
+            header = json.loads(str(archive['header']))
+            arrays = {name: archive[name] for name in archive.files if name != 'header'}
+    except (OSError, ValueError, KeyError, json.JSONDecodeError) as error:
+        raise CalibrationFileError(
+            f'calibration file {path} is not a calibration archive ({error}): '
+            're-run the calibration to write a new one') from None
+    found = header.get('schema')
+    if found != schema:
+        raise CalibrationFileError(
+            f'calibration file {path} is a {found!r} calibration, this node needs {schema!r}: '
+            'point calibration_file at a calibration made for this node')
+    if header.get('version') != version:
+        raise CalibrationFileError(
+            f'calibration file {path} has {schema} schema version {header.get("version")}, '
+            f'this node reads version {version}: re-run the calibration with this release')
+    metadata = {k: v for k, v in header.items() if k not in ('schema', 'version')}
+    return Calibration(schema, version, metadata, arrays)

@@ -1,0 +1,63 @@
+"""Streaming IIR filters with carried state (no rclpy).
+
+Sensor data arrive in chunks; filtering each chunk independently would restart the filter
+at every chunk boundary. ``StreamingSosFilter`` keeps the second-order-sections state
+between calls, so filtering a signal chunk by chunk gives exactly the one-shot
+``scipy.signal.sosfilt`` result. Vectorised over channels (one ``sosfilt`` call per chunk).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import numpy as np
+from scipy import signal
+
+FILTER_TYPES = ('lowpass', 'highpass', 'bandpass', 'bandstop')
+
+
+def butterworth_sos(order: int, cutoff_hz: float | Sequence[float], sample_rate_hz: float,
+                    btype: str) -> np.ndarray:
+    """Digital Butterworth filter as second-order sections.
+
+    ``cutoff_hz`` is one frequency for low/high-pass and ``(low, high)`` for band filters;
+    every cutoff must lie strictly between 0 and the Nyquist frequency.
+    """
+    if btype not in FILTER_TYPES:
+        raise ValueError(f'filter type {btype!r} is not one of {FILTER_TYPES}')
+    cutoffs = np.atleast_1d(np.asarray(cutoff_hz, dtype=float))
+    expected = 2 if btype in ('bandpass', 'bandstop') else 1
+    if cutoffs.size != expected:
+        raise ValueError(f'a {btype} filter needs {expected} cutoff frequencies, got {cutoffs.tolist()}')
+    nyquist = sample_rate_hz / 2.0
+    if not ((cutoffs > 0).all() and (cutoffs < nyquist).all()):
+        raise ValueError(f'cutoffs {cutoffs.tolist()} Hz must lie in (0, {nyquist}) Hz '
+                         f'for a sample rate of {sample_rate_hz} Hz')
+    if expected == 2 and not cutoffs[0] < cutoffs[1]:
+        raise ValueError(f'band edges {cutoffs.tolist()} Hz must be increasing')
+    wn = cutoffs if expected == 2 else float(cutoffs[0])
+    return signal.butter(order, wn, btype=btype, fs=sample_rate_hz, output='sos')
+
+
+class StreamingSosFilter:
+    """An SOS filter over ``channels`` channels whose state carries across chunks.
+
+    ``process`` takes an ``S x C`` chunk (samples by channels) and returns the filtered
+    ``S x C`` chunk. The initial state is zero (as ``sosfilt`` without ``zi``), so the
+    concatenation of chunk outputs equals ``sosfilt(sos, whole_signal, axis=0)``.
+    """
+
+    def __init__(self, sos: np.ndarray, channels: int) -> None:
+        self.sos = np.asarray(sos, dtype=float)
+        self.channels = int(channels)
+        self._state = np.zeros((self.sos.shape[0], 2, self.channels))
+
+    def reset(self) -> None:
+        self._state[:] = 0.0
+
+    def process(self, chunk: np.ndarray) -> np.ndarray:
+        samples = np.asarray(chunk, dtype=float)
+        if samples.ndim != 2 or samples.shape[1] != self.channels:
+            raise ValueError(f'chunk of shape {samples.shape}, expected (samples, {self.channels})')
+        out, self._state = signal.sosfilt(self.sos, samples, axis=0, zi=self._state)
+        return out

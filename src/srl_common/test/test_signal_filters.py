@@ -1,0 +1,44 @@
+"""srl_common.signal_filters: chunked filtering equals one-shot filtering."""
+
+import numpy as np
+import pytest
+from scipy import signal
+
+from srl_common.signal_filters import StreamingSosFilter, butterworth_sos
+
+
+@pytest.mark.parametrize('chunk', [1, 7, 32, 1000])
+def test_chunked_equals_one_shot(chunk):
+    rng = np.random.default_rng(0)
+    x = rng.standard_normal((2048, 5))
+    sos = butterworth_sos(4, (20.0, 500.0), 2048.0, 'bandpass')
+    stream = StreamingSosFilter(sos, 5)
+    out = np.vstack([stream.process(x[i:i + chunk]) for i in range(0, len(x), chunk)])
+    np.testing.assert_allclose(out, signal.sosfilt(sos, x, axis=0), rtol=1e-12, atol=1e-12)
+
+
+def test_lowpass_passes_breathing_and_attenuates_100_hz():
+    sos = butterworth_sos(2, 25.6, 512.0, 'lowpass')
+    _, response = signal.sosfreqz(sos, worN=[0.3, 1.0, 100.0], fs=512.0)
+    gain = np.abs(response)
+    assert gain[0] > 0.999 and gain[1] > 0.999 and gain[2] < 0.1
+
+
+@pytest.mark.parametrize(('cutoff', 'btype', 'words'), [
+    (300.0, 'lowpass', 'must lie in'),
+    ((100.0, 50.0), 'bandpass', 'increasing'),
+    (20.0, 'bandpass', 'needs 2 cutoff'),
+    (20.0, 'notch', 'is not one of'),
+])
+def test_bad_designs_are_refused(cutoff, btype, words):
+    with pytest.raises(ValueError, match=words):
+        butterworth_sos(2, cutoff, 512.0, btype)
+
+
+def test_wrong_channel_count_and_reset():
+    stream = StreamingSosFilter(butterworth_sos(2, 10.0, 100.0, 'lowpass'), 2)
+    with pytest.raises(ValueError, match=r'expected \(samples, 2\)'):
+        stream.process(np.zeros((4, 3)))
+    first = stream.process(np.ones((10, 2)))
+    stream.reset()
+    np.testing.assert_array_equal(stream.process(np.ones((10, 2))), first)
