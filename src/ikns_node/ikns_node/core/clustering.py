@@ -1,0 +1,204 @@
+"""Workspace clustering of the calibration hand positions (seed 000, section 4.2.2, steps 1-6).
+
+Step 1: a minimal-volume bounding box of the hand positions Y (Korsawe 2015's approach:
+for every face of Y's convex hull, the box flush with that face whose cross-section is the
+minimal-area rectangle of the projected hull, found by rotating an edge of the 2D hull;
+the smallest of these boxes). Step 2: the N initial centroids on the box's 8 corners and
+6 face centres by the seed's rules (``initial_centroids``). Steps 3-5: Lloyd iterations
+until the assignments stop changing or ``max_iterations``. Step 6: eq. 1, keep the samples
+within ``rho`` of their centroid.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.spatial import ConvexHull, QhullError
+
+
+class ClusteringError(ValueError):
+    """Hand positions that cannot be clustered; the message says what to do."""
+
+
+@dataclass(frozen=True)
+class BoundingBox:
+    """An oriented box: ``centre`` (3,), ``axes`` (3, 3) rows = unit edge directions,
+    ``half_extents`` (3,), metres."""
+
+    centre: np.ndarray
+    axes: np.ndarray
+    half_extents: np.ndarray
+
+    @property
+    def volume(self) -> float:
+        return float(8.0 * np.prod(self.half_extents))
+
+    def corners(self) -> np.ndarray:
+        """The 8 corners (8, 3), in the order of the sign patterns (-,-,-), (-,-,+), ..."""
+        signs = np.array([[sx, sy, sz] for sx in (-1, 1) for sy in (-1, 1) for sz in (-1, 1)], float)
+        return self.centre + (signs * self.half_extents) @ self.axes
+
+    def face_centres(self) -> np.ndarray:
+        """The 6 face centres (6, 3): -axis0, +axis0, -axis1, +axis1, -axis2, +axis2."""
+        offsets = np.array([s * self.half_extents[i] * self.axes[i] for i in range(3) for s in (-1, 1)])
+        return self.centre + offsets
+
+    def random_face_points(self, count: int, rng: np.random.Generator) -> np.ndarray:
+        """``count`` points uniformly at random on random faces of the box (count, 3)."""
+        faces = rng.integers(0, 6, size=count)
+        local = rng.uniform(-1.0, 1.0, size=(count, 3))
+        axis = faces // 2
+        local[np.arange(count), axis] = np.where(faces % 2, 1.0, -1.0)
+        return self.centre + (local * self.half_extents) @ self.axes
+
+
+def _min_area_rectangle(points: np.ndarray) -> tuple[float, np.ndarray, np.ndarray, np.ndarray]:
+    """Minimal-area enclosing rectangle of 2D points: (area, unit axes (2, 2), low, high)."""
+    hull = points[ConvexHull(points).vertices]
+    edges = np.roll(hull, -1, axis=0) - hull
+    angles = np.unique(np.mod(np.arctan2(edges[:, 1], edges[:, 0]), np.pi / 2))
+    c, s = np.cos(angles), np.sin(angles)
+    axis_u = np.stack([c, s], axis=1)
+    axis_v = np.stack([-s, c], axis=1)
+    pu, pv = hull @ axis_u.T, hull @ axis_v.T
+    areas = np.ptp(pu, axis=0) * np.ptp(pv, axis=0)
+    best = int(np.argmin(areas))
+    axes = np.stack([axis_u[best], axis_v[best]])
+    projected = hull @ axes.T
+    return float(areas[best]), axes, projected.min(axis=0), projected.max(axis=0)
+
+
+def minimal_bounding_box(positions: np.ndarray) -> BoundingBox:
+    """Minimal-volume oriented bounding box of hand positions (S, 3) (module docstring)."""
+    positions = np.asarray(positions, dtype=float)
+    try:
+        hull = ConvexHull(positions)
+    except QhullError:
+        raise ClusteringError(
+            'the calibration hand positions span no volume (all in one plane or line): place '
+            'the calibration points at the corners of a 3D box in front of the body') from None
+    vertices = positions[hull.vertices]
+    best: tuple[float, BoundingBox] | None = None
+    for normal in np.unique(np.round(hull.equations[:, :3], 12), axis=0):
+        normal = normal / np.linalg.norm(normal)
+        helper = np.eye(3)[int(np.argmin(np.abs(normal)))]
+        first = np.cross(normal, helper)
+        first /= np.linalg.norm(first)
+        second = np.cross(normal, first)
+        plane = vertices @ np.stack([first, second]).T
+        try:
+            area, axes2d, low, high = _min_area_rectangle(plane)
+        except QhullError:
+            continue
+        heights = vertices @ normal
+        volume = area * float(np.ptp(heights))
+        if best is None or volume < best[0]:
+            axes = np.stack([axes2d[0, 0] * first + axes2d[0, 1] * second,
+                             axes2d[1, 0] * first + axes2d[1, 1] * second, normal])
+            low3 = np.array([low[0], low[1], heights.min()])
+            high3 = np.array([high[0], high[1], heights.max()])
+            centre = (0.5 * (low3 + high3)) @ axes
+            best = (volume, BoundingBox(centre, axes, 0.5 * (high3 - low3)))
+    if best is None:
+        raise ClusteringError('no bounding box found for the calibration hand positions')
+    return best[1]
+
+
+def initial_centroids(box: BoundingBox, count: int, rng: np.random.Generator) -> np.ndarray:
+    """The seed's k-means initialisation (section 4.2.2, step 2), (count, 3).
+
+    N < 8: N distinct corners at random; 8 <= N < 14: the 8 corners and the centres of N - 8
+    distinct faces at random; N = 14: all corners and face centres; N > 14: those 14 and
+    N - 14 points uniformly at random on random faces.
+    """
+    if count < 1:
+        raise ClusteringError(f'cannot make {count} clusters: n_clusters must be at least 1')
+    corners, faces = box.corners(), box.face_centres()
+    if count < 8:
+        return corners[rng.choice(8, size=count, replace=False)]
+    if count < 14:
+        return np.vstack([corners, faces[rng.choice(6, size=count - 8, replace=False)]])
+    if count == 14:
+        return np.vstack([corners, faces])
+    return np.vstack([corners, faces, box.random_face_points(count - 14, rng)])
+
+
+@dataclass(frozen=True)
+class Clustering:
+    """k-means result: centroids (N, 3), labels (S,), iterations run, converged flag."""
+
+    centroids: np.ndarray
+    labels: np.ndarray
+    iterations: int
+    converged: bool
+
+    def inertia(self, positions: np.ndarray) -> float:
+        return float(np.sum((positions - self.centroids[self.labels]) ** 2))
+
+
+def _assign(positions: np.ndarray, centroids: np.ndarray) -> np.ndarray:
+    distance2 = np.sum((positions[:, None, :] - centroids[None, :, :]) ** 2, axis=2)
+    return np.argmin(distance2, axis=1)
+
+
+def kmeans(positions: np.ndarray, centroids: np.ndarray, max_iterations: int) -> Clustering:
+    """Lloyd's k-means from ``centroids`` (steps 3-5): stop when no label changes.
+
+    Raises ``ClusteringError`` when a cluster loses all its samples.
+    """
+    centroids = np.array(centroids, dtype=float)
+    labels = _assign(positions, centroids)
+    for iteration in range(1, max_iterations + 1):
+        counts = np.bincount(labels, minlength=len(centroids))
+        if np.any(counts == 0):
+            empty = np.flatnonzero(counts == 0).tolist()
+            raise ClusteringError(
+                f'k-means cluster(s) {empty} received no hand positions: calibrate at as many '
+                f'distinct points as n_clusters ({len(centroids)}) spread over a 3D box, or '
+                'lower n_clusters')
+        for axis in range(3):
+            centroids[:, axis] = np.bincount(labels, weights=positions[:, axis],
+                                             minlength=len(centroids)) / counts
+        new_labels = _assign(positions, centroids)
+        if np.array_equal(new_labels, labels):
+            return Clustering(centroids, labels, iteration, True)
+        labels = new_labels
+    return Clustering(centroids, labels, max_iterations, False)
+
+
+def cluster_workspace(positions: np.ndarray, count: int, max_iterations: int, seed: int,
+                      restarts: int = 10) -> Clustering:
+    """Steps 1-5: bounding box, seed initialisation, k-means; best of ``restarts`` draws.
+
+    The seed's rules draw corners or faces at random when N < 8 or 8 < N < 14 or N > 14; a
+    single draw can start from faces where nobody calibrated, so the random draw is repeated
+    ``restarts`` times (deterministic ``seed``) and the clustering with the least
+    within-cluster sum of squares is kept. Draws that leave a cluster empty are skipped.
+    """
+    positions = np.asarray(positions, dtype=float)
+    if len(positions) < count:
+        raise ClusteringError(
+            f'{len(positions)} hand positions for {count} clusters: collect more samples')
+    box = minimal_bounding_box(positions)
+    rng = np.random.default_rng(seed)
+    deterministic = count == 14
+    best: Clustering | None = None
+    error: ClusteringError | None = None
+    for _ in range(1 if deterministic else max(1, restarts)):
+        try:
+            result = kmeans(positions, initial_centroids(box, count, rng), max_iterations)
+        except ClusteringError as failure:
+            error = failure
+            continue
+        if best is None or result.inertia(positions) < best.inertia(positions):
+            best = result
+    if best is None:
+        raise error if error is not None else ClusteringError('k-means failed')
+    return best
+
+
+def neighbourhood(positions: np.ndarray, clustering: Clustering, rho: float) -> np.ndarray:
+    """Eq. 1: mask (S,) of samples within ``rho`` metres of their own centroid."""
+    offsets = positions - clustering.centroids[clustering.labels]
+    return np.sqrt(np.sum(offsets ** 2, axis=1)) <= rho
