@@ -50,7 +50,7 @@ ikns_node:
     # Kalman filter joint angle noise [rad] (range [1e-06, 1.0])
     kalman_position_noise: 0.005
     # Kalman filter white acceleration density [rad/s^2] (range [0.001, 10000.0])
-    kalman_acceleration_noise: 20.0
+    kalman_acceleration_noise: 2.0
     # input older than this makes the command invalid [s] (range [0.01, 10.0])
     input_timeout: 0.25
     # EKNS: joint of human/foot_joint_states holding the dorsiflexion angle (rad, positive = toes up)

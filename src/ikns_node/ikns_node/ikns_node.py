@@ -75,7 +75,7 @@ PARAMETERS = [
     ParameterSpec('velocity_source', 'auto', 'joint velocities: JointState.velocity when filled (auto), '
                   'always the message, or always the Kalman filter', choices=('auto', 'message', 'kalman')),
     ParameterSpec('kalman_position_noise', 0.005, 'Kalman filter joint angle noise', 'rad', 1e-6, 1.0),
-    ParameterSpec('kalman_acceleration_noise', 20.0, 'Kalman filter white acceleration density',
+    ParameterSpec('kalman_acceleration_noise', 2.0, 'Kalman filter white acceleration density',
                   'rad/s^2', 1e-3, 1e4),
     ParameterSpec('input_timeout', 0.25, 'input older than this makes the command invalid', 's', 0.01, 10.0),
     ParameterSpec('foot_joint', 'ankle_dorsiflexion', 'EKNS: joint of human/foot_joint_states holding '

@@ -4,7 +4,8 @@ Step 1: a minimal-volume bounding box of the hand positions Y (Korsawe 2015's ap
 for every face of Y's convex hull, the box flush with that face whose cross-section is the
 minimal-area rectangle of the projected hull, found by rotating an edge of the 2D hull;
 the smallest of these boxes). Step 2: the N initial centroids on the box's 8 corners and
-6 face centres by the seed's rules (``initial_centroids``). Steps 3-5: Lloyd iterations
+6 face centres by the seed's rules (``initial_centroids``; ``cluster_workspace`` tries
+every assignment the rule allows and keeps the best). Steps 3-5: Lloyd iterations
 until the assignments stop changing or ``max_iterations``. Step 6: eq. 1, keep the samples
 within ``rho`` of their centroid.
 """
@@ -12,6 +13,7 @@ within ``rho`` of their centroid.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from itertools import combinations
 
 import numpy as np
 from scipy.spatial import ConvexHull, QhullError
@@ -167,14 +169,30 @@ def kmeans(positions: np.ndarray, centroids: np.ndarray, max_iterations: int) ->
     return Clustering(centroids, labels, max_iterations, False)
 
 
+def candidate_initialisations(box: BoundingBox, count: int, rng: np.random.Generator,
+                              restarts: int) -> list[np.ndarray]:
+    """Every initialisation the seed's rule allows where they are few, else random draws.
+
+    N < 8 (at most C(8, 4) = 70 corner subsets) and 8 <= N < 14 (at most C(6, 3) = 20 face
+    subsets): all of them, in a fixed order. N = 14: the one. N > 14: ``restarts`` draws.
+    """
+    corners, faces = box.corners(), box.face_centres()
+    if count < 8:
+        return [corners[list(subset)] for subset in combinations(range(8), count)]
+    if count < 14:
+        return [np.vstack([corners, faces[list(subset)]]) for subset in combinations(range(6), count - 8)]
+    return [initial_centroids(box, count, rng) for _ in range(1 if count == 14 else max(1, restarts))]
+
+
 def cluster_workspace(positions: np.ndarray, count: int, max_iterations: int, seed: int,
                       restarts: int = 10) -> Clustering:
-    """Steps 1-5: bounding box, seed initialisation, k-means; best of ``restarts`` draws.
+    """Steps 1-5: bounding box, seed initialisation, k-means; the best of the candidates.
 
-    The seed's rules draw corners or faces at random when N < 8 or 8 < N < 14 or N > 14; a
-    single draw can start from faces where nobody calibrated, so the random draw is repeated
-    ``restarts`` times (deterministic ``seed``) and the clustering with the least
-    within-cluster sum of squares is kept. Draws that leave a cluster empty are skipped.
+    The seed assigns centroids to corners or faces at random when N != 14; one random draw
+    can start from faces where nobody calibrated (that centroid then stays empty), so every
+    assignment the rule allows is tried (random draws for N > 14, deterministic ``seed``) and
+    the clustering with the least within-cluster sum of squares is kept. Candidates that
+    leave a cluster empty are skipped; if all do, the first one's refusal is raised.
     """
     positions = np.asarray(positions, dtype=float)
     if len(positions) < count:
@@ -182,14 +200,13 @@ def cluster_workspace(positions: np.ndarray, count: int, max_iterations: int, se
             f'{len(positions)} hand positions for {count} clusters: collect more samples')
     box = minimal_bounding_box(positions)
     rng = np.random.default_rng(seed)
-    deterministic = count == 14
     best: Clustering | None = None
     error: ClusteringError | None = None
-    for _ in range(1 if deterministic else max(1, restarts)):
+    for start in candidate_initialisations(box, count, rng, restarts):
         try:
-            result = kmeans(positions, initial_centroids(box, count, rng), max_iterations)
+            result = kmeans(positions, start, max_iterations)
         except ClusteringError as failure:
-            error = failure
+            error = error or failure
             continue
         if best is None or result.inertia(positions) < best.inertia(positions):
             best = result

@@ -17,7 +17,7 @@ class JointVelocityEstimator:
     """Streaming q-dot estimate; ``update(t, q)`` returns the filtered velocity (J,) rad/s."""
 
     def __init__(self, joints: int, position_noise: float = 0.005,
-                 acceleration_noise: float = 20.0, max_gap: float = 0.5) -> None:
+                 acceleration_noise: float = 2.0, max_gap: float = 0.5) -> None:
         self.joints = joints
         self.position_noise = position_noise
         self.acceleration_noise = acceleration_noise
