@@ -6,8 +6,6 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 from scipy.spatial import cKDTree
-from srl_common.calibration_files import CalibrationFileError, save_calibration
-from srl_common.conversions import MODE_POSITION, MODE_VELOCITY
 
 from ikns_node.core import simulation as sim
 from ikns_node.core.arm_model import HUMAN_ARM_JOINTS, ArmParameters, HumanArmModel
@@ -27,6 +25,8 @@ from ikns_node.core.ekns import EknsCalibrationError, calibrate_ekns, foot_signa
 from ikns_node.core.mappings import OutputMapping
 from ikns_node.core.natural_neighbour import InterpolationError, NaturalNeighbourInterpolator
 from ikns_node.core.velocity import JointVelocityEstimator
+from srl_common.calibration_files import CalibrationFileError, save_calibration
+from srl_common.conversions import MODE_POSITION, MODE_VELOCITY
 
 
 @pytest.fixture(scope='module')
@@ -56,8 +56,8 @@ def test_arm_zero_posture_and_jacobian(arm):
     J = arm.jacobian(q)
     assert J.shape == (6, 7)
     step = 1e-6
-    numeric = np.column_stack([(arm.hand_position(q + step * e) - arm.hand_position(q - step * e)) / (2 * step)
-                               for e in np.eye(7)])
+    numeric = np.column_stack([
+        (arm.hand_position(q + step * e) - arm.hand_position(q - step * e)) / (2 * step) for e in np.eye(7)])
     assert np.allclose(J[:3], numeric, atol=1e-6)
     assert np.linalg.norm(J @ arm.null_space_direction(q)) < 1e-10
     with pytest.raises(ValueError, match='upper_arm_length'):
@@ -93,7 +93,8 @@ def test_swivel_recovered_while_the_hand_moves_and_hand_alone_barely_changes_c(a
     decoder = IknsDecoder(calibration)
 
     def path(t):
-        return sim.BOX_CENTRE + np.array([0.04 * np.sin(0.5 * t), 0.05 * np.sin(0.3 * t), 0.04 * np.cos(0.4 * t)])
+        return sim.BOX_CENTRE + np.array([0.04 * np.sin(0.5 * t), 0.05 * np.sin(0.3 * t),
+                                          0.04 * np.cos(0.4 * t)])
 
     swivel_trial = sim.simulate_trial(arm, path, lambda t: 0.35 * np.sin(2 * np.pi * 0.25 * t), 8.0)
     c = _decode(decoder, swivel_trial)
@@ -360,7 +361,7 @@ def test_eq4_foot_signal_and_its_calibration():
     with pytest.raises(EknsCalibrationError, match='10 are needed'):
         calibrate_ekns(repetitions[:9], 'ankle')
     with pytest.raises(EknsCalibrationError, match='repetition 3'):
-        calibrate_ekns(repetitions[:3] + [np.array([])] + repetitions[4:], 'ankle')
+        calibrate_ekns([*repetitions[:3], np.array([]), *repetitions[4:]], 'ankle')
     with pytest.raises(EknsCalibrationError, match='lift the toes'):
         calibrate_ekns([r * 0.01 for r in repetitions], 'ankle')
 
