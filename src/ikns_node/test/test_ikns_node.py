@@ -295,3 +295,49 @@ def test_installed_executable_decodes_with_a_calibration_file(ros_node, node_pro
     assert send_until_valid()
     command = next(c for c in commands if c.valid)
     assert list(command.dof_names) == ['orientation'] and 0.0 <= command.values[0] <= 1.0
+
+
+def test_stale_input_invalidates_the_command_and_diagnostics_report_it(ros_node, calibration_file, trial):
+    from diagnostic_msgs.msg import DiagnosticArray
+
+    statuses = []
+    ros_node.node.create_subscription(DiagnosticArray, '/diagnostics', lambda m: statuses.extend(m.status),
+                                      qos.DIAGNOSTICS)
+    harness = Harness(ros_node, calibration_file=calibration_file, input_timeout=0.1)
+    harness.start()
+    harness.send(_stamp(0), HUMAN_ARM_JOINTS, trial.positions[0], trial.velocities[0])
+    assert harness.ros.spin_until(lambda: len(harness.commands) >= 2, 5.0)
+    first, held = harness.commands[:2]
+    assert first.valid and not held.valid
+    assert stamp_to_nanoseconds(held.header.stamp) == _stamp(0)
+    assert harness.node.diagnostics.tracker.total.get('stale_input') == 1
+
+    def reported():
+        values = [{kv.key: kv.value for kv in s.values} for s in statuses if s.name == '/ikns_node']
+        return any(v.get('calibration_loaded') == 'True' and 'clipped_fraction' in v
+                   and 'input_rate_hz' in v and v.get('count.stale_input') == '1' for v in values)
+
+    assert harness.ros.spin_until(reported, 5.0)
+    harness.stop()
+
+
+def test_hand_pose_topic_is_required_when_selected(ros_node, calibration_file, arm, trial):
+    from geometry_msgs.msg import PoseStamped
+
+    harness = Harness(ros_node, calibration_file=calibration_file, use_hand_pose=True)
+    poses = ros_node.node.create_publisher(PoseStamped, 'human/hand_pose', qos.SENSOR_PUBLICATION)
+    harness.start()
+    q = trial.positions[0]
+    harness.send(_stamp(0), HUMAN_ARM_JOINTS, q, trial.velocities[0])
+    assert harness.ros.spin_until(lambda: len(harness.commands) == 1)
+    assert not harness.commands[0].valid
+    assert harness.node.diagnostics.tracker.total.get('hand_pose_stale') == 1
+    pose = PoseStamped()
+    set_stamp(pose.header.stamp, _stamp(1))
+    pose.pose.position.x, pose.pose.position.y, pose.pose.position.z = arm.hand_position(q)
+    poses.publish(pose)
+    assert harness.ros.spin_until(lambda: harness.node._hand_pose is not None)
+    harness.send(_stamp(1), HUMAN_ARM_JOINTS, q, trial.velocities[0])
+    assert harness.ros.spin_until(lambda: len(harness.commands) == 2)
+    assert harness.commands[1].valid
+    harness.stop()
