@@ -22,6 +22,7 @@ setup(
     entry_points={
         'console_scripts': [
             'ikns_node = ikns_node.ikns_node:main',
+            'ikns_calibrate = ikns_node.offline_calibration:main',
         ],
     },
 )

@@ -25,6 +25,7 @@ from ikns_node.core.calibration_io import load_ekns, load_ikns, save_ekns, save_
 from ikns_node.core.decoder import IknsDecoder
 from ikns_node.core.ekns import EknsCalibration, EknsCalibrationError, foot_signal
 from ikns_node.core.mappings import MAPPINGS, OutputMapping
+from ikns_node.core.samples import VELOCITY_SOURCES, read_arm_sample
 from ikns_node.core.sessions import EknsSession, IknsSession
 from ikns_node.core.velocity import JointVelocityEstimator
 from srl_common import qos
@@ -73,7 +74,7 @@ PARAMETERS = [
     ParameterSpec('orientation_range_fraction', 0.9,
                   'fraction of the signal range mapped to -100..100 deg (orientation mapping)', '', 0.1, 1.0),
     ParameterSpec('velocity_source', 'auto', 'joint velocities: JointState.velocity when filled (auto), '
-                  'always the message, or always the Kalman filter', choices=('auto', 'message', 'kalman')),
+                  'always the message, or always the Kalman filter', choices=VELOCITY_SOURCES),
     ParameterSpec('kalman_position_noise', 0.005, 'Kalman filter joint angle noise', 'rad', 1e-6, 1.0),
     ParameterSpec('kalman_acceleration_noise', 2.0, 'Kalman filter white acceleration density',
                   'rad/s^2', 1e-3, 1e4),
@@ -222,7 +223,11 @@ class IknsNode(LifecycleNode):
                             f'previous {self._last_stamp_ns} ns (restart the bag or the source)')
             return
         try:
-            q = self.joint_map.read(msg, 'position')
+            if self.ekns:
+                q = self.joint_map.read(msg, 'position')
+            else:
+                q, qdot = read_arm_sample(self.joint_map, self.velocity_estimator, msg, stamp_ns,
+                                          self.params_value('velocity_source'))
         except InvalidMessage as error:
             self._bad_input(error.cause, str(error))
             return
@@ -231,8 +236,8 @@ class IknsNode(LifecycleNode):
         if self.ekns:
             self._handle_foot(stamp_ns, float(q[0]))
         else:
-            self._handle_arm(stamp_ns, msg, q)
-        if self.collecting and self.params.auto_compute:
+            self._handle_arm(stamp_ns, q, qdot)
+        if self.collecting and self.params_value('auto_compute'):
             self._maybe_auto_compute(stamp_ns)
 
     def _track_rate(self, stamp_ns: int) -> None:
@@ -245,22 +250,10 @@ class IknsNode(LifecycleNode):
             self._rate_hz = rate if self._rate_hz == 0.0 else 0.95 * self._rate_hz + 0.05 * rate
         self._last_receive = now
 
-    def _velocities(self, stamp_ns: int, msg: JointState, q: np.ndarray) -> np.ndarray | None:
-        estimate = self.velocity_estimator.update(stamp_ns * 1e-9, q)
-        source = self.params.velocity_source
-        if source == 'kalman' or (source == 'auto' and len(msg.velocity) == 0):
-            return estimate
-        try:
-            qdot = self.joint_map.read(msg, 'velocity', required=source == 'message')
-        except InvalidMessage as error:
-            self._bad_input('velocity_' + error.cause, str(error))
-            return None
-        return estimate if qdot is None else qdot
-
     def _hand_position(self, stamp_ns: int, q: np.ndarray) -> np.ndarray | None:
         if not self.params.use_hand_pose:
             return self.arm.hand_position(q)
-        timeout_ns = self.params.hand_pose_timeout * 1e9
+        timeout_ns = self.params_value('hand_pose_timeout') * 1e9
         if self._hand_pose is None or abs(stamp_ns - self._hand_pose[0]) > timeout_ns:
             self._bad_input('hand_pose_stale', 'no human/hand_pose within hand_pose_timeout of the joint '
                             'state: publish the hand pose or set use_hand_pose to false')
@@ -268,10 +261,9 @@ class IknsNode(LifecycleNode):
         self.diagnostics.resolve('hand_pose_stale')
         return self._hand_pose[1]
 
-    def _handle_arm(self, stamp_ns: int, msg: JointState, q: np.ndarray) -> None:
-        qdot = self._velocities(stamp_ns, msg, q)
-        hand = self._hand_position(stamp_ns, q) if qdot is not None else None
-        if qdot is None or hand is None:
+    def _handle_arm(self, stamp_ns: int, q: np.ndarray, qdot: np.ndarray) -> None:
+        hand = self._hand_position(stamp_ns, q)
+        if hand is None:
             return
         if self.collecting and not self.session.add(stamp_ns, q, qdot, hand):
             self.diagnostics.problem('calibration_full', 'calibration sample buffer is full '
@@ -300,10 +292,11 @@ class IknsNode(LifecycleNode):
         self._update_summary()
         if not self._active or self._last_receive is None or self._stale:
             return
-        if time.monotonic() - self._last_receive > self.params.input_timeout:
+        timeout = self.params_value('input_timeout')
+        if time.monotonic() - self._last_receive > timeout:
             self._stale = True
-            self.diagnostics.problem('stale_input', f'no human input for more than '
-                                     f'{self.params.input_timeout} s: the command is invalid', WARN)
+            self.diagnostics.problem('stale_input', f'no human input for more than {timeout} s: '
+                                     'the command is invalid', WARN)
             self._publish(self._last_stamp_ns, None)
 
     # ------------------------------------------------------------------ output
@@ -377,8 +370,9 @@ class IknsNode(LifecycleNode):
         except PhaseError as error:
             self.diagnostics.problem('phase_markers', f'calibration phase markers refused: {error}')
             return
-        needed = self.params.ekns_repetitions if self.ekns else self.params.n_clusters
-        if segment is not None and self.params.auto_compute and self.session.points_recorded() >= needed:
+        needed = self.params_value('ekns_repetitions' if self.ekns else 'n_clusters')
+        if segment is not None and self.params_value('auto_compute') and (
+                self.session.points_recorded() >= needed):
             # Samples stamped up to the END marker may still be in flight on the other topic.
             self._auto_pending_after = segment.end_ns
 
@@ -396,9 +390,9 @@ class IknsNode(LifecycleNode):
         response.message = f'collecting calibration samples for {self.session_label!r}'
         if self.ekns:
             expected = {'hmi': 'ekns', 'phase': 'max_dorsiflexion',
-                        'repetitions': self.params.ekns_repetitions, 'joint': self.params.foot_joint}
+                        'repetitions': self.params_value('ekns_repetitions'), 'joint': self.params.foot_joint}
         else:
-            expected = {'hmi': 'ikns', 'phase': 'point', 'points': self.params.n_clusters,
+            expected = {'hmi': 'ikns', 'phase': 'point', 'points': self.params_value('n_clusters'),
                         'seconds_per_point': 5, 'joints': list(self.params.joint_names)}
         response.summary = yaml.safe_dump(expected, sort_keys=False)
         self._update_summary()
