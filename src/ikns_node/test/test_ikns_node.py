@@ -281,8 +281,17 @@ def test_installed_executable_decodes_with_a_calibration_file(ros_node, node_pro
     assert ros_node.spin_until(lambda: ros_node.node.count_subscribers('/human/joint_states') > 0, 20.0)
     assert ros_node.wait_for_publisher('/srl/command')
 
+    # Bad messages first: the process must keep running (teardown requires exit code 0).
+    for k, (names, positions) in enumerate([(HUMAN_ARM_JOINTS, np.full(7, np.nan)),
+                                            (HUMAN_ARM_JOINTS[:3], trial.positions[0][:3]),
+                                            (['x'] * 7, trial.positions[0])]):
+        msg = JointState(name=list(names))
+        set_stamp(msg.header.stamp, _stamp(k))
+        msg.position = to_float64_sequence(positions)
+        publisher.publish(msg)
+
     def send_until_valid():
-        for k in range(len(trial.time)):
+        for k in range(3, len(trial.time)):
             msg = JointState(name=list(HUMAN_ARM_JOINTS))
             set_stamp(msg.header.stamp, _stamp(k))
             msg.position = to_float64_sequence(trial.positions[k])
@@ -295,6 +304,7 @@ def test_installed_executable_decodes_with_a_calibration_file(ros_node, node_pro
     assert send_until_valid()
     command = next(c for c in commands if c.valid)
     assert list(command.dof_names) == ['orientation'] and 0.0 <= command.values[0] <= 1.0
+    assert all(np.isfinite(c.values).all() for c in commands)
 
 
 def test_stale_input_invalidates_the_command_and_diagnostics_report_it(ros_node, calibration_file, trial):
