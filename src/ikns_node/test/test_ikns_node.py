@@ -249,9 +249,12 @@ def test_ekns_mode_calibrates_from_ten_repetitions_and_applies_eq4(ros_node, tmp
         index += 20
     theta_hat = peaks.mean()
     probe = [0.25 * theta_hat, 0.5 * theta_hat, 2.0 * theta_hat]
+    calibrated_at = None  # the sample on whose arrival the calibration was computed
     for k in range(60):
         harness.send(_stamp(index + k), ['knee', 'ankle'], [0.1, probe[k % 3]])
-        if harness.node.ekns_calibration is not None and k > 6:
+        if calibrated_at is None and harness.node.ekns_calibration is not None:
+            calibrated_at = k
+        if calibrated_at is not None and k >= calibrated_at + 3:
             break
     assert harness.node.ekns_calibration is not None
     assert harness.node.ekns_calibration.mean_maximum == pytest.approx(theta_hat, rel=1e-3)
