@@ -17,7 +17,7 @@ import sys
 from collections.abc import Sequence
 from pathlib import Path
 
-from rosbags.highlevel import AnyReader
+from rosbags.highlevel import AnyReader, AnyReaderError
 
 from ikns_node.core.arm_model import HUMAN_ARM_JOINTS, ArmParameters, HumanArmModel
 from ikns_node.core.calibration import CalibrationError, CalibrationSettings
@@ -111,7 +111,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = parse_arguments(sys.argv[1:] if argv is None else argv)
     try:
         calibration, refused = calibrate_recording(args.bag, args)
-    except (OfflineCalibrationError, CalibrationError, EknsCalibrationError, ValueError) as error:
+    except (OfflineCalibrationError, CalibrationError, EknsCalibrationError, ValueError, OSError,
+            AnyReaderError) as error:
         sys.stderr.write(f'ikns_calibrate: {error}\n')
         return 2
     path = (save_ekns if args.mode == 'ekns' else save_ikns)(args.output, calibration)

@@ -99,3 +99,5 @@ def test_ekns_calibration_from_a_bag_and_a_clear_refusal(tmp_path, capsys):
     assert '12 are needed' in capsys.readouterr().err
     assert main([str(bag), str(tmp_path / 'y.npz')]) == 2
     assert 'has no /human/joint_states topic' in capsys.readouterr().err
+    assert main([str(tmp_path / 'missing'), str(tmp_path / 'z.npz')]) == 2
+    assert 'missing' in capsys.readouterr().err
