@@ -279,8 +279,11 @@ def test_installed_executable_decodes_with_a_calibration_file(ros_node, node_pro
     commands = []
     ros_node.node.create_subscription(SrlCommand, '/srl/command', commands.append, qos.COMMAND)
     publisher = ros_node.node.create_publisher(JointState, '/human/joint_states', qos.SENSOR_PUBLICATION)
-    node_process('ikns_node', 'ikns_node', parameters={'calibration_file': calibration_file,
-                                                       'output_mapping': 'orientation'})
+    from ament_index_python.packages import get_package_share_directory
+
+    config = f"{get_package_share_directory('ikns_node')}/config/ikns.yaml"  # the installed defaults
+    node_process('ikns_node', 'ikns_node', params_file=config,
+                 parameters={'calibration_file': calibration_file, 'output_mapping': 'orientation'})
     assert ros_node.spin_until(lambda: ros_node.node.count_subscribers('/human/joint_states') > 0, 20.0)
     assert ros_node.wait_for_publisher('/srl/command')
 
@@ -354,3 +357,17 @@ def test_hand_pose_topic_is_required_when_selected(ros_node, calibration_file, a
     assert harness.ros.spin_until(lambda: len(harness.commands) == 2)
     assert harness.commands[1].valid
     harness.stop()
+
+
+@pytest.mark.graph
+@pytest.mark.parametrize(('parameters', 'words'), [
+    ({'rho': 5.0}, 'rho'),
+    ({'joint_names': ['a', 'b', 'c']}, 'list one name per joint'),
+])
+def test_executable_refuses_bad_parameters_with_exit_code_2(tmp_path, parameters, words):
+    from srl_common.processes import NodeProcess, executable_path, ros_args
+
+    process = NodeProcess([str(executable_path('ikns_node', 'ikns_node')), *ros_args(parameters)],
+                          tmp_path)
+    assert process.wait(20.0) == 2
+    assert words in process.output()
