@@ -123,7 +123,9 @@ def declare_parameters(node: Node, specs: Sequence[ParameterSpec]) -> SimpleName
     for spec in specs:
         try:
             default = list(spec.default) if isinstance(spec.default, tuple) else spec.default
-            param = node.declare_parameter(spec.name, default, spec.descriptor())
+            # rclpy types an empty list as a byte array: declare it by its type instead.
+            declared = spec.parameter_type() if default == [] else default
+            param = node.declare_parameter(spec.name, declared, spec.descriptor())
         except InvalidParameterValueException:
             raise ParameterError(_refusal(node, spec, _override(node, spec.name),
                                           'is outside ' + spec.descriptor().additional_constraints)
@@ -132,7 +134,7 @@ def declare_parameters(node: Node, specs: Sequence[ParameterSpec]) -> SimpleName
             raise ParameterError(_refusal(
                 node, spec, _override(node, spec.name),
                 f'has the wrong type, expected {spec.parameter_type().name.lower()}')) from None
-        value = param.value
+        value = param.value if param.value is not None else default
         reason = check_value(spec, value)
         if reason is not None:
             raise ParameterError(_refusal(node, spec, value, reason))

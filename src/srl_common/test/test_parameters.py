@@ -64,6 +64,17 @@ def test_run_time_set_is_checked_too(context):
     node.destroy_node()
 
 
+def test_empty_list_default_takes_a_typed_override(context):
+    node = make_node(context, excluded=[3, 17])
+    assert list(declare_parameters(node, SPECS).excluded) == [3, 17]
+    node.destroy_node()
+    other = rclpy.create_node('q', context=context, parameter_overrides=[])
+    spec = ParameterSpec('weights', [], 'weights', type=Parameter.Type.DOUBLE_ARRAY)
+    assert declare_parameters(other, [spec]).weights == []
+    assert other.set_parameters([Parameter('weights', value=[0.5, 1.5])])[0].successful
+    other.destroy_node()
+
+
 def test_check_value_rejects_non_finite():
     assert check_value(SPECS[0], float('nan')) == 'must be finite'
     assert check_value(SPECS[0], 10.0) is None
