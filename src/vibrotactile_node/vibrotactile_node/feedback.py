@@ -1,0 +1,110 @@
+"""The feedback pipelines the node runs each tick, over arrays (no rclpy).
+
+``VibrotactileFeedback``: encoded quantities (or a catch-trial pattern) to ViPro duty
+cycles through the output stage. ``HapticDisplay``: end-effector position and contact
+events to the tactor angle and coin-motor intensities. The node feeds them messages; an
+offline run feeds them a bag; the benchmark times them.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from vibrotactile_node.catch_trials import CatchTrialPattern
+from vibrotactile_node.haptic_display import ContactPulses, normalised_distance, tactor_angle
+from vibrotactile_node.output_stage import OutputStage
+from vibrotactile_node.vipro import ViProEncoder
+
+
+class VibrotactileFeedback:
+    """Robot-state quantities to duty cycles ``[A0, B0, A1, B1, ...]``, with catch trials."""
+
+    def __init__(self, encoder: ViProEncoder, output: OutputStage, catch_seed: int = 0,
+                 catch_frequency_hz: float = 0.5, catch_amplitude: float = 1.0) -> None:
+        if output.output.size != 2 * encoder.pair_count:
+            raise ValueError('the output stage must have one value per motor (2 per pair)')
+        self.encoder = encoder
+        self.output = output
+        self.catch_seed = int(catch_seed)
+        self.catch_frequency_hz = float(catch_frequency_hz)
+        self.catch_amplitude = float(catch_amplitude)
+        self.catch_trial: CatchTrialPattern | None = None
+        self.catch_trial_count = 0
+        self._quantities = np.full(encoder.pair_count, np.nan)
+
+    def set_quantities(self, quantities: np.ndarray, time_s: float) -> bool:
+        """Take one value per pair at ``time_s``; False (and motors ramp off) if unusable."""
+        values = np.asarray(quantities, dtype=np.float64)
+        valid = values.shape == self._quantities.shape and bool(np.isfinite(values).all())
+        if valid:
+            np.copyto(self._quantities, values)
+        self.output.input_received(time_s, valid)
+        return valid
+
+    def invalid_input(self, time_s: float) -> None:
+        """The latest robot state was unusable: ramp the motors off from ``time_s``."""
+        self.output.input_received(time_s, valid=False)
+
+    def start_catch_trial(self, time_s: float) -> int:
+        """Play the next catch trial from ``time_s``; return its index (0, 1, ...)."""
+        index = self.catch_trial_count
+        self.catch_trial = CatchTrialPattern(self.catch_seed, index, self.encoder.pair_count,
+                                             time_s, self.catch_frequency_hz, self.catch_amplitude)
+        self.catch_trial_count += 1
+        return index
+
+    def stop_catch_trial(self) -> None:
+        self.catch_trial = None
+
+    def wanted(self, time_s: float) -> np.ndarray:
+        """Duty cycles before the output stage: the encoding, or the catch-trial pattern."""
+        if self.catch_trial is not None:
+            return self.encoder.duty_cycles_from_normalised(self.catch_trial.normalised(time_s))
+        if not np.isfinite(self._quantities).all():
+            return np.zeros(2 * self.encoder.pair_count)
+        return self.encoder.encode(self._quantities)
+
+    def update(self, time_s: float) -> np.ndarray:
+        """Duty cycles to send at ``time_s`` (clamped, rate limited, ramped off when stale)."""
+        return self.output.step(self.wanted(time_s), time_s)
+
+
+class HapticDisplay:
+    """End-effector distance from rest to tactor angle; contact events to coin pulses.
+
+    ``rest_position_m`` None: the first position received is the rest position.
+    """
+
+    def __init__(self, range_of_motion_m: float, rest_position_m: np.ndarray | None,
+                 angle_min_rad: float, angle_max_rad: float, pulses: ContactPulses,
+                 output: OutputStage) -> None:
+        if range_of_motion_m <= 0.0 or not angle_min_rad <= angle_max_rad:
+            raise ValueError('haptic display needs a positive range of motion and '
+                             'angle_min <= angle_max')
+        if output.output.size != 1:
+            raise ValueError('the tactor output stage has one value (the normalised distance)')
+        self.range_of_motion_m = float(range_of_motion_m)
+        self.rest_position_m = None if rest_position_m is None else np.asarray(
+            rest_position_m, dtype=np.float64)
+        self.angle_min_rad, self.angle_max_rad = float(angle_min_rad), float(angle_max_rad)
+        self.pulses = pulses
+        self.output = output
+        self._distance = 0.0
+
+    def set_position(self, position_m: np.ndarray, time_s: float) -> bool:
+        """Take the end-effector position (m); False (tactor ramps to rest) if not finite."""
+        position = np.asarray(position_m, dtype=np.float64)
+        valid = position.shape == (3,) and bool(np.isfinite(position).all())
+        if valid:
+            if self.rest_position_m is None:
+                self.rest_position_m = position.copy()
+            self._distance = normalised_distance(position, self.rest_position_m,
+                                                 self.range_of_motion_m)
+        self.output.input_received(time_s, valid)
+        return valid
+
+    def update(self, time_s: float) -> tuple[float, float, float]:
+        """(tactor angle in rad, left intensity, right intensity) at ``time_s``."""
+        distance = float(self.output.step(np.array([self._distance]), time_s)[0])
+        left, right = self.pulses.intensities(time_s)
+        return tactor_angle(distance, self.angle_min_rad, self.angle_max_rad), left, right
