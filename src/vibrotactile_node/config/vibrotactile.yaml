@@ -1,4 +1,47 @@
-# Parameters of vibrotactile_node. Filled in by issue #6.
+# Parameters of vibrotactile_node (seed 001 chapter 7: ViPro; seed 002: chest haptic display).
+# Run: vibrotactile_node --ros-args --params-file config/vibrotactile.yaml
+#      -r robot/joint_states:=/panda/joint_states -r robot/end_effector:=/panda/end_effector
+#      -r robot/contacts:=/panda/contacts
 vibrotactile_node:
   ros__parameters:
     use_sim_time: false
+    autostart: true
+    publish_rate: 100.0                     # Hz
+    # kinematic: pairs encode end-effector x, y; dynamic: torques of Panda joints 2 and 4
+    encoding: kinematic
+    # Motor pairs (A: positive values, B: negative values), seed 001 fig. 7.3, right leg.
+    motor_ids: ['1A', '1B', '2A', '2B']
+    motor_locations: ['vastus lateralis', 'biceps femoris', 'gastrocnemius lateralis',
+                      'gastrocnemius medialis']
+    # Pair 1 (1A/1B) encodes x, pair 2 (2A/2B) y: the 30 x 50 cm workspace around its centre.
+    kinematic.axes: ['x', 'y']
+    kinematic.minimum: [0.35, -0.25]        # m
+    kinematic.centre: [0.5, 0.0]            # m
+    kinematic.maximum: [0.65, 0.25]         # m
+    # Pair 1 encodes J2, pair 2 J4: Panda gravity torques over the planar J2/J4 sweep.
+    dynamic.joints: ['panda_joint2', 'panda_joint4']
+    dynamic.minimum: [-55.0, -5.0]          # N m
+    dynamic.centre: [-30.0, 10.0]           # N m (midpoints)
+    dynamic.maximum: [-5.0, 25.0]           # N m
+    range_calibration_file: ''              # .npz from compute_calibration; overrides the ranges
+    duty_cycle_min: 0.25                    # fraction of T, just off the centre (0.9 V)
+    duty_cycle_max: 0.85                    # fraction of T, at the range ends (3.06 V)
+    dead_band: 0.0
+    pwm_period: 0.001                       # s, T of eq. 7.1
+    supply_voltage: 3.6                     # V, V_A of eq. 7.1
+    duty_cycle_rate_limit: 10.0             # 1/s
+    stale_timeout: 0.2                      # s
+    stale_ramp_time: 0.5                    # s
+    catch_trial: false                      # set true at run time to play a catch trial
+    catch_trial_seed: 0
+    catch_trial_frequency: 0.5              # Hz
+    catch_trial_amplitude: 1.0
+    tactor_angle_min: 0.17453292519943295   # rad (10 deg)
+    tactor_angle_max: 1.3962634015954636    # rad (80 deg)
+    range_of_motion: 0.4                    # m
+    rest_position: [0.5, 0.0, 0.3]          # m, the workspace centre 30 cm above the table
+    rest_position_from_first_pose: false    # true: the first pose received is the rest
+    tactor_rate_limit: 5.0                  # 1/s
+    make_intensity: 1.0
+    break_intensity: 0.4
+    pulse_duration: 0.25                    # s

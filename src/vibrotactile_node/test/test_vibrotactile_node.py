@@ -1,0 +1,230 @@
+"""vibrotactile_node with real rclpy messages: in-process (lifecycle, encodings, bad input,
+contacts, catch trials, range calibration) and as its installed executable."""
+
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+from ament_index_python.packages import get_package_share_directory
+from diagnostic_msgs.msg import DiagnosticArray
+from geometry_msgs.msg import PoseStamped
+from rclpy.parameter import Parameter
+from sensor_msgs.msg import JointState
+
+from srl_common import qos
+from srl_common.conversions import stamp_to_seconds
+from srl_common.node_main import ConfigurationError
+from srl_interfaces.msg import ContactEvent, HapticDisplayCommand, VibrationEvent, VibrotactileCommand
+from srl_interfaces.srv import ComputeCalibration, StartCalibration, StopCalibration
+from vibrotactile_node.range_calibration import load_ranges
+from vibrotactile_node.vibrotactile_node import VibrotactileNode
+
+PANDA_JOINTS = [f'panda_joint{i}' for i in range(1, 8)]
+
+
+class Harness:
+    """The node under test in the test node's context, plus publishers and recorders."""
+
+    def __init__(self, ros_node, **overrides):
+        self.ros = ros_node
+        self.node = VibrotactileNode(context=ros_node.context, parameter_overrides=[
+            Parameter(name, value=value) for name, value in overrides.items()])
+        ros_node.executor.add_node(self.node)
+        test = ros_node.node
+        self.vibrotactile, self.display, self.diagnostics = [], [], []
+        test.create_subscription(VibrotactileCommand, 'feedback/vibrotactile',
+                                 self.vibrotactile.append, qos.COMMAND)
+        test.create_subscription(HapticDisplayCommand, 'feedback/haptic_display',
+                                 self.display.append, qos.COMMAND)
+        test.create_subscription(DiagnosticArray, '/diagnostics', lambda m: self.diagnostics.extend(
+            s for s in m.status if s.name == '/vibrotactile_node'), qos.DIAGNOSTICS)
+        self.pose_pub = test.create_publisher(PoseStamped, 'robot/end_effector', qos.SENSOR_PUBLICATION)
+        self.joint_pub = test.create_publisher(JointState, 'robot/joint_states', qos.SENSOR_PUBLICATION)
+        self.contact_pub = test.create_publisher(ContactEvent, 'robot/contacts', qos.COMMAND)
+        self.pose = None
+        self.joint_state = None
+        test.create_timer(0.02, self._publish_state)
+        assert ros_node.spin_until(lambda: self.vibrotactile and self.display), 'node not publishing'
+
+    def _publish_state(self):
+        stamp = self.ros.node.get_clock().now().to_msg()
+        if self.pose is not None:
+            self.pose.header.stamp = stamp
+            self.pose_pub.publish(self.pose)
+        if self.joint_state is not None:
+            self.joint_state.header.stamp = stamp
+            self.joint_pub.publish(self.joint_state)
+
+    def set_pose(self, x, y, z=0.3):
+        pose = PoseStamped()
+        pose.header.frame_id = 'panda_link0'
+        pose.pose.position.x, pose.pose.position.y, pose.pose.position.z = x, y, z
+        self.pose = pose
+
+    def duty_becomes(self, expected, timeout=5.0):
+        def match():
+            return self.vibrotactile and np.allclose(self.vibrotactile[-1].duty_cycles, expected,
+                                                     atol=1e-9)
+        return self.ros.spin_until(match, timeout)
+
+    def diagnosed(self, cause):
+        return self.ros.spin_until(lambda: self.diagnostics and any(
+            v.key == f'count.{cause}' for v in self.diagnostics[-1].values), 5.0)
+
+    def close(self):
+        self.ros.executor.remove_node(self.node)
+        self.node.destroy_node()
+
+
+@pytest.fixture
+def harness(ros_node):
+    made = []
+
+    def make(**overrides):
+        made.append(Harness(ros_node, **overrides))
+        return made[-1]
+
+    yield make
+    for h in made:
+        h.close()
+
+
+def test_kinematic_encoding_and_tactor_from_end_effector_pose(harness):
+    h = harness()
+    first = h.vibrotactile[-1]
+    assert list(first.motor_ids) == ['1A', '1B', '2A', '2B']
+    assert (first.pwm_period, first.supply_voltage, first.catch_trial) == (1e-3, 3.6, False)
+    np.testing.assert_array_equal(first.duty_cycles, np.zeros(4))  # no robot state yet
+    h.set_pose(0.65, -0.25)  # workspace corner: 1A and 2B saturated
+    assert h.duty_becomes([0.85, 0.0, 0.0, 0.85])
+    distance = math.hypot(0.15, 0.25) / 0.4
+    assert h.ros.spin_until(lambda: h.display[-1].tactor_angle == pytest.approx(
+        math.radians(10 + 70 * distance)))
+    h.set_pose(0.5, 0.0)
+    assert h.duty_becomes(np.zeros(4))
+    assert h.ros.spin_until(lambda: h.display[-1].tactor_angle == pytest.approx(math.radians(10)))
+
+
+def test_publishes_at_100_hz_by_default(harness):
+    h = harness()
+    h.ros.spin_until(lambda: len(h.vibrotactile) > 60, 5.0)
+    stamps = np.array([stamp_to_seconds(m.header.stamp) for m in h.vibrotactile[-50:]])
+    assert np.median(np.diff(stamps)) == pytest.approx(0.01, abs=0.002)
+
+
+def test_dynamic_encoding_reads_j2_j4_efforts_by_name_and_survives_bad_efforts(harness):
+    h = harness(encoding='dynamic', stale_ramp_time=0.2)
+    efforts = dict.fromkeys(PANDA_JOINTS, 0.0)
+    efforts.update(panda_joint2=-5.0, panda_joint4=10.0)  # J2 at its maximum, J4 at its centre
+    names = list(reversed(PANDA_JOINTS))
+    h.joint_state = JointState(name=names, position=[0.0] * 7, effort=[efforts[n] for n in names])
+    assert h.duty_becomes([0.85, 0.0, 0.0, 0.0])
+    h.joint_state = JointState(name=names, position=[0.0] * 7,
+                               effort=[math.nan if n == 'panda_joint4' else 1.0 for n in names])
+    assert h.duty_becomes(np.zeros(4))
+    assert h.diagnosed('joint_states.non_finite')
+    h.joint_state = JointState(name=names, position=[0.0] * 7)  # no efforts at all
+    assert h.diagnosed('joint_states.missing_effort')
+    assert h.duty_becomes(np.zeros(4))
+    count = len(h.vibrotactile)
+    assert h.ros.spin_until(lambda: len(h.vibrotactile) > count + 10)  # still running
+    assert all(np.isfinite(m.duty_cycles).all() for m in h.vibrotactile)
+
+
+def test_stale_robot_state_ramps_motors_to_zero(harness):
+    h = harness(stale_timeout=0.1, stale_ramp_time=0.3)
+    h.set_pose(0.65, 0.0)
+    assert h.duty_becomes([0.85, 0.0, 0.0, 0.0])
+    h.pose = None  # the robot stops publishing
+    assert h.duty_becomes(np.zeros(4), timeout=3.0)
+    ramp = [m.duty_cycles[0] for m in h.vibrotactile[-40:]]
+    assert any(0.0 < d < 0.85 for d in ramp)  # ramped, not cut
+    assert h.diagnosed('stale_input')
+
+
+def test_contact_events_pulse_left_on_make_and_right_on_break(harness):
+    h = harness()
+    assert h.ros.spin_until(lambda: h.contact_pub.get_subscription_count() > 0)
+    event = ContactEvent(kind=ContactEvent.KIND_MAKE, object_type=ContactEvent.OBJECT_TARGET)
+    event.header.stamp = h.ros.node.get_clock().now().to_msg()
+    h.contact_pub.publish(event)
+    assert h.ros.spin_until(lambda: h.display[-1].left_intensity == 1.0)
+    pulses = [e for m in h.display for e in m.events]
+    assert len(pulses) == 1 and pulses[0].motor == VibrationEvent.MOTOR_LEFT
+    assert pulses[0].duration == 0.25 and pulses[0].start == event.header.stamp
+    assert h.ros.spin_until(lambda: h.display[-1].left_intensity == 0.0, 2.0)
+    on = [stamp_to_seconds(m.header.stamp) for m in h.display if m.left_intensity > 0]
+    assert max(on) - stamp_to_seconds(event.header.stamp) < 0.25
+    event = ContactEvent(kind=ContactEvent.KIND_BREAK, object_type=ContactEvent.OBJECT_NATURAL_ARM)
+    event.header.stamp = h.ros.node.get_clock().now().to_msg()
+    h.contact_pub.publish(event)
+    assert h.ros.spin_until(lambda: h.display[-1].right_intensity == 0.4)
+    assert h.display[-1].left_intensity == 0.0
+
+
+def test_catch_trial_parameter_plays_a_flagged_pattern(harness):
+    h = harness(catch_trial_frequency=2.0)
+    h.set_pose(0.5, 0.0)  # the encoding alone would keep every motor off
+    assert h.duty_becomes(np.zeros(4))
+    assert h.node.set_parameters([Parameter('catch_trial', value=True)])[0].successful
+    assert h.ros.spin_until(lambda: h.vibrotactile[-1].catch_trial
+                            and max(h.vibrotactile[-1].duty_cycles) > 0.25)
+    assert h.node.set_parameters([Parameter('catch_trial', value=False)])[0].successful
+    assert h.ros.spin_until(lambda: not h.vibrotactile[-1].catch_trial)
+    assert h.duty_becomes(np.zeros(4))
+
+
+def call(ros_node, node, srv_type, name, **fields):
+    client = ros_node.node.create_client(srv_type, f'/vibrotactile_node/{name}')
+    assert ros_node.spin_until(client.service_is_ready)
+    future = client.call_async(srv_type.Request(**fields))
+    assert ros_node.spin_until(future.done)
+    return future.result()
+
+
+def test_range_calibration_run_learns_saves_and_uses_the_ranges(harness, tmp_path):
+    h = harness()
+    assert call(h.ros, h.node, StartCalibration, 'start_calibration').success
+    for x, y in [(0.4, -0.1), (0.6, 0.2), (0.45, 0.0)]:
+        h.set_pose(x, y)
+        count = len(h.vibrotactile)
+        assert h.ros.spin_until(lambda c=count: len(h.vibrotactile) > c + 10)
+    assert call(h.ros, h.node, StopCalibration, 'stop_calibration').success
+    path = tmp_path / 'ranges.npz'
+    result = call(h.ros, h.node, ComputeCalibration, 'compute_calibration', output_path=str(path))
+    assert result.success, result.message
+    ranges = load_ranges(path, 'kinematic', ['x', 'y'])
+    np.testing.assert_allclose(ranges.minimum, [0.4, -0.1])
+    np.testing.assert_allclose(ranges.maximum, [0.6, 0.2])
+    h.set_pose(0.6, -0.1)  # the learned extremes now saturate 1A and 2B
+    assert h.duty_becomes([0.85, 0.0, 0.0, 0.85])
+
+
+def test_bad_configuration_is_refused_at_start(ros_node):
+    with pytest.raises(ConfigurationError, match='motor_ids'):
+        VibrotactileNode(context=ros_node.context, parameter_overrides=[
+            Parameter('motor_ids', value=['1A', '1B', '2A'])])
+    with pytest.raises(ConfigurationError, match='minimum < centre < maximum'):
+        VibrotactileNode(context=ros_node.context, parameter_overrides=[
+            Parameter('encoding', value='dynamic'), Parameter('dynamic.centre', value=[0.0, 30.0])])
+
+
+@pytest.mark.graph
+def test_executable_with_config_file_and_remapped_robot_topics(ros_node, node_process):
+    config = Path(get_package_share_directory('vibrotactile_node')) / 'config' / 'vibrotactile.yaml'
+    node_process('vibrotactile_node', 'vibrotactile_node', params_file=str(config),
+                 remappings={'robot/end_effector': '/panda/end_effector',
+                             'robot/joint_states': '/panda/joint_states',
+                             'robot/contacts': '/panda/contacts'},
+                 ready=lambda: ros_node.wait_for_node('/vibrotactile_node', timeout=0.5))
+    received = []
+    ros_node.node.create_subscription(VibrotactileCommand, '/feedback/vibrotactile',
+                                      received.append, qos.COMMAND)
+    publisher = ros_node.node.create_publisher(PoseStamped, '/panda/end_effector',
+                                               qos.SENSOR_PUBLICATION)
+    pose = PoseStamped()
+    pose.pose.position.x, pose.pose.position.y, pose.pose.position.z = 0.35, 0.25, 0.3
+    ros_node.node.create_timer(0.02, lambda: publisher.publish(pose))
+    assert ros_node.spin_until(lambda: received and np.allclose(
+        received[-1].duty_cycles, [0.0, 0.85, 0.85, 0.0]), timeout=15)
