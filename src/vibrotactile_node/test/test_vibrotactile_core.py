@@ -10,6 +10,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from srl_common.calibration_files import CalibrationFileError
+from srl_common.conversions import InvalidMessage
 from srl_common.robot_models import panda_arm_model
 from vibrotactile_node.catch_trials import catch_trial_phases, catch_trial_schedule
 from vibrotactile_node.feedback import HapticDisplay, VibrotactileFeedback
@@ -24,6 +25,7 @@ from vibrotactile_node.haptic_display import (
 )
 from vibrotactile_node.output_stage import OutputStage
 from vibrotactile_node.range_calibration import RangeCalibrator, load_ranges, save_ranges
+from vibrotactile_node.robot_state import JointEfforts, axis_indices, end_effector_position
 from vibrotactile_node.vipro import (
     EncodingRanges,
     ViProEncoder,
@@ -319,3 +321,64 @@ def test_nan_input_ramps_motors_off_at_once_and_fresh_input_recovers():
     np.testing.assert_array_equal(feedback.update(0.89), np.zeros(4))
     assert feedback.set_quantities([0.65, 0.0], 0.9)
     assert feedback.update(0.9)[0] == pytest.approx(0.1)  # rises again at the rate limit
+
+
+# ---------------------------------------------------------------------- robot-state messages
+
+def bag_messages():
+    """Robot-state messages as rosbags deserialises them (numpy sequence fields)."""
+    from srl_common.bag_types import srl_typestore
+
+    types = srl_typestore().types
+    header = types['std_msgs/msg/Header'](
+        stamp=types['builtin_interfaces/msg/Time'](sec=1, nanosec=0), frame_id='panda_link0')
+    pose = types['geometry_msgs/msg/PoseStamped'](header=header, pose=types['geometry_msgs/msg/Pose'](
+        position=types['geometry_msgs/msg/Point'](x=0.6, y=-0.1, z=0.3),
+        orientation=types['geometry_msgs/msg/Quaternion'](x=0.0, y=0.0, z=0.0, w=1.0)))
+    names = [f'panda_joint{i}' for i in range(7, 0, -1)]
+    joints = types['sensor_msgs/msg/JointState'](
+        header=header, name=names, position=np.zeros(7), velocity=np.zeros(0),
+        effort=np.arange(7, 0, -1, dtype=np.float64))
+    return pose, joints
+
+
+def test_quantities_from_rosbags_messages():
+    pose, joints = bag_messages()
+    position = end_effector_position(pose)
+    np.testing.assert_array_equal(position[axis_indices(['x', 'y'])], [0.6, -0.1])
+    # efforts are matched by name: panda_jointN carries effort N here
+    np.testing.assert_array_equal(JointEfforts(['panda_joint2', 'panda_joint4']).read(joints), [2, 4])
+    with pytest.raises(ValueError, match='unknown end-effector axes'):
+        axis_indices(['x', 'w'])
+    pose.pose.position.y = math.nan
+    with pytest.raises(InvalidMessage) as error:
+        end_effector_position(pose)
+    assert error.value.cause == 'non_finite_pose'
+
+
+@given(st.permutations([f'panda_joint{i}' for i in range(1, 8)]),
+       st.lists(st.floats(-80, 80), min_size=7, max_size=7))
+def test_efforts_matched_by_name_in_any_order(names, torques):
+    from array import array
+    from types import SimpleNamespace
+
+    by_name = {f'panda_joint{i + 1}': torque for i, torque in enumerate(torques)}
+    msg = SimpleNamespace(name=list(names), effort=array('d', [by_name[n] for n in names]))
+    np.testing.assert_array_equal(JointEfforts(['panda_joint2', 'panda_joint4']).read(msg),
+                                  [by_name['panda_joint2'], by_name['panda_joint4']])
+
+
+def test_missing_or_bad_efforts_are_invalid_messages():
+    from array import array
+    from types import SimpleNamespace
+
+    efforts = JointEfforts(['panda_joint2', 'panda_joint4'])
+    names = [f'panda_joint{i}' for i in range(1, 8)]
+    for effort, cause in [(array('d'), 'missing_effort'), (array('d', [0.0] * 6), 'length'),
+                          (array('d', [math.nan] * 7), 'non_finite')]:
+        with pytest.raises(InvalidMessage) as error:
+            efforts.read(SimpleNamespace(name=names, effort=effort))
+        assert error.value.cause == cause
+    with pytest.raises(InvalidMessage) as error:
+        efforts.read(SimpleNamespace(name=names[:3], effort=array('d', [0.0] * 3)))
+    assert error.value.cause == 'missing_joint'

@@ -106,6 +106,18 @@ def test_kinematic_encoding_and_tactor_from_end_effector_pose(harness):
     assert h.ros.spin_until(lambda: h.display[-1].tactor_angle == pytest.approx(math.radians(10)))
 
 
+def test_nan_pose_turns_motors_and_tactor_off_and_node_keeps_running(harness):
+    h = harness(stale_ramp_time=0.2)
+    h.set_pose(0.35, 0.25)
+    assert h.duty_becomes([0.0, 0.85, 0.85, 0.0])
+    h.set_pose(math.nan, 0.25)
+    assert h.duty_becomes(np.zeros(4))
+    assert h.ros.spin_until(lambda: h.display[-1].tactor_angle == pytest.approx(math.radians(10)))
+    assert h.diagnosed('end_effector.non_finite_pose')
+    h.set_pose(0.35, 0.25)  # valid again: feedback resumes
+    assert h.duty_becomes([0.0, 0.85, 0.85, 0.0])
+
+
 def test_publishes_at_100_hz_by_default(harness):
     h = harness()
     h.ros.spin_until(lambda: len(h.vibrotactile) > 60, 5.0)
@@ -228,3 +240,52 @@ def test_executable_with_config_file_and_remapped_robot_topics(ros_node, node_pr
     ros_node.node.create_timer(0.02, lambda: publisher.publish(pose))
     assert ros_node.spin_until(lambda: received and np.allclose(
         received[-1].duty_cycles, [0.0, 0.85, 0.85, 0.0]), timeout=15)
+
+
+def test_lifecycle_transitions_start_and_stop_publishing(ros_node):
+    from rclpy.lifecycle import TransitionCallbackReturn
+
+    node = VibrotactileNode(context=ros_node.context,
+                            parameter_overrides=[Parameter('autostart', value=False)])
+    ros_node.executor.add_node(node)
+    received = []
+    ros_node.node.create_subscription(VibrotactileCommand, 'feedback/vibrotactile', received.append,
+                                      qos.COMMAND)
+    try:
+        ros_node.spin_for(0.3)
+        assert received == [] and ros_node.node.count_publishers('feedback/vibrotactile') == 0
+        assert node.trigger_configure() == TransitionCallbackReturn.SUCCESS
+        ros_node.spin_for(0.2)
+        assert received == []  # configured, inactive: nothing published
+        assert node.trigger_activate() == TransitionCallbackReturn.SUCCESS
+        assert ros_node.spin_until(lambda: len(received) > 5)
+        assert node.trigger_deactivate() == TransitionCallbackReturn.SUCCESS
+        ros_node.spin_for(0.1)
+        count = len(received)
+        ros_node.spin_for(0.3)
+        assert len(received) == count
+        assert node.trigger_cleanup() == TransitionCallbackReturn.SUCCESS
+        assert ros_node.spin_until(lambda: ros_node.node.count_publishers('feedback/vibrotactile') == 0)
+        assert node.trigger_configure() == TransitionCallbackReturn.SUCCESS
+        assert node.trigger_activate() == TransitionCallbackReturn.SUCCESS
+        assert ros_node.spin_until(lambda: len(received) > count + 5)
+    finally:
+        ros_node.executor.remove_node(node)
+        node.destroy_node()
+
+
+def test_stamps_follow_sim_time(harness, ros_node):
+    from builtin_interfaces.msg import Time
+    from rosgraph_msgs.msg import Clock
+
+    clock_pub = ros_node.node.create_publisher(Clock, '/clock', 10)
+    sim = {'ns': 1000 * 10**9}
+
+    def tick():
+        sim['ns'] += 10_000_000
+        clock_pub.publish(Clock(clock=Time(sec=sim['ns'] // 10**9, nanosec=sim['ns'] % 10**9)))
+
+    ros_node.node.create_timer(0.01, tick)
+    h = harness(use_sim_time=True)
+    assert ros_node.spin_until(lambda: stamp_to_seconds(h.vibrotactile[-1].header.stamp) > 1000.0)
+    assert abs(stamp_to_seconds(h.vibrotactile[-1].header.stamp) - sim['ns'] * 1e-9) < 1.0

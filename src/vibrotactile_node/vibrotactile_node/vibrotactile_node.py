@@ -249,7 +249,7 @@ class VibrotactileNode(LifecycleNode):
                                 self._compute_calibration),
             self.create_service(LoadCalibration, '~/load_calibration', self._load_calibration),
         ]
-        if p.catch_trial:
+        if self.get_parameter('catch_trial').value:
             self.feedback.start_catch_trial(self._now())
         self.get_logger().info(
             f'{p.encoding} encoding of {self.quantities} on motors {list(p.motor_ids)} at '
