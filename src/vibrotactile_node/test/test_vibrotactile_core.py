@@ -2,6 +2,7 @@
 haptic display and the output stage, without ROS."""
 
 import math
+from pathlib import Path
 
 import numpy as np
 import pinocchio as pin
@@ -9,6 +10,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from srl_common.bag_types import open_bag_writer, srl_typestore
 from srl_common.calibration_files import CalibrationFileError
 from srl_common.conversions import InvalidMessage
 from srl_common.robot_models import panda_arm_model
@@ -26,6 +28,15 @@ from vibrotactile_node.haptic_display import (
 from vibrotactile_node.output_stage import OutputStage
 from vibrotactile_node.range_calibration import RangeCalibrator, load_ranges, save_ranges
 from vibrotactile_node.robot_state import JointEfforts, axis_indices, end_effector_position
+from vibrotactile_node.session import (
+    FeedbackSession,
+    SettingsError,
+    check_settings,
+    ranges_from_settings,
+    read_bag,
+    replay,
+    settings_from_parameter_file,
+)
 from vibrotactile_node.vipro import (
     EncodingRanges,
     ViProEncoder,
@@ -327,8 +338,6 @@ def test_nan_input_ramps_motors_off_at_once_and_fresh_input_recovers():
 
 def bag_messages():
     """Robot-state messages as rosbags deserialises them (numpy sequence fields)."""
-    from srl_common.bag_types import srl_typestore
-
     types = srl_typestore().types
     header = types['std_msgs/msg/Header'](
         stamp=types['builtin_interfaces/msg/Time'](sec=1, nanosec=0), frame_id='panda_link0')
@@ -382,3 +391,57 @@ def test_missing_or_bad_efforts_are_invalid_messages():
     with pytest.raises(InvalidMessage) as error:
         efforts.read(SimpleNamespace(name=names[:3], effort=array('d', [0.0] * 3)))
     assert error.value.cause == 'missing_joint'
+
+
+# ---------------------------------------------------------------------- offline replay
+
+CONFIG = Path(__file__).resolve().parents[1] / 'config' / 'vibrotactile.yaml'
+
+
+def test_offline_replay_of_a_recorded_session(tmp_path):
+    store = srl_typestore()
+    types = store.types
+    Time, Header = types['builtin_interfaces/msg/Time'], types['std_msgs/msg/Header']
+    bag = tmp_path / 'session'
+    start_ns = 5_000_000_000
+    with open_bag_writer(bag) as writer:
+        poses = writer.add_connection('/panda/end_effector', 'geometry_msgs/msg/PoseStamped',
+                                      typestore=store)
+        contacts = writer.add_connection('/panda/contacts', 'srl_interfaces/msg/ContactEvent',
+                                         typestore=store)
+        for k in range(100):  # 1 s at 100 Hz moving from the centre to the 1A saturation
+            t_ns = start_ns + k * 10_000_000
+            header = Header(stamp=Time(sec=t_ns // 10**9, nanosec=t_ns % 10**9), frame_id='base')
+            x = 0.5 + 0.15 * min(k / 50, 1.0)
+            pose = types['geometry_msgs/msg/PoseStamped'](header=header, pose=types[
+                'geometry_msgs/msg/Pose'](position=types['geometry_msgs/msg/Point'](x=x, y=0.0, z=0.3),
+                                          orientation=types['geometry_msgs/msg/Quaternion'](
+                                              x=0.0, y=0.0, z=0.0, w=1.0)))
+            writer.write(poses, t_ns, store.serialize_cdr(pose, 'geometry_msgs/msg/PoseStamped'))
+        t_ns = start_ns + 500_000_000
+        event = types['srl_interfaces/msg/ContactEvent'](
+            header=Header(stamp=Time(sec=t_ns // 10**9, nanosec=t_ns % 10**9), frame_id='base'),
+            kind=0, object_type=0, object_id='target', position=types['geometry_msgs/msg/Point'](
+                x=0.0, y=0.0, z=0.0))
+        writer.write(contacts, t_ns, store.serialize_cdr(event, 'srl_interfaces/msg/ContactEvent'))
+    settings = settings_from_parameter_file(CONFIG)
+    session = FeedbackSession(settings, ranges_from_settings(settings))
+    out = replay(session, read_bag(bag), period_s=1.0 / settings.publish_rate)
+    times = out['time']
+    assert times.size == 100 and np.allclose(np.diff(times), 0.01)
+    np.testing.assert_allclose(out['duty_cycles'][-1], [0.85, 0.0, 0.0, 0.0])
+    assert (out['duty_cycles'][:, 1:] == 0).all() and not out['catch_trial'].any()
+    left_on = times[out['left_intensity'] > 0]
+    assert left_on.min() == pytest.approx(0.5) and left_on.max() < 0.75
+    assert (out['right_intensity'] == 0).all()
+    assert out['tactor_angle'][-1] > out['tactor_angle'][0] == pytest.approx(math.radians(10))
+
+
+def test_settings_rules_name_every_problem():
+    settings = settings_from_parameter_file(CONFIG, motor_ids=['1A', '1A'], stale_timeout=0.001)
+    with pytest.raises(SettingsError) as error:
+        check_settings(settings)
+    message = str(error.value)
+    assert 'motor_ids has 2 ids; 2 pairs need 4' in message and 'not unique' in message
+    assert 'shorter than one publish period' in message
+    check_settings(settings_from_parameter_file(CONFIG))

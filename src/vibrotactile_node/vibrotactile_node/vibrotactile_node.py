@@ -13,7 +13,6 @@ from __future__ import annotations
 
 import math
 
-import numpy as np
 import yaml
 from geometry_msgs.msg import PoseStamped
 from rclpy.lifecycle import LifecycleNode, TransitionCallbackReturn
@@ -30,19 +29,17 @@ from srl_common.node_main import ConfigurationError, main_for
 from srl_common.parameters import ParameterSpec, declare_parameters
 from srl_interfaces.msg import ContactEvent, HapticDisplayCommand, VibrationEvent, VibrotactileCommand
 from srl_interfaces.srv import ComputeCalibration, LoadCalibration, StartCalibration, StopCalibration
-from vibrotactile_node.feedback import HapticDisplay, VibrotactileFeedback
-from vibrotactile_node.haptic_display import ContactPulses
-from vibrotactile_node.output_stage import OutputStage
 from vibrotactile_node.range_calibration import RangeCalibrator, load_ranges, save_ranges
-from vibrotactile_node.robot_state import JointEfforts, axis_indices, end_effector_position
-from vibrotactile_node.vipro import (
-    MAX_MOTOR_PAIRS,
-    PWM_PERIOD_S,
-    SUPPLY_VOLTAGE_V,
-    EncodingRanges,
-    ViProEncoder,
-    pair_motor_ids,
+from vibrotactile_node.session import (
+    END_EFFECTOR,
+    JOINT_STATES,
+    FeedbackSession,
+    SettingsError,
+    check_settings,
+    encoded_quantities,
+    ranges_from_settings,
 )
+from vibrotactile_node.vipro import PWM_PERIOD_S, SUPPLY_VOLTAGE_V, EncodingRanges, pair_motor_ids
 
 NODE_NAME = 'vibrotactile_node'
 
@@ -127,107 +124,35 @@ class VibrotactileNode(LifecycleNode):
     def __init__(self, **kwargs) -> None:
         super().__init__(NODE_NAME, **kwargs)
         self.params = declare_parameters(self, SPECS)
-        self._check_configuration()
-        self.ranges = self._initial_ranges()
-        self.calibrator: RangeCalibrator | None = None
+        try:
+            check_settings(self.params)
+            self.ranges = ranges_from_settings(self.params)
+        except (SettingsError, CalibrationFileError) as error:
+            raise ConfigurationError(f'{NODE_NAME}: {error}. Fix the parameter file '
+                                     '(config/vibrotactile.yaml) or the calibration.') from None
+        self.quantities = encoded_quantities(self.params)
+        self.session: FeedbackSession | None = None
+        self.diagnostics: DiagnosticsReporter | None = None
         self._subscriptions_made: list = []
         self._services_made: list = []
         self._timer = None
-        self.diagnostics: DiagnosticsReporter | None = None
+        self._collected: RangeCalibrator | None = None
+        self._calibration_label = NODE_NAME
         self.add_post_set_parameters_callback(self._on_parameters_set)
         declare_autostart(self)
-
-    # ------------------------------------------------------------------ configuration
-
-    @property
-    def quantities(self) -> list[str]:
-        p = self.params
-        return list(p.kinematic_axes if p.encoding == 'kinematic' else p.dynamic_joints)
-
-    def _check_configuration(self) -> None:
-        """Cross-parameter rules; ``ConfigurationError`` names the rule and the fix."""
-        p = self.params
-        problems = []
-        pairs = len(self.quantities)
-        if not 1 <= pairs <= MAX_MOTOR_PAIRS:
-            problems.append(f'{p.encoding} encoding lists {pairs} quantities; the board drives 1 '
-                            f'to {MAX_MOTOR_PAIRS} pairs')
-        if len(p.motor_ids) != 2 * pairs:
-            problems.append(f'motor_ids has {len(p.motor_ids)} ids; {pairs} pairs need {2 * pairs}')
-        if len(set(p.motor_ids)) != len(p.motor_ids):
-            problems.append(f'motor_ids {list(p.motor_ids)} are not unique')
-        if len(p.motor_locations) != len(p.motor_ids):
-            problems.append('motor_locations needs one entry per motor id')
-        if p.duty_cycle_min > p.duty_cycle_max:
-            problems.append(f'duty_cycle_min {p.duty_cycle_min} > duty_cycle_max {p.duty_cycle_max}')
-        if p.tactor_angle_min > p.tactor_angle_max:
-            problems.append('tactor_angle_min > tactor_angle_max')
-        if len(p.rest_position) != 3:
-            problems.append('rest_position needs 3 values (x, y, z)')
-        if p.stale_timeout < 1.0 / p.publish_rate:
-            problems.append(f'stale_timeout {p.stale_timeout} s is shorter than one publish period')
-        try:
-            axis_indices(p.kinematic_axes)
-        except ValueError as error:
-            problems.append(f'kinematic.axes: {error}')
-        if problems:
-            raise ConfigurationError(f'{NODE_NAME}: ' + '; '.join(problems) +
-                                     '. Fix the parameter file (config/vibrotactile.yaml).')
-
-    def _parameter_ranges(self) -> EncodingRanges:
-        p = self.params
-        prefix = p.encoding
-        try:
-            return EncodingRanges.from_sequences(
-                getattr(p, f'{prefix}_minimum'), getattr(p, f'{prefix}_centre'),
-                getattr(p, f'{prefix}_maximum'))
-        except ValueError as error:
-            raise ConfigurationError(f'{NODE_NAME}: {prefix}.minimum/centre/maximum: {error}. '
-                                     'Fix the parameter file.') from None
-
-    def _initial_ranges(self) -> EncodingRanges:
-        p = self.params
-        if p.range_calibration_file:
-            try:
-                ranges = load_ranges(p.range_calibration_file, p.encoding, self.quantities)
-            except CalibrationFileError as error:
-                raise ConfigurationError(str(error)) from None
-        else:
-            ranges = self._parameter_ranges()
-        if ranges.pair_count != len(self.quantities):
-            raise ConfigurationError(
-                f'{NODE_NAME}: {ranges.pair_count} ranges for {len(self.quantities)} '
-                f'{p.encoding} quantities; give one minimum/maximum per quantity')
-        return ranges
-
-    def _make_encoder(self, ranges: EncodingRanges) -> ViProEncoder:
-        p = self.params
-        return ViProEncoder(ranges, p.duty_cycle_min, p.duty_cycle_max, p.dead_band)
 
     # ------------------------------------------------------------------ lifecycle
 
     def on_configure(self, state) -> TransitionCallbackReturn:
         p = self.params
         self._origin_ns = self.get_clock().now().nanoseconds
-        motors = 2 * len(self.quantities)
-        self.feedback = VibrotactileFeedback(
-            self._make_encoder(self.ranges),
-            OutputStage(motors, 0.0, 1.0, p.duty_cycle_rate_limit, p.stale_timeout,
-                        p.stale_ramp_time),
-            p.catch_trial_seed, p.catch_trial_frequency, p.catch_trial_amplitude)
-        self.display = HapticDisplay(
-            p.range_of_motion, None if p.rest_position_from_first_pose else np.array(p.rest_position),
-            p.tactor_angle_min, p.tactor_angle_max,
-            ContactPulses(p.make_intensity, p.break_intensity, p.pulse_duration),
-            OutputStage(1, 0.0, 1.0, p.tactor_rate_limit, p.stale_timeout, p.stale_ramp_time))
-        self._axes = axis_indices(p.kinematic_axes)
-        self._efforts = JointEfforts(p.dynamic_joints)
+        self.session = FeedbackSession(p, self.ranges)
         self._last_stamp_ns: dict[str, int] = {}
+        self._stale = False
         self._vibrotactile_msg = VibrotactileCommand(
             motor_ids=list(p.motor_ids), pwm_period=p.pwm_period, supply_voltage=p.supply_voltage)
         self.diagnostics = DiagnosticsReporter(self, hardware_id='vipro')
         self.diagnostics.set_value('encoding', p.encoding)
-        self.diagnostics.set_value('quantities', ','.join(self.quantities))
         self.diagnostics.set_value('motors', ', '.join(
             f'{a}/{b}: {q}' for (a, b), q in zip(pair_motor_ids(p.motor_ids), self.quantities,
                                                 strict=True)))
@@ -250,7 +175,7 @@ class VibrotactileNode(LifecycleNode):
             self.create_service(LoadCalibration, '~/load_calibration', self._load_calibration),
         ]
         if self.get_parameter('catch_trial').value:
-            self.feedback.start_catch_trial(self._now())
+            self.session.feedback.start_catch_trial(self._now())
         self.get_logger().info(
             f'{p.encoding} encoding of {self.quantities} on motors {list(p.motor_ids)} at '
             f'{p.publish_rate} Hz')
@@ -289,8 +214,9 @@ class VibrotactileNode(LifecycleNode):
             self.diagnostics = None
             self.destroy_lifecycle_publisher(self._vibrotactile_pub)
             self.destroy_lifecycle_publisher(self._display_pub)
+        self.session = None
 
-    # ------------------------------------------------------------------ inputs
+    # ------------------------------------------------------------------ time
 
     def _now(self) -> float:
         return self._seconds(self.get_clock().now().nanoseconds)
@@ -301,6 +227,8 @@ class VibrotactileNode(LifecycleNode):
 
     def _time_msg(self, seconds: float):
         return Time(nanoseconds=self._origin_ns + round(seconds * 1e9)).to_msg()
+
+    # ------------------------------------------------------------------ inputs
 
     def _stamp_ok(self, topic: str, stamp) -> bool:
         """False (reported once) when ``topic``'s stamps go backwards."""
@@ -314,54 +242,36 @@ class VibrotactileNode(LifecycleNode):
         return True
 
     def _on_joint_state(self, msg: JointState) -> None:
-        if self.params.encoding != 'dynamic' or not self._stamp_ok('joint_states', msg.header.stamp):
-            return
-        now = self._now()
-        try:
-            efforts = self._efforts.read(msg)
-        except InvalidMessage as error:
-            self.diagnostics.problem(f'joint_states.{error.cause}', f'{error}; motors ramp off')
-            self.feedback.invalid_input(now)
-            return
-        self._take_quantities(efforts, now)
+        if not self.session.kinematic and self._stamp_ok(JOINT_STATES, msg.header.stamp):
+            self._take(JOINT_STATES, self.session.joint_state, msg)
 
     def _on_pose(self, msg: PoseStamped) -> None:
-        if not self._stamp_ok('end_effector', msg.header.stamp):
-            return
-        now = self._now()
-        try:
-            position = end_effector_position(msg)
-        except InvalidMessage as error:
-            self.diagnostics.problem(f'end_effector.{error.cause}', f'{error}; motors ramp off')
-            self.display.output.input_received(now, valid=False)
-            if self.params.encoding == 'kinematic':
-                self.feedback.invalid_input(now)
-            return
-        self.display.set_position(position, now)
-        if self.params.encoding == 'kinematic':
-            self._take_quantities(position[self._axes], now)
+        if self._stamp_ok(END_EFFECTOR, msg.header.stamp):
+            self._take(END_EFFECTOR, self.session.end_effector, msg)
 
-    def _take_quantities(self, quantities: np.ndarray, now: float) -> None:
-        self.feedback.set_quantities(quantities, now)
-        if self.calibrator is not None:
-            self.calibrator.add(quantities)
+    def _take(self, topic: str, method, msg) -> None:
+        try:
+            method(msg, self._now())
+        except InvalidMessage as error:
+            self.diagnostics.problem(f'{topic}.{error.cause}', f'{error}; motors ramp off')
 
     def _on_contact(self, msg: ContactEvent) -> None:
         stamp_s = self._seconds(stamp_to_nanoseconds(msg.header.stamp))
         try:
-            self.display.pulses.add_event(msg.kind, stamp_s, self._now())
+            self.session.contact(msg.kind, stamp_s, self._now())
         except ValueError as error:
             self.diagnostics.problem('contacts.kind', f'contact event dropped: {error}')
 
     def _on_parameters_set(self, parameters: list[Parameter]) -> None:
         for parameter in parameters:
-            if parameter.name != 'catch_trial' or self.diagnostics is None:
+            if parameter.name != 'catch_trial' or self.session is None:
                 continue
-            if parameter.value and self.feedback.catch_trial is None:
-                index = self.feedback.start_catch_trial(self._now())
+            feedback = self.session.feedback
+            if parameter.value and feedback.catch_trial is None:
+                index = feedback.start_catch_trial(self._now())
                 self.get_logger().info(f'catch trial {index} started')
             elif not parameter.value:
-                self.feedback.stop_catch_trial()
+                feedback.stop_catch_trial()
 
     # ------------------------------------------------------------------ output
 
@@ -369,34 +279,37 @@ class VibrotactileNode(LifecycleNode):
         now_time = self.get_clock().now()
         now = self._seconds(now_time.nanoseconds)
         stamp = now_time.to_msg()
-        duty = self.feedback.update(now)
+        out = self.session.tick(now)
         msg = self._vibrotactile_msg
         msg.header.stamp = stamp
-        msg.duty_cycles = to_float64_sequence(duty)
-        msg.catch_trial = self.feedback.catch_trial is not None
+        msg.duty_cycles = to_float64_sequence(out.duty_cycles)
+        msg.catch_trial = out.catch_trial
         self._vibrotactile_pub.publish(msg)
-
-        angle, left, right = self.display.update(now)
-        display = HapticDisplayCommand(tactor_angle=angle, left_intensity=left,
-                                       right_intensity=right)
+        display = HapticDisplayCommand(tactor_angle=out.tactor_angle,
+                                       left_intensity=out.left_intensity,
+                                       right_intensity=out.right_intensity)
         display.header.stamp = stamp
         display.events = [
             VibrationEvent(motor=pulse.motor, intensity=pulse.intensity, duration=pulse.duration_s,
-                           start=self._time_msg(pulse.start_s))
-            for pulse in self.display.pulses.take_started()]
+                           start=self._time_msg(pulse.start_s)) for pulse in out.pulses]
         self._display_pub.publish(display)
         self._report(now)
 
     def _report(self, now: float) -> None:
-        stale = self.feedback.output.is_stale(now)
-        if stale:
-            self.diagnostics.problem('stale_input', 'no valid robot state: motors ramped off', WARN)
-        else:
-            self.diagnostics.resolve('stale_input')
-        self.diagnostics.set_summary(OK, 'calibrating ranges' if self.calibrator else 'running')
-        self.diagnostics.set_value('catch_trial', self.feedback.catch_trial is not None)
-        self.diagnostics.set_value('catch_trials_played', self.feedback.catch_trial_count)
-        self.diagnostics.set_value('late_contact_events', self.display.pulses.late_events)
+        stale = self.session.is_stale(now)
+        if stale != self._stale:  # counted once per stale episode, not once per tick
+            self._stale = stale
+            if stale:
+                self.diagnostics.problem('stale_input', 'no valid robot state: motors ramped off',
+                                         WARN)
+            else:
+                self.diagnostics.resolve('stale_input')
+        calibrating = self.session.calibrator is not None
+        self.diagnostics.set_summary(OK, 'calibrating ranges' if calibrating else 'running')
+        feedback = self.session.feedback
+        self.diagnostics.set_value('catch_trial', feedback.catch_trial is not None)
+        self.diagnostics.set_value('catch_trials_played', feedback.catch_trial_count)
+        self.diagnostics.set_value('late_contact_events', self.session.display.pulses.late_events)
 
     # ------------------------------------------------------------------ range calibration
 
@@ -408,10 +321,10 @@ class VibrotactileNode(LifecycleNode):
 
     def _use_ranges(self, ranges: EncodingRanges) -> None:
         self.ranges = ranges
-        self.feedback.encoder = self._make_encoder(ranges)
+        self.session.use_ranges(ranges)
 
     def _start_calibration(self, request, response):
-        self.calibrator = RangeCalibrator(len(self.quantities))
+        self.session.calibrator = RangeCalibrator(len(self.quantities))
         self._calibration_label = request.session_label or f'{NODE_NAME} {self._now():.0f}'
         response.success = True
         response.message = f'collecting the range of {self.quantities}: move over the workspace'
@@ -420,17 +333,17 @@ class VibrotactileNode(LifecycleNode):
         return response
 
     def _stop_calibration(self, request, response):
-        if self.calibrator is None:
+        if self.session.calibrator is None:
             response.success, response.message = False, 'no range calibration running'
             return response
-        self._collected, self.calibrator = self.calibrator, None
+        self._collected, self.session.calibrator = self.session.calibrator, None
         response.success = True
         response.message = f'{self._collected.sample_count} samples collected'
         response.summary = yaml.safe_dump({'samples': self._collected.sample_count})
         return response
 
     def _compute_calibration(self, request, response):
-        collected = self.calibrator or getattr(self, '_collected', None)
+        collected = self.session.calibrator or self._collected
         if collected is None:
             response.success = False
             response.message = 'no samples: call start_calibration, move the robot, stop_calibration'
@@ -443,8 +356,7 @@ class VibrotactileNode(LifecycleNode):
         path = request.output_path or self.params.range_calibration_file
         if path:
             save_ranges(path, ranges, self.params.encoding, self.quantities,
-                        {'source': getattr(self, '_calibration_label', NODE_NAME),
-                         'samples': collected.sample_count})
+                        {'source': self._calibration_label, 'samples': collected.sample_count})
         self._use_ranges(ranges)
         response.success = True
         response.calibration_path = str(path)
