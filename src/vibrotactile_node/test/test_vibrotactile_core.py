@@ -320,6 +320,22 @@ def test_stale_input_ramps_to_zero_within_the_ramp_time():
     assert (outputs[times >= 0.7 + 0.5 - 1e-9] == 0).all()  # off at stale + ramp time
 
 
+@settings(max_examples=40)
+@given(st.floats(0.02, 1.0), st.floats(0.02, 2.0), st.floats(0.001, 0.05), st.floats(0.0, 1.0))
+def test_stale_ramp_reaches_zero_by_timeout_plus_ramp_time(timeout, ramp, period, level):
+    stage = OutputStage(2, 0.0, 1.0, rate_limit=1e4, stale_timeout_s=timeout, ramp_time_s=ramp)
+    stage.input_received(0.0)
+    stage.step(np.array([level, 1.0 - level]), 0.0)
+    held = stage.step(np.array([level, 1.0 - level]), min(period, timeout))
+    previous = held
+    for t in np.arange(min(period, timeout), timeout + ramp + 3 * period, period):
+        out = stage.step(np.array([level, 1.0 - level]), t)  # the last wanted values
+        assert (out <= previous + 1e-12).all()  # held, then ramped down, never up
+        if t >= timeout + ramp:
+            np.testing.assert_array_equal(out, [0.0, 0.0])
+        previous = out
+
+
 def test_nan_input_ramps_motors_off_at_once_and_fresh_input_recovers():
     feedback = VibrotactileFeedback(
         encoder(), OutputStage(4, 0.0, 1.0, rate_limit=10.0, stale_timeout_s=5.0, ramp_time_s=0.3))

@@ -10,7 +10,7 @@ distance) and the time, and returns values that
   exactly ``ramp_time_s`` after the input went stale, instead of holding the motors on.
 
 When fresh input returns, the outputs rise again from where the ramp left them, at the rate
-limit. Times are in s and must not go backwards (a backwards step resets the rate limiter).
+limit. Times are in s; a step back in time counts as no time passing (outputs held).
 """
 
 from __future__ import annotations
