@@ -10,6 +10,7 @@ find_package(geometry_msgs REQUIRED)
 set(msg_files
   "msg/BreathingState.msg"
   "msg/CalibrationPhase.msg"
+  "msg/CommandMuxStatus.msg"
   "msg/ContactEvent.msg"
   "msg/GazeRay.msg"
   "msg/GazeSelection.msg"

@@ -1,0 +1,241 @@
+"""Kinematic simulator of the Franka Panda arm (7 joints) with Pinocchio (no rclpy).
+
+The model is ``srl_common.robot_models.panda_arm_model()`` (URDF from example-robot-data,
+fingers locked); position, velocity and effort limits are the URDF's. Joint velocities are
+integrated at an internal rate (default 1 kHz): q_{k+1} = q_k + dq_k dt. Efforts are the
+gravity torques tau = RNEA(q, 0, 0). Three modes:
+
+* ``joint_velocity`` (pouring task): one joint (default the last), +-30 deg/s from [-1, 1];
+* ``planar`` (ViPro task): joints 2 and 4; a position command starts a minimum-jerk move of
+  ``move_duration`` s to the target (a move in progress finishes first, then the latest
+  target is taken); a velocity command drives the joints directly;
+* ``cartesian``: a tool twist (linear, angular; base-frame axes) by damped least squares
+  with MoveIt Servo's singularity slow-down (``singularity``).
+
+In every mode a joint brakes (at its max acceleration) to stop at ``joint_limit_margin``
+(0.1 rad, as MoveIt Servo) from a limit, a joint inside that margin and moving towards the
+limit is stopped, joint speeds are scaled into the URDF velocity limits
+(keeping the direction), accelerations are rate-limited, and positions never leave the
+URDF range.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+import pinocchio as pin
+
+from sim_robots.core.command_map import AxisCommand
+from sim_robots.core.minimum_jerk import MinimumJerkMove
+from sim_robots.core.safety import rate_limit
+from sim_robots.core.singularity import DlsParameters, dls_velocity, slow_down_scale
+from srl_common.robot_models import ArmModel
+
+MODES = ('joint_velocity', 'planar', 'cartesian')
+#: Franka's "ready" pose (rad).
+READY_POSE = (0.0, -np.pi / 4, 0.0, -3 * np.pi / 4, 0.0, np.pi / 2, np.pi / 4)
+#: Franka Panda datasheet joint acceleration limits (rad/s^2); the URDF has none.
+MAX_ACCELERATION = (15.0, 7.5, 10.0, 12.5, 15.0, 20.0, 20.0)
+CARTESIAN_AXES = ('linear_x', 'linear_y', 'linear_z', 'angular_x', 'angular_y', 'angular_z')
+
+
+@dataclass(frozen=True)
+class PandaParameters:
+    mode: str = 'joint_velocity'
+    rate: float = 1000.0                         # Hz, internal integration rate
+    single_joint: int = 7                        # 1-based joint of joint_velocity mode
+    single_joint_speed: float = np.deg2rad(30.0)  # rad/s at command 1
+    planar_joints: tuple[int, int] = (2, 4)      # 1-based
+    planar_speed: float = 0.5                    # rad/s at velocity command 1
+    move_duration: float = 4.0                   # s, minimum-jerk move
+    position_gain: float = 5.0                   # 1/s, joint position tracking
+    linear_speed: float = 0.10                   # m/s at command 1
+    angular_speed: float = 0.5                   # rad/s at command 1
+    joint_limit_margin: float = 0.1              # rad
+    max_acceleration: tuple[float, ...] = MAX_ACCELERATION
+    initial_positions: tuple[float, ...] = READY_POSE
+    dls: DlsParameters = field(default_factory=DlsParameters)
+
+    def __post_init__(self) -> None:
+        if self.mode not in MODES:
+            raise ValueError(f'mode must be one of {MODES}, got {self.mode!r}')
+        if self.rate <= 0 or self.move_duration <= 0:
+            raise ValueError('rate and move_duration must be positive')
+        joints = [self.single_joint, *self.planar_joints]
+        if any(not 1 <= j <= 7 for j in joints) or self.planar_joints[0] == self.planar_joints[1]:
+            raise ValueError(f'joints must be distinct numbers 1..7, got {joints}')
+        if len(self.max_acceleration) != 7 or len(self.initial_positions) != 7:
+            raise ValueError('max_acceleration and initial_positions need 7 values')
+
+
+class PandaSimulator:
+    """State (q, dq, efforts, tool pose) and one internal step ``step()`` of 1 / rate s."""
+
+    def __init__(self, arm: ArmModel, parameters: PandaParameters = PandaParameters()) -> None:
+        self.arm = arm
+        self.parameters = p = parameters
+        self.model = arm.model
+        self.data = self.model.createData()
+        self.joint_names = arm.joint_names
+        self.q_lower, self.q_upper = arm.lower_position_limit, arm.upper_position_limit
+        self.dq_limit = arm.velocity_limit
+        self.dt = 1.0 / p.rate
+        self.tool_frame = arm.tool_frame_id
+        self.q = np.clip(np.array(p.initial_positions, dtype=float), self.q_lower, self.q_upper)
+        self.dq = np.zeros(7)
+        self.effort = np.zeros(7)
+        self.condition = 1.0
+        self.speed_scale = 1.0
+        self._zero = np.zeros(7)
+        self._target_position = np.full(7, np.nan)   # per joint, joint-space position targets
+        self._joint_velocity = np.zeros(7)           # per joint, direct velocity commands
+        self._twist = np.zeros(6)
+        self._move: MinimumJerkMove | None = None
+        self._set_axes()
+        self.update_kinematics()
+
+    def _set_axes(self) -> None:
+        """Axes the command map addresses in this mode: names, ranges and max speeds."""
+        p, margin = self.parameters, self.parameters.joint_limit_margin
+        if p.mode == 'cartesian':
+            self.axis_joints = ()
+            self.axis_names = CARTESIAN_AXES
+            speed = np.array([p.linear_speed] * 3 + [p.angular_speed] * 3)
+            self.lower, self.upper, self.max_speed = -speed, speed, speed
+            return
+        joints = (p.single_joint,) if p.mode == 'joint_velocity' else p.planar_joints
+        self.axis_joints = tuple(j - 1 for j in joints)
+        index = list(self.axis_joints)
+        self.axis_names = tuple(self.joint_names[i] for i in index)
+        self.lower = self.q_lower[index] + margin
+        self.upper = self.q_upper[index] - margin
+        speed = p.single_joint_speed if p.mode == 'joint_velocity' else p.planar_speed
+        self.max_speed = np.full(len(index), speed)
+
+    # ----------------------------------------------------------------------- commands
+    def command(self, command: AxisCommand, dt: float = 0.0) -> None:
+        """Take a mapped command; axes it leaves out hold (zero velocity)."""
+        if self.parameters.mode == 'cartesian':
+            # A Cartesian axis is a velocity: a position command p in [0, 1] was mapped
+            # across [-max, max] by the command map, so both modes give a velocity.
+            twist = np.where(np.isfinite(command.velocity), command.velocity, command.position)
+            self._twist = np.where(np.isfinite(twist), twist, 0.0)
+            return
+        for axis, joint in enumerate(self.axis_joints):
+            if np.isfinite(command.position[axis]):
+                self._target_position[joint] = command.position[axis]
+                self._joint_velocity[joint] = 0.0
+            else:
+                self._target_position[joint] = np.nan
+                self._joint_velocity[joint] = (command.velocity[axis]
+                                               if np.isfinite(command.velocity[axis]) else 0.0)
+        if self.parameters.mode == 'planar' and not np.isfinite(self._target_position).any():
+            self._move = None
+
+    def hold(self) -> None:
+        """Stop now: zero velocity, no targets, no move in progress."""
+        self._target_position[:] = np.nan
+        self._joint_velocity[:] = 0.0
+        self._twist[:] = 0.0
+        self._move = None
+        self.dq[:] = 0.0
+
+    # ----------------------------------------------------------------------- stepping
+    def desired_velocity(self) -> np.ndarray:
+        """Joint velocity the current mode asks for, before limits (rad/s)."""
+        p = self.parameters
+        if p.mode == 'cartesian':
+            return self._cartesian_velocity()
+        desired = self._joint_velocity.copy()
+        targets = np.isfinite(self._target_position)
+        if p.mode == 'planar' and targets.any():
+            return self._minimum_jerk_velocity(desired, targets)
+        if targets.any():
+            error = np.where(targets, self._target_position - self.q, 0.0)
+            speed = p.single_joint_speed
+            desired = np.where(targets, np.clip(p.position_gain * error, -speed, speed), desired)
+        return desired
+
+    def _minimum_jerk_velocity(self, desired: np.ndarray, targets: np.ndarray) -> np.ndarray:
+        joints = list(self.axis_joints)
+        goal = np.where(np.isfinite(self._target_position[joints]), self._target_position[joints],
+                        self.q[joints])
+        if self._move is None or (self._move.finished and np.abs(goal - self._move.goal).max() > 1e-6):
+            self._move = MinimumJerkMove(self.q[joints], goal, self.parameters.move_duration)
+        position, velocity = self._move.advance(self.dt)
+        # Follow the profile's velocity, correcting any drift from its position.
+        desired[joints] = velocity + self.parameters.position_gain * (position - self.q[joints])
+        return desired
+
+    def _cartesian_velocity(self) -> np.ndarray:
+        if not self._twist.any():
+            self.speed_scale = 1.0
+            return np.zeros(7)
+        u, s, vt = self._svd(self.q)
+        self.condition = float(s[0] / s[-1]) if s[-1] > 0 else float('inf')
+        towards = False
+        dls = self.parameters.dls
+        if self.condition > dls.slow_condition:
+            toward_singularity = u[:, -1]
+            probe = self.q + vt[-1] * (dls.look_ahead / max(s[-1], 1e-9))
+            _, s_probe, _ = self._svd(probe)
+            if s_probe[0] / max(s_probe[-1], 1e-12) < self.condition:
+                toward_singularity = -toward_singularity
+            towards = float(toward_singularity @ self._twist) > 0.0
+        self.speed_scale = slow_down_scale(self.condition, towards, dls)
+        return dls_velocity(u, s, vt, self._twist * self.speed_scale, dls)
+
+    def _svd(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        jacobian = pin.computeFrameJacobian(self.model, self.data, q, self.tool_frame,
+                                            pin.LOCAL_WORLD_ALIGNED)
+        return np.linalg.svd(jacobian, full_matrices=False)
+
+    def limit_velocity(self, desired: np.ndarray, braking: bool = True) -> np.ndarray:
+        """Joint limits on a joint velocity: braking, the margin stop and the URDF speeds.
+
+        Towards a limit the speed is bounded by the discrete braking curve
+        v <= sqrt((a dt / 2)^2 + 2 a d) - a dt / 2 (d: distance to the margin's edge, a: the
+        joint's max acceleration) so the joint brakes in time; a joint inside
+        the margin moving towards its limit is stopped; the vector is then scaled into the
+        URDF velocity limits, keeping its direction.
+        """
+        margin = self.parameters.joint_limit_margin
+        accel = np.asarray(self.parameters.max_acceleration)
+        limited = desired
+        if braking:
+            half_step = accel * self.dt / 2
+            to_lower = np.maximum(self.q - (self.q_lower + margin), 0.0)
+            to_upper = np.maximum((self.q_upper - margin) - self.q, 0.0)
+            limited = np.clip(desired, half_step - np.sqrt(half_step**2 + 2 * accel * to_lower),
+                              np.sqrt(half_step**2 + 2 * accel * to_upper) - half_step)
+        near_lower = (self.q <= self.q_lower + margin) & (limited < 0)
+        near_upper = (self.q >= self.q_upper - margin) & (limited > 0)
+        limited = np.where(near_lower | near_upper, 0.0, limited)
+        ratio = np.max(np.abs(limited) / self.dq_limit)
+        return limited / ratio if ratio > 1.0 else limited
+
+    def step(self) -> None:
+        """One internal step of 1 / rate s: command -> limits -> integration -> FK + RNEA."""
+        desired = self.limit_velocity(self.desired_velocity())
+        self.dq = rate_limit(self.dq, desired, np.asarray(self.parameters.max_acceleration), self.dt)
+        self.dq = self.limit_velocity(self.dq, braking=False)
+        self.q = np.clip(self.q + self.dq * self.dt, self.q_lower, self.q_upper)
+        self.update_kinematics()
+
+    def update_kinematics(self) -> None:
+        """Tool pose (forward kinematics) and gravity torques (RNEA with zero dq, ddq)."""
+        pin.forwardKinematics(self.model, self.data, self.q)
+        pin.updateFramePlacement(self.model, self.data, self.tool_frame)
+        self.effort = pin.rnea(self.model, self.data, self.q, self._zero, self._zero).copy()
+
+    def advance(self, seconds: float) -> int:
+        """Run as many internal steps as fit in ``seconds``; return how many ran."""
+        steps = int(round(seconds / self.dt))
+        for _ in range(steps):
+            self.step()
+        return steps
+
+    def tool_pose(self) -> pin.SE3:
+        """Tool frame (``panda_hand_tcp``) in the base frame."""
+        return self.data.oMf[self.tool_frame]

@@ -1,0 +1,82 @@
+"""The planar extra robotic arm of seed 002 ("The planar XRA"), worn on the chest (no rclpy).
+
+A base rotation theta over a 36 deg span (centred on the chest's forward axis) and an
+extensible band e of 40 cm, driven at up to 8.5 cm/s; the band settles on a 0.4 cm grid
+(the seed's precision). End effector in the chest frame (x forward, y left, z up):
+
+    p = base + (reach_offset + e) [cos theta, sin theta, 0]
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from sim_robots.core.command_map import AxisCommand
+from sim_robots.core.setpoints import Setpoints
+
+
+@dataclass(frozen=True)
+class XraParameters:
+    rotation_span: float = np.deg2rad(36.0)      # rad, full span, centred on 0
+    rotation_speed: float = np.deg2rad(30.0)     # rad/s (the seed gives none)
+    extension_range: float = 0.40                # m
+    extension_speed: float = 0.085               # m/s
+    extension_resolution: float = 0.004          # m
+    base_position: tuple[float, float, float] = (0.10, 0.0, 0.0)  # m, chest frame
+    reach_offset: float = 0.05                   # m, base to end effector at e = 0
+
+    def __post_init__(self) -> None:
+        if min(self.rotation_span, self.rotation_speed, self.extension_range,
+               self.extension_speed, self.extension_resolution) <= 0:
+            raise ValueError('XRA spans, speeds and resolution must be positive')
+
+
+class PlanarXra:
+    """Axes: 0 rotation (rad), 1 extension (m)."""
+
+    axis_names = ('rotation', 'extension')
+
+    def __init__(self, parameters: XraParameters = XraParameters()) -> None:
+        p = self.parameters = parameters
+        self.lower = np.array([-p.rotation_span / 2, 0.0])
+        self.upper = np.array([p.rotation_span / 2, p.extension_range])
+        self.max_speed = np.array([p.rotation_speed, p.extension_speed])
+        self.position = np.zeros(2)
+        self.velocity = np.zeros(2)
+        self.setpoints = Setpoints(self.position, self.lower, self.upper, self.max_speed)
+
+    def command(self, command: AxisCommand, dt: float) -> None:
+        self.setpoints.apply(command, self.position, dt)
+
+    def hold(self) -> None:
+        self.setpoints.hold(self.position)
+        self.velocity[:] = 0.0
+
+    def aim_at(self, point: np.ndarray) -> None:
+        """Set the rotation setpoint to the bearing of ``point`` (chest frame), clamped."""
+        offset = np.asarray(point, dtype=float) - np.asarray(self.parameters.base_position)
+        bearing = np.arctan2(offset[1], offset[0])
+        self.setpoints.values[0] = np.clip(bearing, self.lower[0], self.upper[0])
+
+    def goal(self) -> np.ndarray:
+        """Where the actuators settle: the setpoint, extension on the resolution grid."""
+        resolution = self.parameters.extension_resolution
+        goal = self.setpoints.values.copy()
+        goal[1] = np.clip(np.round(goal[1] / resolution) * resolution, self.lower[1], self.upper[1])
+        return goal
+
+    def step(self, dt: float) -> None:
+        """Move each axis towards its goal at no more than its max speed."""
+        limit = self.max_speed * dt
+        delta = np.clip(self.goal() - self.position, -limit, limit)
+        self.position = np.clip(self.position + delta, self.lower, self.upper)
+        self.velocity = delta / dt if dt > 0 else np.zeros(2)
+
+    def end_effector(self) -> tuple[np.ndarray, float]:
+        """End-effector position (m, chest frame) and heading (rad about z)."""
+        theta, extension = self.position
+        reach = self.parameters.reach_offset + extension
+        base = np.asarray(self.parameters.base_position, dtype=float)
+        return base + reach * np.array([np.cos(theta), np.sin(theta), 0.0]), float(theta)
