@@ -46,19 +46,24 @@ class PlanarXra:
         self.position = np.zeros(2)
         self.velocity = np.zeros(2)
         self.setpoints = Setpoints(self.position, self.lower, self.upper, self.max_speed)
+        self.holding = True
 
     def command(self, command: AxisCommand, dt: float) -> None:
         self.setpoints.apply(command, self.position, dt)
+        self.holding = False
 
     def hold(self) -> None:
+        """Stop where it is (off the grid if need be) until the next command."""
         self.setpoints.hold(self.position)
         self.velocity[:] = 0.0
+        self.holding = True
 
     def aim_at(self, point: np.ndarray) -> None:
         """Set the rotation setpoint to the bearing of ``point`` (chest frame), clamped."""
         offset = np.asarray(point, dtype=float) - np.asarray(self.parameters.base_position)
         bearing = np.arctan2(offset[1], offset[0])
         self.setpoints.values[0] = np.clip(bearing, self.lower[0], self.upper[0])
+        self.holding = False
 
     def goal(self) -> np.ndarray:
         """Where the actuators settle: the setpoint, extension on the resolution grid."""
@@ -69,6 +74,9 @@ class PlanarXra:
 
     def step(self, dt: float) -> None:
         """Move each axis towards its goal at no more than its max speed."""
+        if self.holding:
+            self.velocity = np.zeros(2)
+            return
         limit = self.max_speed * dt
         delta = np.clip(self.goal() - self.position, -limit, limit)
         self.position = np.clip(self.position + delta, self.lower, self.upper)

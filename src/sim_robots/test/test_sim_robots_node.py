@@ -1,0 +1,183 @@
+"""Robot and mux nodes in-process, exchanging real rclpy messages: mapping, watchdog, e-stop,
+invalid commands, mux arbitration and status."""
+
+import math
+import time
+
+import numpy as np
+import pinocchio as pin
+import pytest
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Bool
+
+from sim_robots.command_mux_main import CommandMuxNode
+from sim_robots.extra_finger_main import ExtraFingerNode
+from sim_robots.panda_main import PandaNode
+from sim_robots.planar_xra_main import PlanarXraNode
+from srl_common import qos
+from srl_common.conversions import MODE_POSITION, MODE_VELOCITY, stamp_to_seconds
+from srl_common.robot_models import panda_arm_model
+from srl_interfaces.msg import CommandMuxStatus, ContactEvent, SrlCommand
+
+
+def watch(graph, topic, msg_type=JointState, profile=qos.SENSOR_SUBSCRIPTION):
+    received = []
+    graph.probe.create_subscription(msg_type, topic, received.append, profile)
+    return received
+
+
+def test_finger_follows_a_closure_command_and_grasps(graph):
+    graph.add(ExtraFingerNode, object_width=0.04)
+    states = watch(graph, '/extra_finger/joint_states')
+    contacts = watch(graph, '/extra_finger/contacts', ContactEvent, qos.COMMAND)
+    pub = graph.probe.create_publisher(SrlCommand, 'srl/command', qos.COMMAND)
+    assert graph.spin_until(lambda: states and pub.get_subscription_count() > 0)
+    assert list(states[-1].name) == ['extra_finger_closure']
+    deadline = time.monotonic() + 3.0
+    while time.monotonic() < deadline and not contacts:
+        pub.publish(graph.command(['closure'], [MODE_POSITION], [1.0], source='ikns'))
+        graph.spin_for(0.02)
+    assert contacts and contacts[0].kind == ContactEvent.KIND_MAKE
+    assert states[-1].position[0] == pytest.approx(0.6, abs=1e-3)
+    assert states[-1].effort[0] > 0
+
+
+def test_watchdog_holds_within_timeout_plus_one_period(graph):
+    graph.add(PlanarXraNode, control_rate=100.0, watchdog_timeout=0.2)
+    states = watch(graph, '/planar_xra/joint_states')
+    pub = graph.probe.create_publisher(SrlCommand, 'srl/command', qos.COMMAND)
+    assert graph.spin_until(lambda: states and pub.get_subscription_count() > 0)
+    for _ in range(15):
+        last_command = graph.probe.get_clock().now().nanoseconds * 1e-9
+        pub.publish(graph.command(['extension'], [MODE_VELOCITY], [1.0]))
+        graph.spin_for(0.02)
+    assert states[-1].velocity[1] == pytest.approx(0.085)
+    count = len(states)
+    assert graph.spin_until(lambda: any(s.velocity[1] == 0.0 for s in states[count:]), timeout=2.0)
+    held = next(s for s in states[count:] if s.velocity[1] == 0.0)
+    assert stamp_to_seconds(held.header.stamp) - last_command <= 0.2 + 0.01 + 0.005
+    assert stamp_to_seconds(held.header.stamp) - last_command >= 0.2 - 0.005
+    position = held.position[1]
+    graph.spin_for(0.1)
+    assert states[-1].position[1] == position
+
+
+def test_estop_latency_and_fresh_command_after_release(graph):
+    graph.add(PlanarXraNode)
+    states = watch(graph, '/planar_xra/joint_states')
+    pub = graph.probe.create_publisher(SrlCommand, 'srl/command', qos.COMMAND)
+    estop = graph.probe.create_publisher(Bool, 'srl/estop', qos.ESTOP)
+    assert graph.spin_until(lambda: states and pub.get_subscription_count() > 0
+                            and estop.get_subscription_count() > 0)
+    for _ in range(10):
+        pub.publish(graph.command(['extension'], [MODE_VELOCITY], [1.0]))
+        graph.spin_for(0.02)
+    assert states[-1].velocity[1] > 0
+    count = len(states)
+    start = time.perf_counter()
+    estop.publish(Bool(data=True))
+    assert graph.spin_until(lambda: any(s.velocity[1] == 0.0 for s in states[count:]), timeout=1.0)
+    latency = time.perf_counter() - start
+    assert latency < 0.05, f'e-stop to zero velocity took {latency * 1e3:.1f} ms'
+    # Commands during the e-stop are not executed.
+    for _ in range(5):
+        pub.publish(graph.command(['extension'], [MODE_VELOCITY], [1.0]))
+        graph.spin_for(0.02)
+    assert all(s.velocity[1] == 0.0 for s in states[-5:])
+    estop.publish(Bool(data=False))
+    graph.spin_for(0.1)
+    assert all(s.velocity[1] == 0.0 for s in states[-5:])   # released, no fresh command yet
+    for _ in range(5):
+        pub.publish(graph.command(['extension'], [MODE_VELOCITY], [1.0]))
+        graph.spin_for(0.02)
+    assert states[-1].velocity[1] > 0
+
+
+def test_invalid_commands_are_rejected_and_reported(graph):
+    from diagnostic_msgs.msg import DiagnosticArray
+
+    graph.add(PlanarXraNode)
+    states = watch(graph, '/planar_xra/joint_states')
+    diagnostics = watch(graph, '/diagnostics', DiagnosticArray, qos.DIAGNOSTICS)
+    pub = graph.probe.create_publisher(SrlCommand, 'srl/command', qos.COMMAND)
+    assert graph.spin_until(lambda: states and pub.get_subscription_count() > 0)
+    bad = [graph.command(['extension'], [MODE_VELOCITY], [math.nan]),
+           graph.command(['extension'], [MODE_VELOCITY], [3.0]),
+           graph.command(['extension', 'rotation'], [MODE_VELOCITY], [1.0, 0.5])]
+    old = graph.command(['extension'], [MODE_VELOCITY], [1.0])
+    old.header.stamp.sec -= 10
+    for _ in range(10):
+        for msg in [*bad, old]:
+            pub.publish(msg)
+        graph.spin_for(0.02)
+    assert all(s.position[1] == 0.0 for s in states)
+
+    def reported():
+        values = {v.key for a in diagnostics for s in a.status if s.name == '/planar_xra' for v in s.values}
+        return {'count.non_finite', 'count.range', 'count.length', 'count.stale'} <= values
+
+    assert graph.spin_until(reported, timeout=3.0)
+
+
+def test_panda_node_publishes_gravity_efforts_and_drives_the_last_joint(graph):
+    graph.add(PandaNode)
+    states = watch(graph, '/panda/joint_states')
+    poses = watch(graph, '/panda/end_effector', __import__('geometry_msgs.msg').msg.PoseStamped)
+    pub = graph.probe.create_publisher(SrlCommand, 'srl/command', qos.COMMAND)
+    assert graph.spin_until(lambda: states and poses and pub.get_subscription_count() > 0)
+    first = states[-1]
+    assert list(first.name) == [f'panda_joint{i}' for i in range(1, 8)]
+    arm = panda_arm_model()
+    q = np.array(first.position)
+    assert np.allclose(first.effort, pin.computeGeneralizedGravity(arm.model, arm.model.createData(), q))
+    assert poses[-1].header.frame_id == 'panda_link0'
+    for _ in range(15):
+        pub.publish(graph.command(['velocity'], [MODE_VELOCITY], [-1.0], source='ikns'))
+        graph.spin_for(0.02)
+    assert states[-1].velocity[6] == pytest.approx(-np.deg2rad(30.0))
+    assert np.allclose(states[-1].position[:6], q[:6])
+
+
+def test_mux_priority_timeout_lock_and_status(graph):
+    graph.add(CommandMuxNode, input_names=['gaze', 'emg'], input_topics=['in/gaze', 'in/emg'],
+              input_priorities=[10, 20], input_timeouts=[0.2, 0.2], input_groups=['', ''],
+              input_renames=['', 'dof1:extension'], group_names=['rotation', 'extension'],
+              group_dofs=['rotation', 'extension'], lock_priority=15)
+    merged = watch(graph, 'srl/command', SrlCommand, qos.COMMAND)
+    status = watch(graph, '/command_mux/status', CommandMuxStatus, qos.LATCHED)
+    gaze = graph.probe.create_publisher(SrlCommand, 'in/gaze', qos.COMMAND)
+    emg = graph.probe.create_publisher(SrlCommand, 'in/emg', qos.COMMAND)
+    lock = graph.probe.create_publisher(Bool, 'srl/mux/lock', qos.LATCHED)
+    assert graph.spin_until(lambda: merged and gaze.get_subscription_count() and emg.get_subscription_count())
+    assert not merged[-1].valid and list(merged[-1].values) == [0.0, 0.0]   # active hold
+
+    def publish_both(seconds):
+        deadline = time.monotonic() + seconds
+        while time.monotonic() < deadline:
+            gaze.publish(graph.command(['rotation', 'extension'], [MODE_POSITION, MODE_VELOCITY], [0.8, 0.5],
+                                       source='gaze_breath'))
+            emg.publish(graph.command(['dof1', 'dof2'], [MODE_VELOCITY, MODE_VELOCITY], [-0.6, 0.2]))
+            graph.spin_for(0.02)
+
+    publish_both(0.2)
+    last = merged[-1]
+    assert last.valid and last.source == 'mux' and list(last.dof_names) == ['rotation', 'extension']
+    assert list(last.values) == pytest.approx([0.8, -0.6])
+    assert list(status[-1].selected_inputs) == ['gaze', 'emg']
+    lock.publish(Bool(data=True))
+    publish_both(0.1)
+    assert list(merged[-1].values) == pytest.approx([0.0, -0.6])
+    assert status[-1].locked and list(status[-1].selected_inputs) == ['', 'emg']
+    lock.publish(Bool(data=False))
+    # EMG stops: after its 0.2 s timeout gaze takes the extension too.
+    deadline = time.monotonic() + 0.4
+    while time.monotonic() < deadline:
+        gaze.publish(graph.command(['rotation', 'extension'], [MODE_POSITION, MODE_VELOCITY], [0.8, 0.5],
+                                   source='gaze_breath'))
+        graph.spin_for(0.02)
+    assert list(merged[-1].values) == pytest.approx([0.8, 0.5])
+    assert list(status[-1].selected_inputs) == ['gaze', 'gaze']
+    assert list(status[-1].input_fresh) == [True, False]
+    # Everything stops: the mux keeps publishing the hold.
+    count = len(merged)
+    assert graph.spin_until(lambda: len(merged) > count + 3 and not merged[-1].valid, timeout=2.0)
