@@ -60,10 +60,12 @@ def mux_from_parameters(p: Any) -> CommandMux:
                          f'input_renames need one entry per input_names ({n})')
     if len(p.group_dofs) != len(p.group_names):
         raise ValueError('group_dofs needs one entry per group_names')
-    inputs = [MuxInput(name, int(priority), float(timeout), parse_list(groups), parse_renames(renames))
+    inputs = [MuxInput(name, int(priority), float(timeout), parse_list(groups),
+                       parse_renames(renames))
               for name, priority, timeout, groups, renames in
-              zip(p.input_names, p.input_priorities, p.input_timeouts, p.input_groups, p.input_renames)]
-    groups = {g: parse_list(d) for g, d in zip(p.group_names, p.group_dofs)}
+              zip(p.input_names, p.input_priorities, p.input_timeouts, p.input_groups, p.input_renames,
+                  strict=True)]
+    groups = {g: parse_list(d) for g, d in zip(p.group_names, p.group_dofs, strict=True)}
     return CommandMux(inputs, groups, p.lock_priority, p.lock_timeout)
 
 
@@ -86,7 +88,7 @@ class CommandMuxNode(LifecycleNode):
         self.status_publisher = self.create_lifecycle_publisher(CommandMuxStatus, '~/status', qos.LATCHED)
         self.subscriptions_ = [
             self.create_subscription(SrlCommand, topic, partial(self._on_input, name), qos.COMMAND)
-            for name, topic in zip(p.input_names, p.input_topics)]
+            for name, topic in zip(p.input_names, p.input_topics, strict=True)]
         self.subscriptions_.append(self.create_subscription(Bool, 'srl/mux/lock', self._on_lock, qos.LATCHED))
         self._last_publish = 0.0
         self._last_status: tuple | None = None
@@ -177,7 +179,7 @@ class CommandMuxNode(LifecycleNode):
         status.lock_priority = self.mux.lock_priority
         self.status_publisher.publish(status)
         self.diagnostics.set_value('selected', ', '.join(f'{g}={s or "-"}' for g, s in
-                                                          zip(self.mux.groups, selected)))
+                                                          zip(self.mux.groups, selected, strict=True)))
 
 
 main = main_for(CommandMuxNode)

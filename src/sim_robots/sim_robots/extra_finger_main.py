@@ -26,7 +26,8 @@ class ExtraFingerNode(RobotNode):
         super().__init__('extra_finger', **kwargs)
 
     def robot_specs(self) -> list[ParameterSpec]:
-        return common_specs(ExtraFinger.axis_names, ('closure',)) + [
+        return [
+            *common_specs(ExtraFinger.axis_names, ('closure',)),
             ParameterSpec('max_speed', DEFAULTS.max_speed, 'actuator speed limit', 'closure/s', 0.01, 100.0),
             ParameterSpec('time_constant', DEFAULTS.time_constant, 'first-order response time constant',
                           's', 0.001, 10.0),

@@ -37,9 +37,10 @@ class PandaNode(RobotNode):
         mode = ParameterSpec('mode', DEFAULTS.mode, 'control mode', choices=MODES, read_only=True)
         chosen = self.mode = declare_parameters(self, [mode]).mode
         axes = (CARTESIAN_AXES if chosen == 'cartesian' else
-                ('panda_joint%d' % DEFAULTS.single_joint,) if chosen == 'joint_velocity' else
+                (f'panda_joint{DEFAULTS.single_joint}',) if chosen == 'joint_velocity' else
                 ('panda_joint2', 'panda_joint4'))
-        return common_specs(axes, DEFAULT_DOFS[chosen]) + [
+        return [
+            *common_specs(axes, DEFAULT_DOFS[chosen]),
             ParameterSpec('internal_rate', DEFAULTS.rate, 'integration rate', 'Hz', 10.0, 20000.0),
             ParameterSpec('single_joint', DEFAULTS.single_joint, 'joint of joint_velocity mode (1..7)',
                           minimum=1, maximum=7),

@@ -27,7 +27,8 @@ class PlanarXraNode(RobotNode):
         super().__init__('planar_xra', **kwargs)
 
     def robot_specs(self) -> list[ParameterSpec]:
-        return common_specs(PlanarXra.axis_names, ('rotation', 'extension')) + [
+        return [
+            *common_specs(PlanarXra.axis_names, ('rotation', 'extension')),
             ParameterSpec('rotation_span', float(np.rad2deg(DEFAULTS.rotation_span)),
                           'base rotation span, centred on the chest forward axis', 'deg', 1.0, 180.0),
             ParameterSpec('rotation_speed', float(np.rad2deg(DEFAULTS.rotation_speed)),
@@ -42,10 +43,11 @@ class PlanarXraNode(RobotNode):
             ParameterSpec('reach_offset', DEFAULTS.reach_offset, 'base to end effector at zero extension',
                           'm', 0.0, 1.0),
             ParameterSpec('aim_at_command_target', False, 'set the rotation to the bearing of the '
-                          "command's target when no command DoF drives it (seed 002 simplified XRA)"),
+                          "command's target when no command DoF drives it (seed 002's simplified "
+                          'XRA)'),
             ParameterSpec('target_ids', [''], 'ids of fixed contact targets (empty string: none)'),
-            ParameterSpec('target_positions', [0.0, 0.0, 0.0], 'target centres, x y z per target, chest frame',
-                          'm'),
+            ParameterSpec('target_positions', [0.0, 0.0, 0.0],
+                          'target centres, x y z per target, chest frame', 'm'),
             ParameterSpec('target_radii', [0.05], 'target sphere radii', 'm', 0.0, 1.0),
             ParameterSpec('command_target_radius', 0.05, "radius of the command's target sphere "
                           '(seed 002: 5 cm; 0: ignore command targets)', 'm', 0.0, 1.0),

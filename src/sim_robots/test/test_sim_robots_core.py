@@ -14,7 +14,7 @@ DT = 0.01
 
 
 def run(robot, command, seconds, dt=DT):
-    for _ in range(int(round(seconds / dt))):
+    for _ in range(round(seconds / dt)):
         robot.command(command, dt)
         robot.step(dt)
 

@@ -55,7 +55,7 @@ def bindings_from_parameters(
             f'got {len(dofs)}, {len(scales)} and {len(signs)}')
     if any(sign not in (-1.0, 1.0) for sign in signs):
         raise ValueError(f'command_signs must be +1 or -1, got {list(signs)}')
-    return [AxisBinding(d, float(s), float(g)) for d, s, g in zip(dofs, scales, signs)]
+    return [AxisBinding(d, float(s), float(g)) for d, s, g in zip(dofs, scales, signs, strict=True)]
 
 
 class CommandMap:

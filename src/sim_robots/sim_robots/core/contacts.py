@@ -41,4 +41,4 @@ def targets_from_parameters(ids: list[str], centres: list[float], radii: list[fl
         raise ValueError(f'{len(ids)} target_ids need {3 * len(ids)} target_positions values and '
                          f'{len(ids)} target_radii, got {len(centres)} and {len(radii)}')
     return [SphereTarget(i, tuple(float(c) for c in centres[3 * k:3 * k + 3]), float(r))
-            for k, (i, r) in enumerate(zip(ids, radii))]
+            for k, (i, r) in enumerate(zip(ids, radii, strict=True))]

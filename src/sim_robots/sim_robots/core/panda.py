@@ -231,7 +231,7 @@ class PandaSimulator:
 
     def advance(self, seconds: float) -> int:
         """Run as many internal steps as fit in ``seconds``; return how many ran."""
-        steps = int(round(seconds / self.dt))
+        steps = round(seconds / self.dt)
         for _ in range(steps):
             self.step()
         return steps
