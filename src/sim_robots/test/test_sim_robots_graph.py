@@ -56,3 +56,20 @@ def test_one_hmi_stream_drives_each_robot_through_the_mux_after_a_remap(ros_node
     # The stream stops: each robot holds after the mux's input timeout.
     assert ros_node.spin_until(lambda: all(abs(states[n][-1].velocity[a]) < 1e-9
                                            for n, (_, a) in ROBOTS.items()), timeout=3.0)
+
+
+@pytest.mark.graph
+@pytest.mark.parametrize(('executable', 'parameters', 'words'), [
+    ('extra_finger', ['-p', 'command_dofs:=[a,b]'], 'one entry per axis'),
+    ('panda', ['-p', 'mode:=flying'], 'must be one of'),
+    ('command_mux', ['-p', 'input_priorities:=[1]'], 'one entry per input_names'),
+])
+def test_bad_configuration_exits_with_code_2(executable, parameters, words):
+    import subprocess
+
+    from srl_common.processes import executable_path
+
+    result = subprocess.run([str(executable_path('sim_robots', executable)), '--ros-args', *parameters],
+                            capture_output=True, text=True, timeout=20)
+    assert result.returncode == 2, result.stderr
+    assert words in result.stderr + result.stdout

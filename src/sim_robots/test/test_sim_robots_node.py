@@ -181,3 +181,74 @@ def test_mux_priority_timeout_lock_and_status(graph):
     # Everything stops: the mux keeps publishing the hold.
     count = len(merged)
     assert graph.spin_until(lambda: len(merged) > count + 3 and not merged[-1].valid, timeout=2.0)
+
+
+def test_watchdog_follows_the_sim_clock(graph):
+    from builtin_interfaces.msg import Time
+    from rosgraph_msgs.msg import Clock
+
+    clock = graph.probe.create_publisher(Clock, '/clock', qos.LATCHED)
+    graph.add(ExtraFingerNode, use_sim_time=True)
+    states = watch(graph, '/extra_finger/joint_states')
+    pub = graph.probe.create_publisher(SrlCommand, 'srl/command', qos.COMMAND)
+    assert graph.spin_until(lambda: pub.get_subscription_count() > 0 and clock.get_subscription_count() > 0)
+    sim_ns = 1000 * 10**9
+
+    def tick(seconds, command=True):
+        nonlocal sim_ns
+        for _ in range(round(seconds / 0.01)):
+            sim_ns += 10**7
+            clock.publish(Clock(clock=Time(sec=sim_ns // 10**9, nanosec=sim_ns % 10**9)))
+            if command:
+                msg = graph.command(['closure'], [MODE_VELOCITY], [1.0])
+                msg.header.stamp = Time(sec=sim_ns // 10**9, nanosec=sim_ns % 10**9)
+                pub.publish(msg)
+            graph.spin_for(0.01)
+
+    tick(0.3)
+    assert states and states[-1].velocity[0] > 0
+    assert abs(stamp_to_seconds(states[-1].header.stamp) - sim_ns * 1e-9) < 0.1   # sim-time stamps
+    # Wall time passes but the sim clock stands still: no watchdog hold.
+    graph.spin_for(0.3)
+    assert states[-1].velocity[0] > 0
+    # The sim clock advances without commands: the finger holds within 0.2 s of sim time.
+    before = sim_ns
+    tick(0.4, command=False)
+    held = [s for s in states if s.velocity[0] == 0.0 and stamp_to_seconds(s.header.stamp) > before * 1e-9]
+    assert held and stamp_to_seconds(held[0].header.stamp) - before * 1e-9 <= 0.2 + 0.02
+
+
+def test_lifecycle_without_autostart_waits_for_configure_and_activate(graph):
+    node = graph.add(PlanarXraNode, autostart=False)
+    states = watch(graph, '/planar_xra/joint_states')
+    graph.spin_for(0.2)
+    assert not states
+    node.trigger_configure()
+    graph.spin_for(0.1)
+    assert not states        # configured but inactive: nothing is published
+    node.trigger_activate()
+    assert graph.spin_until(lambda: states, timeout=2.0)
+    node.trigger_deactivate()
+    node.trigger_cleanup()
+    count = len(states)
+    graph.spin_for(0.1)
+    assert len(states) <= count + 1
+
+
+def test_xra_reports_contacts_with_the_gaze_target(graph):
+    graph.add(PlanarXraNode)
+    contacts = watch(graph, '/planar_xra/contacts', ContactEvent, qos.COMMAND)
+    poses = watch(graph, '/planar_xra/end_effector', __import__('geometry_msgs.msg').msg.PoseStamped)
+    pub = graph.probe.create_publisher(SrlCommand, 'srl/command', qos.COMMAND)
+    assert graph.spin_until(lambda: poses and pub.get_subscription_count() > 0)
+    assert poses[-1].header.frame_id == 'chest'
+    deadline = time.monotonic() + 3.0
+    while time.monotonic() < deadline and not contacts:
+        msg = graph.command(['rotation', 'extension'], [MODE_POSITION, MODE_VELOCITY], [0.5, 1.0],
+                            source='gaze_breath')
+        msg.has_target, msg.target_id = True, 'cup'
+        msg.target.x = 0.18   # 3 cm beyond the end effector at rest (0.15 m), radius 5 cm
+        pub.publish(msg)
+        graph.spin_for(0.02)
+    assert contacts and contacts[0].kind == ContactEvent.KIND_MAKE and contacts[0].object_id == 'cup'
+    assert contacts[0].object_type == ContactEvent.OBJECT_TARGET
