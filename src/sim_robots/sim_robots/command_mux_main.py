@@ -12,11 +12,12 @@ from __future__ import annotations
 from functools import partial
 from typing import Any
 
-from rclpy.lifecycle import LifecycleNode, LifecycleState, TransitionCallbackReturn
+from rclpy.lifecycle import LifecycleState, TransitionCallbackReturn
 from std_msgs.msg import Bool
 
 from sim_robots.command_checks import checked_command
 from sim_robots.core.mux import CommandMux, InputCommand, MuxInput, parse_list, parse_renames
+from sim_robots.managed_node import ManagedNode
 from srl_common import qos
 from srl_common.conversions import InvalidMessage, fill_command, set_stamp, stamp_to_nanoseconds
 from srl_common.diagnostics import DiagnosticsReporter
@@ -69,7 +70,7 @@ def mux_from_parameters(p: Any) -> CommandMux:
     return CommandMux(inputs, groups, p.lock_priority, p.lock_timeout)
 
 
-class CommandMuxNode(LifecycleNode):
+class CommandMuxNode(ManagedNode):
     def __init__(self, **kwargs: Any) -> None:
         super().__init__('command_mux', **kwargs)
         self.params = declare_parameters(self, SPECS)
@@ -83,36 +84,17 @@ class CommandMuxNode(LifecycleNode):
     def on_configure(self, state: LifecycleState) -> TransitionCallbackReturn:
         p = self.params
         self.mux = mux_from_parameters(p)
-        self.diagnostics = DiagnosticsReporter(self)
-        self.publisher = self.create_lifecycle_publisher(SrlCommand, 'srl/command', qos.COMMAND)
-        self.status_publisher = self.create_lifecycle_publisher(CommandMuxStatus, '~/status', qos.LATCHED)
-        self.subscriptions_ = [
-            self.create_subscription(SrlCommand, topic, partial(self._on_input, name), qos.COMMAND)
-            for name, topic in zip(p.input_names, p.input_topics, strict=True)]
-        self.subscriptions_.append(self.create_subscription(Bool, 'srl/mux/lock', self._on_lock, qos.LATCHED))
+        self.diagnostics = self.own(DiagnosticsReporter(self))
+        self.publisher = self.own(self.create_lifecycle_publisher(SrlCommand, 'srl/command', qos.COMMAND))
+        self.status_publisher = self.own(
+            self.create_lifecycle_publisher(CommandMuxStatus, '~/status', qos.LATCHED))
+        for name, topic in zip(p.input_names, p.input_topics, strict=True):
+            self.own(self.create_subscription(SrlCommand, topic, partial(self._on_input, name), qos.COMMAND))
+        self.own(self.create_subscription(Bool, 'srl/mux/lock', self._on_lock, qos.LATCHED))
         self._last_publish = 0.0
         self._last_status: tuple | None = None
-        self.timer = self.create_timer(p.hold_period, self._on_timer)
+        self.own(self.create_timer(p.hold_period, self._on_timer))
         return TransitionCallbackReturn.SUCCESS
-
-    def on_cleanup(self, state: LifecycleState) -> TransitionCallbackReturn:
-        self._destroy()
-        return TransitionCallbackReturn.SUCCESS
-
-    def on_shutdown(self, state: LifecycleState) -> TransitionCallbackReturn:
-        self._destroy()
-        return TransitionCallbackReturn.SUCCESS
-
-    def _destroy(self) -> None:
-        if self.mux is None:
-            return
-        for subscription in self.subscriptions_:
-            self.destroy_subscription(subscription)
-        self.destroy_timer(self.timer)
-        self.destroy_lifecycle_publisher(self.publisher)
-        self.destroy_lifecycle_publisher(self.status_publisher)
-        self.diagnostics.destroy()
-        self.mux = None
 
     def _now(self) -> tuple[int, float]:
         ns = self.get_clock().now().nanoseconds

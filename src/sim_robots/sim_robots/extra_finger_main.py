@@ -48,14 +48,10 @@ class ExtraFingerNode(RobotNode):
 
     def on_configure(self, state: Any) -> Any:
         result = super().on_configure(state)
-        self.contact_publisher = self.create_lifecycle_publisher(ContactEvent, '~/contacts', qos.COMMAND)
+        self.contact_publisher = self.own(
+            self.create_lifecycle_publisher(ContactEvent, '~/contacts', qos.COMMAND))
         self._grasping = False
         return result
-
-    def _destroy(self) -> None:
-        if self.robot is not None:
-            self.destroy_lifecycle_publisher(self.contact_publisher)
-        super()._destroy()
 
     def joint_arrays(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         f = self.robot

@@ -68,16 +68,12 @@ class PlanarXraNode(RobotNode):
 
     def on_configure(self, state: Any) -> Any:
         result = super().on_configure(state)
-        self.contact_publisher = self.create_lifecycle_publisher(ContactEvent, '~/contacts', qos.COMMAND)
+        self.contact_publisher = self.own(
+            self.create_lifecycle_publisher(ContactEvent, '~/contacts', qos.COMMAND))
         self.tracker = ContactTracker()
         self.command_target: SphereTarget | None = None
         self._rotation_driven = self.params.command_dofs[0] != ''
         return result
-
-    def _destroy(self) -> None:
-        if self.robot is not None:
-            self.destroy_lifecycle_publisher(self.contact_publisher)
-        super()._destroy()
 
     def after_command(self, msg: SrlCommand) -> None:
         if not msg.has_target:

@@ -12,13 +12,14 @@ from typing import Any
 
 import numpy as np
 from geometry_msgs.msg import PoseStamped
-from rclpy.lifecycle import LifecycleNode, LifecycleState, TransitionCallbackReturn
+from rclpy.lifecycle import LifecycleState, TransitionCallbackReturn
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Bool
 
 from sim_robots.command_checks import checked_command
 from sim_robots.core.command_map import AxisCommand, CommandMap, bindings_from_parameters
 from sim_robots.core.safety import SafetyLayer, SafetyState
+from sim_robots.managed_node import ManagedNode
 from srl_common import qos
 from srl_common.conversions import InvalidMessage, to_float64_sequence
 from srl_common.diagnostics import OK, WARN, DiagnosticsReporter
@@ -45,7 +46,7 @@ def common_specs(axis_names: tuple[str, ...], default_dofs: tuple[str, ...]) -> 
     ]
 
 
-class RobotNode(LifecycleNode):
+class RobotNode(ManagedNode):
     """Base of the robot nodes; subclasses set ``joint_names`` and implement the hooks."""
 
     joint_names: tuple[str, ...] = ()
@@ -54,7 +55,6 @@ class RobotNode(LifecycleNode):
         super().__init__(name, **kwargs)
         self.params = declare_parameters(self, self.robot_specs())
         self.robot: Any = None
-        self._entities: list[Any] = []
         self._build()  # refuse a bad configuration at start (exit code 2), not at configure
         self.robot = None
         declare_autostart(self)
@@ -97,18 +97,16 @@ class RobotNode(LifecycleNode):
         self._build()
         self.safety = SafetyLayer(p.watchdog_timeout)
         self.axis_command = AxisCommand.empty(len(self.robot.axis_names))
-        self.diagnostics = DiagnosticsReporter(self)
-        self.joint_publisher = self.create_lifecycle_publisher(
-            JointState, '~/joint_states', qos.SENSOR_PUBLICATION)
-        self.pose_publisher = self.create_lifecycle_publisher(
-            PoseStamped, '~/end_effector', qos.SENSOR_PUBLICATION)
-        self._entities = [
-            self.create_subscription(SrlCommand, 'srl/command', self._on_command, qos.COMMAND),
-            self.create_subscription(Bool, 'srl/estop', self._on_estop, qos.ESTOP),
-        ]
+        self.diagnostics = self.own(DiagnosticsReporter(self))
+        self.joint_publisher = self.own(self.create_lifecycle_publisher(
+            JointState, '~/joint_states', qos.SENSOR_PUBLICATION))
+        self.pose_publisher = self.own(self.create_lifecycle_publisher(
+            PoseStamped, '~/end_effector', qos.SENSOR_PUBLICATION))
+        self.own(self.create_subscription(SrlCommand, 'srl/command', self._on_command, qos.COMMAND))
+        self.own(self.create_subscription(Bool, 'srl/estop', self._on_estop, qos.ESTOP))
         self._last_time: float | None = None
         self._state = SafetyState.NO_COMMAND
-        self.timer = self.create_timer(1.0 / p.control_rate, self._on_timer)
+        self.timer = self.own(self.create_timer(1.0 / p.control_rate, self._on_timer))
         self.timer.cancel()
         return TransitionCallbackReturn.SUCCESS
 
@@ -121,26 +119,6 @@ class RobotNode(LifecycleNode):
         self.timer.cancel()
         self.robot.hold()
         return super().on_deactivate(state)
-
-    def on_cleanup(self, state: LifecycleState) -> TransitionCallbackReturn:
-        self._destroy()
-        return TransitionCallbackReturn.SUCCESS
-
-    def on_shutdown(self, state: LifecycleState) -> TransitionCallbackReturn:
-        self._destroy()
-        return TransitionCallbackReturn.SUCCESS
-
-    def _destroy(self) -> None:
-        if self.robot is None:
-            return
-        for subscription in self._entities:
-            self.destroy_subscription(subscription)
-        self.destroy_timer(self.timer)
-        self.destroy_lifecycle_publisher(self.joint_publisher)
-        self.destroy_lifecycle_publisher(self.pose_publisher)
-        self.diagnostics.destroy()
-        self._entities = []
-        self.robot = None
 
     # Callbacks --------------------------------------------------------------------------
     def now_seconds(self) -> float:
