@@ -133,6 +133,10 @@ class RobotNode(ManagedNode):
             return
         self.safety.command_received(now * 1e-9, msg.valid)
         if msg.valid:
+            if not self.command_map.pairs(msg.dof_names):
+                self.diagnostics.problem(
+                    'no_bound_dof', f'command from {msg.source!r} has DoFs {list(msg.dof_names)}, none of '
+                    f'command_dofs {self.params.command_dofs}: holding (remap or set command_dofs)')
             self.axis_command = self.command_map.map(msg.dof_names, modes, values)
             self.after_command(msg)
 

@@ -167,3 +167,13 @@ def test_xra_aims_at_a_target():
     xra.aim_at(np.array([0.10 + 1.0, np.tan(np.deg2rad(10.0)), 0.0]))
     run(xra, AxisCommand.empty(2), 2.0)
     assert xra.position[0] == pytest.approx(np.deg2rad(10.0))
+
+
+def test_cores_do_not_import_rclpy():
+    import subprocess
+    import sys
+
+    code = ('import sys, sim_robots.core.panda, sim_robots.core.mux, sim_robots.core.extra_finger, '
+            'sim_robots.core.planar_xra, sim_robots.command_checks; '
+            "sys.exit(1 if 'rclpy' in sys.modules else 0)")
+    assert subprocess.run([sys.executable, '-c', code], timeout=30).returncode == 0
