@@ -152,3 +152,23 @@ def test_cartesian_motion_towards_the_elbow_singularity_slows_then_halts():
     assert min(scales) < 0.2                                  # it slowed down
     assert condition_number(jacobian) < 31.0                  # and stopped before the halt
     assert np.abs(sim.dq).max() < 0.05
+
+
+# MoveIt Servo's Panda test poses (moveit_servo tests/test_utils.cpp) with a +x tool motion:
+# ready -> no warning, approaching -> decelerate, singular -> halt; leaving (-x) is not slowed here.
+SERVO_POSES = [
+    ('ready', (0.0, -0.785, 0.0, -2.356, 0.0, 1.571, 0.785), 1.0, (1.0, 1.0)),
+    ('approaching', (0.0, 0.334, 0.0, -1.177, 0.0, 1.510, 0.785), 1.0, (0.05, 0.99)),
+    ('singular', (-0.0001, 0.5690, 0.0005, -0.7782, 0.0, 1.3453, 0.7845), 1.0, (0.0, 0.0)),
+    ('leaving', (0.0, 0.3458, 0.0, -1.1424, 0.0, 1.4865, 0.785), -1.0, (1.0, 1.0)),
+]
+
+
+@pytest.mark.parametrize(('label', 'pose', 'direction', 'scale_range'), SERVO_POSES)
+def test_singularity_scaling_on_moveit_servo_panda_test_poses(label, pose, direction, scale_range):
+    sim = simulator(mode='cartesian', initial_positions=pose)
+    sim.command(command(sim, velocities=np.array([direction * 0.05, 0, 0, 0, 0, 0])))
+    sim.step()
+    assert scale_range[0] <= sim.speed_scale <= scale_range[1], (label, sim.condition, sim.speed_scale)
+    if label == 'singular':
+        assert sim.condition > 30 and not sim.dq.any()
