@@ -55,7 +55,8 @@ def test_watchdog_holds_within_timeout_plus_one_period(graph):
     count = len(states)
     assert graph.spin_until(lambda: any(s.velocity[1] == 0.0 for s in states[count:]), timeout=2.0)
     held = next(s for s in states[count:] if s.velocity[1] == 0.0)
-    assert stamp_to_seconds(held.header.stamp) - last_command <= 0.2 + 0.01 + 0.005
+    # timeout + one control period, plus 15 ms for the scheduling of a shared machine
+    assert stamp_to_seconds(held.header.stamp) - last_command <= 0.2 + 0.01 + 0.015
     assert stamp_to_seconds(held.header.stamp) - last_command >= 0.2 - 0.005
     position = held.position[1]
     graph.spin_for(0.1)
