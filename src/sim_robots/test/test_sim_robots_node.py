@@ -253,3 +253,21 @@ def test_xra_reports_contacts_with_the_gaze_target(graph):
         graph.spin_for(0.02)
     assert contacts and contacts[0].kind == ContactEvent.KIND_MAKE and contacts[0].object_id == 'cup'
     assert contacts[0].object_type == ContactEvent.OBJECT_TARGET
+
+
+def test_panda_cartesian_mode_moves_the_tool_along_a_bound_dof(graph):
+    from geometry_msgs.msg import PoseStamped
+
+    graph.add(PandaNode, mode='cartesian', command_dofs=['dof1', '', '', '', '', ''],
+              command_scales=[0.5, 1.0, 1.0, 1.0, 1.0, 1.0])
+    poses = watch(graph, '/panda/end_effector', PoseStamped)
+    pub = graph.probe.create_publisher(SrlCommand, 'srl/command', qos.COMMAND)
+    assert graph.spin_until(lambda: poses and pub.get_subscription_count() > 0)
+    start = poses[-1].pose.position
+    for _ in range(20):
+        pub.publish(graph.command(['dof1', 'dof2'], [MODE_VELOCITY, MODE_VELOCITY], [1.0, 1.0]))
+        graph.spin_for(0.02)
+    end = poses[-1].pose.position
+    # 0.5 x 0.10 m/s along x for ~0.4 s; y and z held.
+    assert 0.01 < end.x - start.x < 0.03
+    assert abs(end.y - start.y) < 1e-3 and abs(end.z - start.z) < 1e-3
