@@ -17,11 +17,10 @@ from std_msgs.msg import Bool
 
 from sim_robots.command_checks import checked_command
 from sim_robots.core.mux import CommandMux, InputCommand, MuxInput, parse_list, parse_renames
-from sim_robots.managed_node import ManagedNode
 from srl_common import qos
 from srl_common.conversions import InvalidMessage, fill_command, set_stamp, stamp_to_nanoseconds
 from srl_common.diagnostics import DiagnosticsReporter
-from srl_common.lifecycle import declare_autostart
+from srl_common.lifecycle import ManagedNode, declare_autostart
 from srl_common.node_main import ConfigurationError, main_for
 from srl_common.parameters import ParameterSpec, declare_parameters
 from srl_interfaces.msg import CommandMuxStatus, SrlCommand

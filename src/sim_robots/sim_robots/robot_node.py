@@ -19,11 +19,10 @@ from std_msgs.msg import Bool
 from sim_robots.command_checks import checked_command
 from sim_robots.core.command_map import AxisCommand, CommandMap, bindings_from_parameters
 from sim_robots.core.safety import SafetyLayer, SafetyState
-from sim_robots.managed_node import ManagedNode
 from srl_common import qos
 from srl_common.conversions import InvalidMessage, to_float64_sequence
 from srl_common.diagnostics import OK, WARN, DiagnosticsReporter
-from srl_common.lifecycle import declare_autostart
+from srl_common.lifecycle import ManagedNode, declare_autostart
 from srl_common.node_main import ConfigurationError
 from srl_common.parameters import ParameterSpec, declare_parameters
 from srl_interfaces.msg import SrlCommand

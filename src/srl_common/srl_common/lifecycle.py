@@ -1,5 +1,8 @@
 """Managed (lifecycle) nodes that also start by themselves under ``ros2 run``.
 
+``ManagedNode`` owns what it creates in ``on_configure`` and destroys it at cleanup and
+shutdown, so a node can be configured, cleaned up and configured again.
+
 The PyPI wheels have no ``ros2 lifecycle`` command and most users start nodes with
 ``ros2 run``; a node made with ``declare_autostart`` reads its ``autostart`` parameter
 (default true) and, if set, configures and activates itself once spinning starts. A
@@ -9,7 +12,13 @@ standard ``~/change_state`` service.
 
 from __future__ import annotations
 
-from rclpy.lifecycle import LifecycleNode, TransitionCallbackReturn
+from typing import Any
+
+from rclpy.lifecycle import LifecycleNode, LifecycleState, TransitionCallbackReturn
+from rclpy.lifecycle.publisher import LifecyclePublisher
+from rclpy.service import Service
+from rclpy.subscription import Subscription
+from rclpy.timer import Timer
 
 from srl_common.parameters import ParameterSpec, declare_parameters
 
@@ -34,3 +43,39 @@ def declare_autostart(node: LifecycleNode) -> bool:
 
     timer = node.create_timer(0.0, _start)
     return True
+
+
+class ManagedNode(LifecycleNode):
+    """``own(entity)`` registers a subscription, service, timer, lifecycle publisher or an
+    object with ``destroy()`` (e.g. a DiagnosticsReporter); ``on_cleanup``/``on_shutdown``
+    destroy them in reverse order."""
+
+    def __init__(self, name: str, **kwargs: Any) -> None:
+        super().__init__(name, **kwargs)
+        self._owned: list[Any] = []
+
+    def own(self, entity: Any) -> Any:
+        self._owned.append(entity)
+        return entity
+
+    def release(self) -> None:
+        for entity in reversed(self._owned):
+            if isinstance(entity, Subscription):
+                self.destroy_subscription(entity)
+            elif isinstance(entity, Service):
+                self.destroy_service(entity)
+            elif isinstance(entity, Timer):
+                self.destroy_timer(entity)
+            elif isinstance(entity, LifecyclePublisher):
+                self.destroy_lifecycle_publisher(entity)
+            else:
+                entity.destroy()
+        self._owned = []
+
+    def on_cleanup(self, state: LifecycleState) -> TransitionCallbackReturn:
+        self.release()
+        return TransitionCallbackReturn.SUCCESS
+
+    def on_shutdown(self, state: LifecycleState) -> TransitionCallbackReturn:
+        self.release()
+        return TransitionCallbackReturn.SUCCESS

@@ -4,8 +4,9 @@ import pytest
 from rclpy.experimental import EventsExecutor
 from rclpy.lifecycle import LifecycleNode, TransitionCallbackReturn
 from rclpy.parameter import Parameter
+from std_msgs.msg import String
 
-from srl_common.lifecycle import declare_autostart
+from srl_common.lifecycle import ManagedNode, declare_autostart
 
 
 class Managed(LifecycleNode):
@@ -43,4 +44,22 @@ def test_autostart(context, autostart, configure_ok, expected):
         executor.spin_once(timeout_sec=0.05)
     assert node.calls == expected
     executor.shutdown()
+    node.destroy_node()
+
+
+class Owner(ManagedNode):
+    def on_configure(self, state):
+        self.own(self.create_subscription(String, 'in', lambda msg: None, 10))
+        self.own(self.create_timer(1.0, lambda: None))
+        self.own(self.create_lifecycle_publisher(String, 'out', 10))
+        return TransitionCallbackReturn.SUCCESS
+
+
+def test_managed_node_destroys_what_it_owns_and_can_configure_again(context):
+    node = Owner('owner', context=context)
+    for _ in range(2):
+        assert node.trigger_configure() == TransitionCallbackReturn.SUCCESS
+        assert node.count_subscribers('/in') == 1 and node.count_publishers('/out') == 1
+        assert node.trigger_cleanup() == TransitionCallbackReturn.SUCCESS
+        assert node.count_subscribers('/in') == 0 and node.count_publishers('/out') == 0
     node.destroy_node()
