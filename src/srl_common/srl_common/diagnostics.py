@@ -72,9 +72,12 @@ class DiagnosticsReporter:
     def problem(self, cause: str, message: str, level: int = WARN) -> None:
         """Record a problem; the first occurrence of each cause is logged."""
         if self.tracker.report(cause, message, level):
-            log = self._node.get_logger()
-            (log.error if level >= ERROR else log.warning)(
-                f'{message} (reported once; counted in /diagnostics as "{cause}")')
+            text = f'{message} (reported once; counted in /diagnostics as "{cause}")'
+            # rclpy refuses two severities from one call site, so each level has its own line.
+            if level >= ERROR:
+                self._node.get_logger().error(text)
+            else:
+                self._node.get_logger().warning(text)
 
     def resolve(self, cause: str) -> None:
         if self.tracker.resolve(cause):

@@ -27,6 +27,8 @@ def test_reporter_publishes_level_message_and_counts(ros_node, ros_context):
     reporter.set_value('input_rate_hz', 512.0)
     reporter.problem('non_finite', 'belt block contains NaN')
     reporter.problem('non_finite', 'belt block contains NaN')
+    reporter.problem('device', 'belt unplugged', ERROR)  # another severity, same reporter
+    reporter.resolve('device')
     arrays = []
     ros_node.node.create_subscription(DiagnosticArray, '/diagnostics', arrays.append, qos.DIAGNOSTICS)
     from rclpy.experimental import EventsExecutor
