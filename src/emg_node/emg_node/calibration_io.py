@@ -1,0 +1,79 @@
+"""The EMG calibration file: schema 'emg', versioned, atomic (no rclpy).
+
+Written with ``srl_common.calibration_files``. The header holds the channel layout, the
+preprocessing (filter and envelope) settings, the excluded channels and the calibration
+settings; the arrays hold W, the rest level, tau and the thresholds. A file made for
+another channel layout or other preprocessing is refused with a message saying what to do.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from emg_node.preprocessing import GridLayout, PreprocessingSettings
+from emg_node.synergies import CalibrationSettings, EmgCalibration
+from srl_common.calibration_files import CalibrationFileError, load_calibration, save_calibration
+
+SCHEMA = 'emg'
+VERSION = 1
+ARRAYS = ('synergy_matrix', 'rest_level', 'tau', 'c_min', 'c_max', 'calibration_max',
+          'excluded', 'auto_excluded')
+
+
+def save_emg_calibration(path: Path | str, calibration: EmgCalibration) -> Path:
+    metadata = {
+        'layout': calibration.layout.as_dict(),
+        'preprocessing': calibration.preprocessing.as_dict(),
+        'settings': calibration.settings.as_dict(),
+        'excluded_channels': calibration.excluded_channels,
+        'activity_threshold_volts': float(calibration.activity_threshold),
+        'mean_frames': int(calibration.mean_frames),
+        'source': calibration.session_label,
+        'quality': calibration.quality,
+    }
+    arrays = {name: np.asarray(getattr(calibration, name)) for name in ARRAYS}
+    return save_calibration(path, SCHEMA, VERSION, metadata, arrays)
+
+
+def load_emg_calibration(path: Path | str, layout: GridLayout,
+                         preprocessing: PreprocessingSettings) -> EmgCalibration:
+    """Load a calibration for ``layout`` and ``preprocessing``; refuse any other."""
+    loaded = load_calibration(path, SCHEMA, VERSION)
+    meta = loaded.metadata
+    try:
+        file_layout = GridLayout(**meta['layout'])
+        file_preprocessing = PreprocessingSettings(**meta['preprocessing'])
+        settings_values = dict(meta['settings'])
+        settings_values['exclude_channels'] = tuple(settings_values['exclude_channels'])
+        settings = CalibrationSettings(**settings_values)
+        arrays = {name: loaded.arrays[name] for name in ARRAYS}
+    except (KeyError, TypeError, ValueError) as error:
+        raise CalibrationFileError(
+            f'calibration file {path} lacks or garbles {error}: re-run the calibration') from None
+    if file_layout != layout:
+        raise CalibrationFileError(
+            f'calibration file {path} was made for {file_layout.describe()}, this node has '
+            f'{layout.describe()}: recalibrate with this channel layout or set grid_count, '
+            'grid_rows and grid_cols to match the file')
+    if file_preprocessing != preprocessing:
+        raise CalibrationFileError(
+            f'calibration file {path} was made with preprocessing {file_preprocessing.as_dict()}, '
+            f'this node uses {preprocessing.as_dict()}: recalibrate, or set the filter and RMS '
+            'parameters to the file\'s values')
+    channels, columns = layout.channels, 2 * settings.dof_count
+    expected = {'synergy_matrix': (channels, columns), 'rest_level': (channels,),
+                'tau': (settings.dof_count, 2), 'excluded': (channels,), 'auto_excluded': (channels,)}
+    for name, shape in expected.items():
+        if arrays[name].shape != shape:
+            raise CalibrationFileError(f'calibration file {path}: {name} has shape {arrays[name].shape}, '
+                                       f'expected {shape}: re-run the calibration')
+    return EmgCalibration(
+        layout=file_layout, preprocessing=file_preprocessing,
+        synergy_matrix=arrays['synergy_matrix'].astype(float), rest_level=arrays['rest_level'],
+        activity_threshold=float(meta['activity_threshold_volts']), tau=arrays['tau'],
+        c_min=arrays['c_min'], c_max=arrays['c_max'], calibration_max=arrays['calibration_max'],
+        excluded=arrays['excluded'].astype(bool), auto_excluded=arrays['auto_excluded'].astype(bool),
+        mean_frames=int(meta['mean_frames']), settings=settings, session_label=str(meta['source']),
+        quality=dict(meta.get('quality', {})))

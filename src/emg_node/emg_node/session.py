@@ -1,0 +1,74 @@
+"""A calibration session being recorded: envelope frames, their times and phase markers.
+
+The same object collects live (the node) and offline (frames computed from a bag): frames
+are labelled by the closed phase segments only when the calibration is computed, so markers
+may arrive before or after the samples they mark (no rclpy).
+"""
+
+from __future__ import annotations
+
+from collections import Counter
+from typing import Any
+
+import numpy as np
+
+from emg_node.preprocessing import GridLayout, PreprocessingSettings
+from emg_node.synergies import CalibrationError, CalibrationSettings, EmgCalibration, calibrate, label_frames
+from srl_common.calibration_phases import PhaseSegments
+
+HMI = 'emg'
+
+
+def frame_stamps_ns(block_stamp_ns: int, block_start_sample: int, frame_end_samples: np.ndarray,
+                    sample_rate_hz: float) -> np.ndarray:
+    """Time of the newest sample of each frame; ``block_stamp_ns`` is the block's first sample."""
+    offsets = np.asarray(frame_end_samples, dtype=np.int64) - 1 - block_start_sample
+    return block_stamp_ns + np.round(offsets * (1e9 / sample_rate_hz)).astype(np.int64)
+
+
+class CalibrationSession:
+    """Frames (``T x C``) with stamps, and the markers of the ``emg`` HMI, up to ``max_frames``."""
+
+    def __init__(self, channels: int, max_frames: int, label: str = '') -> None:
+        self.channels, self.max_frames, self.label = channels, int(max_frames), label
+        self.segments = PhaseSegments(HMI)
+        self._frames: list[np.ndarray] = []
+        self._stamps: list[np.ndarray] = []
+        self.frame_count = 0
+
+    @property
+    def full(self) -> bool:
+        return self.frame_count >= self.max_frames
+
+    def add_frames(self, frames: np.ndarray, stamps_ns: np.ndarray) -> bool:
+        """Keep frames while there is room; False once the session is full."""
+        room = self.max_frames - self.frame_count
+        if room <= 0:
+            return False
+        self._frames.append(np.array(frames[:room]))
+        self._stamps.append(np.asarray(stamps_ns[:room], dtype=np.int64))
+        self.frame_count += min(room, frames.shape[0])
+        return frames.shape[0] <= room
+
+    def add_marker(self, msg: Any, stamp_ns: int) -> None:
+        """Raises ``PhaseError`` for markers that do not pair up."""
+        self.segments.add_marker(msg, stamp_ns)
+
+    def arrays(self) -> tuple[np.ndarray, np.ndarray]:
+        if not self._frames:
+            return np.empty((0, self.channels)), np.empty(0, dtype=np.int64)
+        return np.vstack(self._frames), np.concatenate(self._stamps)
+
+    def summary(self, frame_rate_hz: float) -> dict[str, Any]:
+        phases = Counter(segment.key.phase for segment in self.segments.segments)
+        return {'frames': self.frame_count, 'seconds': round(self.frame_count / frame_rate_hz, 3),
+                'phases': dict(phases), 'open_phase': str(self.segments.open_phase or '')}
+
+    def compute(self, layout: GridLayout, preprocessing: PreprocessingSettings,
+                settings: CalibrationSettings) -> EmgCalibration:
+        frames, stamps = self.arrays()
+        if frames.shape[0] == 0:
+            raise CalibrationError('no envelope frames were collected: start the calibration '
+                                   '(StartCalibration or phase markers) while EMG is streaming')
+        phases, indices = label_frames(stamps, self.segments.segments)
+        return calibrate(frames, phases, indices, layout, preprocessing, settings, self.label)
