@@ -1,0 +1,275 @@
+"""emg_node with real rclpy messages: calibration replayed from phase markers, decoding,
+services, bad input, stale input, and the installed executable."""
+
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+from rclpy.experimental import EventsExecutor
+from rclpy.parameter import Parameter
+
+from emg_node.calibration_io import save_emg_calibration
+from emg_node.emg_node import EmgNode
+from emg_node.preprocessing import GridLayout
+from emg_node.synergies import CalibrationSettings, calibrate
+from emg_node.synthetic import CalibrationProtocol, SyntheticEmg, protocol_activations, synthetic_synergies
+from srl_common import qos
+from srl_common.conversions import fill_sample_block, set_stamp
+from srl_common.node_main import EXIT_BAD_CONFIGURATION
+from srl_common.processes import NodeProcess, executable_path, ros_args
+from srl_interfaces.msg import CalibrationPhase, SampleBlock, SrlCommand
+from srl_interfaces.srv import ComputeCalibration, LoadCalibration, StartCalibration, StopCalibration
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from emg_fixtures import FS, LAYOUT, PREPROCESSING, envelope_frames  # noqa: E402
+
+BASE_NS = 1_000_000_000_000
+BLOCK = 64
+PROTOCOL = CalibrationProtocol(repetitions=2, hold_s=1.0, ramp_s=0.2, pause_s=0.6, rest_s=2.0)
+
+
+class Rig:
+    """The node under test and a peer node that streams blocks, markers and calls services."""
+
+    def __init__(self, context, **parameters):
+        overrides = [Parameter('autostart', value=False), Parameter('nmf_layers', value=10)]
+        overrides += [Parameter(k, value=v) for k, v in parameters.items()]
+        self.emg = EmgNode(context=context, parameter_overrides=overrides)
+        import rclpy
+        self.peer = rclpy.create_node('emg_test_peer', context=context)
+        self.executor = EventsExecutor(context=context)
+        self.executor.add_node(self.emg)
+        self.executor.add_node(self.peer)
+        self.emg.trigger_configure()
+        self.emg.trigger_activate()
+        self.blocks = self.peer.create_publisher(SampleBlock, 'emg/raw', qos.SENSOR_PUBLICATION)
+        self.markers = self.peer.create_publisher(CalibrationPhase, 'srl/calibration/phase',
+                                                  qos.CALIBRATION_PHASE)
+        self.commands, self.envelopes = [], []
+        self.peer.create_subscription(SrlCommand, 'srl/command', self.commands.append, qos.COMMAND)
+        self.peer.create_subscription(SampleBlock, 'emg/envelope', self.envelopes.append,
+                                      qos.SENSOR_SUBSCRIPTION)
+        self.sequence, self.sample = 0, 0
+        assert self.spin_until(lambda: self.blocks.get_subscription_count() > 0
+                               and self.markers.get_subscription_count() > 0
+                               and self.peer.count_publishers('srl/command') > 0)
+
+    def spin_until(self, predicate, timeout=10.0):
+        import time
+        deadline = time.monotonic() + timeout
+        while not predicate():
+            if time.monotonic() > deadline:
+                return predicate()
+            self.executor.spin_once(timeout_sec=0.01)
+        return True
+
+    def block_message(self, samples, rate=FS, channels=None):
+        msg = fill_sample_block(SampleBlock(), samples, rate, self.sequence)
+        if channels is not None:
+            msg.channel_count = channels
+        set_stamp(msg.header.stamp, BASE_NS + round(self.sample * 1e9 / FS))
+        return msg
+
+    def send(self, msg, advance=True):
+        received = self.emg.blocks_received
+        self.blocks.publish(msg)
+        assert self.spin_until(lambda: self.emg.blocks_received > received, timeout=5.0), 'block lost'
+        if advance:
+            self.sequence += 1
+            self.sample += int(msg.sample_count)
+
+    def stream(self, raw, markers=()):
+        pending = sorted(markers, key=lambda m: m.time_s)
+        for start in range(0, raw.shape[0] - BLOCK + 1, BLOCK):
+            block_end_s = (self.sample + BLOCK) / FS
+            while pending and pending[0].time_s < block_end_s:
+                self.mark(pending.pop(0))
+            self.send(self.block_message(raw[start:start + BLOCK]))
+        for marker in pending:
+            self.mark(marker)
+
+    def mark(self, marker):
+        msg = CalibrationPhase(hmi=marker.hmi, phase=marker.phase, index=marker.index,
+                               repetition=marker.repetition, event=marker.event)
+        set_stamp(msg.header.stamp, BASE_NS + round(marker.time_s * 1e9))
+        self.markers.publish(msg)
+        segments = self.emg.session.segments if self.emg.session else None
+        before = (len(segments.segments), segments.open_phase) if segments else None
+        assert self.spin_until(lambda: self.emg.session is not None and (
+            (len(self.emg.session.segments.segments), self.emg.session.segments.open_phase) != before)), marker
+
+    def call(self, service_type, name, **fields):
+        client = self.peer.create_client(service_type, f'/emg_node/{name}')
+        assert self.spin_until(client.service_is_ready)
+        future = client.call_async(service_type.Request(**fields))
+        assert self.spin_until(future.done, timeout=30.0)
+        return future.result()
+
+    def settle(self):
+        """Wait until every command the node published has arrived."""
+        assert self.spin_until(lambda: len(self.commands) == self.emg.commands_published)
+        return len(self.commands)
+
+    def close(self):
+        self.executor.shutdown()
+        self.emg.destroy_node()
+        self.peer.destroy_node()
+
+
+@pytest.fixture
+def rig_factory(ros_context):
+    rigs = []
+
+    def make(**parameters):
+        rigs.append(Rig(ros_context, **parameters))
+        return rigs[-1]
+
+    yield make
+    for rig in rigs:
+        rig.close()
+
+
+@pytest.fixture(scope='module')
+def world():
+    synergies = synthetic_synergies(LAYOUT, 2, seed=2)
+    return synergies, SyntheticEmg(LAYOUT, synergies, seed=2, flat_channels=(7,))
+
+
+def hold(dof, direction, seconds=1.5):
+    activations = np.zeros((int(seconds * FS), 4))
+    activations[:, 2 * dof + direction] = 1.0
+    return activations
+
+
+def test_calibration_replayed_from_phase_markers_then_decoding(rig_factory, world, tmp_path):
+    synergies, generator = world
+    path = tmp_path / 'emg_calibration.npz'
+    rig = rig_factory(calibration_file=str(path))
+    activations, markers = protocol_activations(PROTOCOL, FS)
+    rig.stream(generator.generate(activations), markers)
+    assert rig.emg.collecting and rig.emg.session.frame_count > 1000
+    assert rig.spin_until(lambda: len(rig.commands) > 100)
+    assert not any(c.valid for c in rig.commands), 'valid command before calibration'
+
+    result = rig.call(ComputeCalibration, 'compute_calibration')
+    assert result.success, result.message
+    assert Path(result.calibration_path) == path and path.is_file()
+    assert 'excluded_channels:\n- 7' in result.summary
+
+    for dof, direction, sign in ((0, 0, 1.0), (1, 1, -1.0), (0, 1, -1.0)):
+        count = rig.settle()
+        rig.stream(generator.generate(hold(dof, direction)))
+        assert rig.spin_until(lambda c=count: len(rig.commands) >= c + 40)
+        last = rig.commands[-20:]
+        assert all(c.valid and c.source == 'emg' and list(c.dof_names) == ['dof1', 'dof2'] for c in last)
+        values = np.array([c.values for c in last])
+        assert (sign * values[:, dof] > 0.5).all(), values[:, dof]
+        assert (np.abs(values[:, 1 - dof]) < 0.1).all(), values[:, 1 - dof]
+        assert (np.abs(values) <= 1.0).all()
+    # Commands carry the time of the newest decoded sample.
+    newest_ns = BASE_NS + round((rig.sample - 1) * 1e9 / FS)
+
+    def stamp_ns(command):
+        return command.header.stamp.sec * 10**9 + command.header.stamp.nanosec
+
+    assert rig.spin_until(lambda: abs(stamp_ns(rig.commands[-1]) - newest_ns) < 1000)
+    assert rig.spin_until(lambda: rig.envelopes)
+    assert rig.envelopes[-1].channel_count == 192 and rig.envelopes[-1].sample_rate == FS / 32
+
+
+@pytest.fixture(scope='module')
+def calibration_file(tmp_path_factory, world):
+    synergies, _ = world
+    frames, phases, indices = envelope_frames(synergies)
+    calibration = calibrate(frames, phases, indices, LAYOUT, PREPROCESSING, CalibrationSettings(nmf_layers=5))
+    return save_emg_calibration(tmp_path_factory.mktemp('emg') / 'good.npz', calibration), calibration
+
+
+def test_services_start_stop_compute_refuse_and_load(rig_factory, world, calibration_file, tmp_path):
+    _, generator = world
+    rig = rig_factory(calibrate_from_markers=False)
+    started = rig.call(StartCalibration, 'start_calibration', session_label='subject-7')
+    assert started.success and 'dof_negative index 1' in started.summary
+    activations, markers = protocol_activations(CalibrationProtocol(
+        repetitions=1, hold_s=0.5, ramp_s=0.1, pause_s=0.3, rest_s=0.5), FS)
+    # Only DoF 0 and rest: DoF 1's phases are missing.
+    rig.stream(generator.generate(activations), [m for m in markers if m.index == 0])
+    stopped = rig.call(StopCalibration, 'stop_calibration')
+    assert stopped.success and 'dof_positive: 1' in stopped.summary
+    refused = rig.call(ComputeCalibration, 'compute_calibration', output_path=str(tmp_path / 'x.npz'))
+    assert not refused.success and 'dof_positive index 1' in refused.message
+    assert not (tmp_path / 'x.npz').exists() and rig.emg.decoder is None
+
+    other_layout = tmp_path / 'two_grids.npz'
+    _, calibration = calibration_file
+    from dataclasses import replace
+    save_emg_calibration(other_layout, replace(calibration, layout=GridLayout(grid_count=2)))
+    wrong = rig.call(LoadCalibration, 'load_calibration', path=str(other_layout))
+    assert not wrong.success and 'this node has 3 grid(s)' in wrong.message
+    missing = rig.call(LoadCalibration, 'load_calibration', path=str(tmp_path / 'none.npz'))
+    assert not missing.success and 'does not exist' in missing.message
+    loaded = rig.call(LoadCalibration, 'load_calibration', path=str(calibration_file[0]))
+    assert loaded.success and rig.emg.decoder is not None
+
+
+def test_bad_blocks_leave_the_node_running_and_publish_nothing_invalid(rig_factory, world, calibration_file):
+    _, generator = world
+    rig = rig_factory(calibration_file=str(calibration_file[0]))
+    assert rig.emg.decoder is not None
+    good = generator.generate(hold(0, 0, seconds=0.5))
+    rig.stream(good)
+    nan_block = good[:BLOCK].copy()
+    nan_block[3, 9] = np.nan
+    count = rig.settle()
+    rig.send(rig.block_message(nan_block), advance=False)
+    rig.send(rig.block_message(good[:BLOCK, :128], channels=128), advance=False)
+    rig.send(rig.block_message(good[:BLOCK], rate=1000.0), advance=False)
+    assert rig.spin_until(lambda: len(rig.commands) >= count + 3)
+    assert not any(c.valid for c in rig.commands[count:count + 3])
+    totals = rig.emg.diagnostics.tracker.total
+    assert totals['non_finite'] == totals['channel_count'] == totals['sample_rate'] == 1
+    for command in rig.commands:
+        assert np.isfinite(command.values).all() and (np.abs(command.values) <= 1.0).all()
+    # Still decoding; a sequence gap counts as dropped blocks.
+    rig.sequence += 3
+    count = rig.settle()
+    rig.stream(good[:4 * BLOCK])
+    assert rig.spin_until(lambda: len(rig.commands) >= count + 4)
+    assert rig.commands[-1].valid and rig.emg.dropped_blocks == 3
+
+
+def test_stale_input_invalidates_the_command(rig_factory, world, calibration_file):
+    _, generator = world
+    rig = rig_factory(calibration_file=str(calibration_file[0]), stale_timeout_s=0.1)
+    rig.stream(generator.generate(hold(0, 0, seconds=0.5)))
+    assert rig.spin_until(lambda: rig.commands and rig.commands[-1].valid)
+    assert rig.spin_until(lambda: not rig.commands[-1].valid, timeout=2.0)
+    assert 'stale' in rig.emg.diagnostics.tracker.problems
+
+
+@pytest.mark.graph
+def test_executable_decodes_with_a_calibration_file(ros_node, node_process, world, calibration_file):
+    _, generator = world
+    node_process('emg_node', 'emg_node', parameters={'calibration_file': str(calibration_file[0])},
+                 ready=lambda: ros_node.wait_for_node('/emg_node', timeout=0.5))
+    commands = []
+    ros_node.node.create_subscription(SrlCommand, '/srl/command', commands.append, qos.COMMAND)
+    publisher = ros_node.node.create_publisher(SampleBlock, '/emg/raw', qos.SENSOR_PUBLICATION)
+    assert ros_node.spin_until(lambda: publisher.get_subscription_count() > 0
+                               and ros_node.node.count_publishers('/srl/command') > 0, timeout=15)
+    raw = generator.generate(hold(0, 0, seconds=1.0))
+    for sequence, start in enumerate(range(0, raw.shape[0], BLOCK)):
+        msg = fill_sample_block(SampleBlock(), raw[start:start + BLOCK], FS, sequence)
+        set_stamp(msg.header.stamp, BASE_NS + round(start * 1e9 / FS))
+        publisher.publish(msg)
+        ros_node.spin_for(0.004)
+    assert ros_node.spin_until(lambda: any(c.valid for c in commands), timeout=10)
+    assert all(c.source == 'emg' and len(c.values) == 2 for c in commands)
+
+
+def test_executable_refuses_an_rms_hop_that_does_not_divide_the_window(tmp_path):
+    proc = NodeProcess([str(executable_path('emg_node', 'emg_node')),
+                        *ros_args({'rms_hop_s': 0.03})], tmp_path)
+    assert proc.wait(timeout=30) == EXIT_BAD_CONFIGURATION
+    assert 'rms_hop_s' in proc.output() and 'Traceback' not in proc.output()
