@@ -114,7 +114,8 @@ class EmgNode(LifecycleNode):
         self.layout = GridLayout(p.grid_count, p.grid_rows, p.grid_cols)
         if not p.band_low_hz < p.band_high_hz < p.sample_rate / 2:
             raise ParameterError(f'emg_node: band edges {p.band_low_hz}-{p.band_high_hz} Hz must increase '
-                                 f'and stay below Nyquist ({p.sample_rate / 2} Hz): fix band_low_hz/band_high_hz')
+                                 f'and stay below Nyquist ({p.sample_rate / 2} Hz): '
+                                 'fix band_low_hz/band_high_hz')
         window = _samples(p.rms_window_s, p.sample_rate, 'rms_window_s')
         hop = _samples(p.rms_hop_s, p.sample_rate, 'rms_hop_s')
         if window % hop:
@@ -274,7 +275,9 @@ class EmgNode(LifecycleNode):
     def _track_sequence(self, sequence: int, stamp_ns: int) -> None:
         """Count dropped blocks; restart the filters when the stream restarts or jumps back."""
         last, expected_ns = self._last_sequence, self._next_stamp_ns
-        if last is not None and sequence <= last or expected_ns is not None and stamp_ns < expected_ns - 1e6:
+        went_back = last is not None and sequence <= last
+        time_back = expected_ns is not None and stamp_ns < expected_ns - 1_000_000
+        if went_back or time_back:
             self.diagnostics.problem('stream_restart', f'emg/raw went back (sequence {last} -> {sequence}, '
                                      'or time went backwards): filters restarted')
             self.preprocessor.reset()
@@ -387,7 +390,8 @@ class EmgNode(LifecycleNode):
         self._use(calibration)
         response.success = True
         response.message = ('calibration computed and in use' +
-                            (f', saved to {path}' if path else ' (not saved: no output_path or calibration_file)'))
+                            (f', saved to {path}' if path
+                             else ' (not saved: no output_path or calibration_file)'))
         response.summary = yaml.safe_dump(calibration.summary())
         return response
 

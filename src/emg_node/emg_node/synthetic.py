@@ -79,7 +79,7 @@ def protocol_activations(protocol: CalibrationProtocol, sample_rate_hz: float,
     hold_total = 2 * ramp + hold
     total_s = (lead_s + protocol.dof_count * 2 * protocol.repetitions * (hold_total + pause)
                + protocol.rest_s + pause)
-    count = int(round(total_s * sample_rate_hz))
+    count = round(total_s * sample_rate_hz)
     times = np.arange(count) / sample_rate_hz
     activations = np.zeros((count, 2 * protocol.dof_count))
     markers = []

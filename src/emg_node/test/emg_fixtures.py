@@ -9,7 +9,13 @@ import numpy as np
 from emg_node.preprocessing import EmgPreprocessor, GridLayout, PreprocessingSettings
 from emg_node.session import frame_stamps_ns
 from emg_node.synergies import label_frames
-from emg_node.synthetic import CalibrationProtocol, Marker, SyntheticEmg, protocol_activations, synthetic_synergies
+from emg_node.synthetic import (
+    CalibrationProtocol,
+    Marker,
+    SyntheticEmg,
+    protocol_activations,
+    synthetic_synergies,
+)
 from srl_common.calibration_phases import PhaseSegments
 
 LAYOUT = GridLayout()

@@ -1,5 +1,6 @@
 """emg_node core (no rclpy): preprocessing, calibration, decoding, calibration file, scoring."""
 
+import itertools
 import sys
 from pathlib import Path
 
@@ -22,7 +23,7 @@ from emg_node.synthetic import SyntheticEmg, synthetic_synergies
 from srl_common.calibration_files import CalibrationFileError, save_calibration
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from emg_fixtures import FS, LAYOUT, PREPROCESSING, envelope_frames, make_session  # noqa: E402
+from emg_fixtures import FS, LAYOUT, PREPROCESSING, envelope_frames, make_session
 
 FLAT, NOISY = 5, 70
 
@@ -70,7 +71,7 @@ def test_chunked_preprocessing_equals_one_shot(chunk_sizes):
     whole_frames, whole_ends = EmgPreprocessor(LAYOUT, PREPROCESSING).process_all(raw)
     streaming = EmgPreprocessor(LAYOUT, PREPROCESSING)
     bounds = np.cumsum([0, *chunk_sizes, 300])
-    parts = [streaming.process(raw[a:b]) for a, b in zip(bounds[:-1], bounds[1:], strict=True)]
+    parts = [streaming.process(raw[a:b]) for a, b in itertools.pairwise(bounds)]
     frames = np.vstack([f for f, _ in parts])
     ends = np.concatenate([e for _, e in parts])
     np.testing.assert_array_equal(ends, whole_ends)
@@ -162,7 +163,8 @@ def test_co_contraction_gives_near_zero_net_velocity(session, calibration):
     hold[:, 0] = hold[:, 1] = 1.0          # both synergies of DoF 0 at their hold level
     single = hold.copy()
     single[:, 1] = 0.0
-    generator = SyntheticEmg(LAYOUT, session.synergies, seed=9, flat_channels=(FLAT,), noisy_channels=(NOISY,))
+    generator = SyntheticEmg(LAYOUT, session.synergies, seed=9, flat_channels=(FLAT,),
+                             noisy_channels=(NOISY,))
     settled = slice(20, None)
     both, _ = SynergyDecoder(calibration).decode(
         EmgPreprocessor(LAYOUT, PREPROCESSING).process_all(generator.generate(hold))[0])
@@ -196,7 +198,8 @@ SYNERGIES = synthetic_synergies(LAYOUT, 2, seed=4)
 
 
 @pytest.mark.parametrize(('phase', 'index', 'named'), [
-    ('rest', 0, "'rest'"), ('dof_negative', 1, 'dof_negative index 1'), ('dof_positive', 0, 'dof_positive index 0')])
+    ('rest', 0, "'rest'"), ('dof_negative', 1, 'dof_negative index 1'),
+    ('dof_positive', 0, 'dof_positive index 0')])
 def test_missing_phase_is_refused(phase, index, named):
     frames, phases, indices = envelope_frames(SYNERGIES)
     phases[(phases == phase) & (indices == index)] = ''
@@ -234,7 +237,8 @@ def test_bad_frames_and_channels_are_refused():
     with pytest.raises(CalibrationError, match='NaN'):
         calibrate(broken, phases, indices, LAYOUT, PREPROCESSING)
     with pytest.raises(CalibrationError, match='exclude_channels'):
-        calibrate(frames, phases, indices, LAYOUT, PREPROCESSING, CalibrationSettings(exclude_channels=(192,)))
+        calibrate(frames, phases, indices, LAYOUT, PREPROCESSING,
+                  CalibrationSettings(exclude_channels=(192,)))
     with pytest.raises(CalibrationError, match='channels are usable'):
         calibrate(frames, phases, indices, LAYOUT, PREPROCESSING,
                   CalibrationSettings(exclude_channels=tuple(range(190))))
@@ -277,7 +281,7 @@ def test_calibration_file_round_trip(tmp_path, calibration):
 
 def test_calibration_file_of_another_layout_is_refused(tmp_path, calibration):
     path = save_emg_calibration(tmp_path / 'emg.npz', calibration)
-    with pytest.raises(CalibrationFileError, match='made for 3 grid.*this node has 2 grid'):
+    with pytest.raises(CalibrationFileError, match=r'made for 3 grid.*this node has 2 grid'):
         load_emg_calibration(path, GridLayout(grid_count=2), PREPROCESSING)
 
 

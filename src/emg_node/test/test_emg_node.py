@@ -22,7 +22,7 @@ from srl_interfaces.msg import CalibrationPhase, SampleBlock, SrlCommand
 from srl_interfaces.srv import ComputeCalibration, LoadCalibration, StartCalibration, StopCalibration
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from emg_fixtures import FS, LAYOUT, PREPROCESSING, envelope_frames  # noqa: E402
+from emg_fixtures import FS, LAYOUT, PREPROCESSING, envelope_frames
 
 BASE_NS = 1_000_000_000_000
 BLOCK = 64
@@ -94,10 +94,12 @@ class Rig:
                                repetition=marker.repetition, event=marker.event)
         set_stamp(msg.header.stamp, BASE_NS + round(marker.time_s * 1e9))
         self.markers.publish(msg)
-        segments = self.emg.session.segments if self.emg.session else None
-        before = (len(segments.segments), segments.open_phase) if segments else None
-        assert self.spin_until(lambda: self.emg.session is not None and (
-            (len(self.emg.session.segments.segments), self.emg.session.segments.open_phase) != before)), marker
+        before = self.marker_state()
+        assert self.spin_until(lambda: self.marker_state() not in (None, before)), marker
+
+    def marker_state(self):
+        session = self.emg.session
+        return None if session is None else (len(session.segments.segments), session.segments.open_phase)
 
     def call(self, service_type, name, **fields):
         client = self.peer.create_client(service_type, f'/emg_node/{name}')
@@ -143,7 +145,7 @@ def hold(dof, direction, seconds=1.5):
 
 
 def test_calibration_replayed_from_phase_markers_then_decoding(rig_factory, world, tmp_path):
-    synergies, generator = world
+    _, generator = world
     path = tmp_path / 'emg_calibration.npz'
     rig = rig_factory(calibration_file=str(path))
     activations, markers = protocol_activations(PROTOCOL, FS)
