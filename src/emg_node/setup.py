@@ -22,6 +22,7 @@ setup(
     entry_points={
         'console_scripts': [
             'emg_node = emg_node.emg_node:main',
+            'emg_calibrate = emg_node.calibrate_tool:entry_point',
         ],
     },
 )

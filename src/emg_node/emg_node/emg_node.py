@@ -18,8 +18,8 @@ from rclpy.parameter import Parameter
 
 from emg_node.calibration_io import load_emg_calibration, save_emg_calibration
 from emg_node.decoder import SynergyDecoder
-from emg_node.preprocessing import EmgPreprocessor, GridLayout, PreprocessingSettings
-from emg_node.session import HMI, CalibrationSession, frame_stamps_ns
+from emg_node.preprocessing import GridLayout, PreprocessingSettings
+from emg_node.session import HMI, CalibrationSession, EnvelopeStream
 from emg_node.synergies import CalibrationError, CalibrationSettings, EmgCalibration
 from srl_common import qos
 from srl_common.calibration_files import CalibrationFileError
@@ -140,7 +140,7 @@ class EmgNode(LifecycleNode):
             bad_channel_flat_ratio=p.bad_channel_flat_ratio, exclude_channels=tuple(p.exclude_channels))
         self._entities: list = []
         self._active = False
-        self.preprocessor = EmgPreprocessor(self.layout, self.preprocessing)
+        self.stream = EnvelopeStream(self.layout, self.preprocessing)
         self.decoder: SynergyDecoder | None = None
         self.session: CalibrationSession | None = None
         self.collecting = False
@@ -222,7 +222,7 @@ class EmgNode(LifecycleNode):
     # -- input ----------------------------------------------------------------------------
 
     def _reset_stream(self) -> None:
-        self.preprocessor.reset()
+        self.stream.reset()
         if self.decoder is not None:
             self.decoder.reset()
         self._last_sequence: int | None = None
@@ -243,8 +243,7 @@ class EmgNode(LifecycleNode):
             self._publish_command(stamp_ns, None)
             return
         self._track_sequence(int(msg.sequence), stamp_ns)
-        start_sample = self.preprocessor.envelope.samples_seen
-        frames, ends = self.preprocessor.process(block)
+        frames, stamps = self.stream.push(block, stamp_ns)
         self._samples_since_statistics += block.shape[0]
         self._next_stamp_ns = stamp_ns + round(block.shape[0] * 1e9 / self.p.sample_rate)
         self._last_good_ns = self.get_clock().now().nanoseconds
@@ -253,7 +252,6 @@ class EmgNode(LifecycleNode):
             self.diagnostics.resolve('stale')
         if frames.shape[0] == 0:
             return
-        stamps = frame_stamps_ns(stamp_ns, start_sample, ends, self.p.sample_rate)
         if self.collecting and not self.session.add_frames(frames, stamps):
             self.collecting = False
             self.diagnostics.problem('calibration_full', f'calibration session reached '
@@ -280,7 +278,7 @@ class EmgNode(LifecycleNode):
         if went_back or time_back:
             self.diagnostics.problem('stream_restart', f'emg/raw went back (sequence {last} -> {sequence}, '
                                      'or time went backwards): filters restarted')
-            self.preprocessor.reset()
+            self.stream.reset()
             if self.decoder is not None:
                 self.decoder.reset()
         elif last is not None and sequence > last + 1:

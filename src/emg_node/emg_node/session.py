@@ -12,7 +12,7 @@ from typing import Any
 
 import numpy as np
 
-from emg_node.preprocessing import GridLayout, PreprocessingSettings
+from emg_node.preprocessing import EmgPreprocessor, GridLayout, PreprocessingSettings
 from emg_node.synergies import CalibrationError, CalibrationSettings, EmgCalibration, calibrate, label_frames
 from srl_common.calibration_phases import PhaseSegments
 
@@ -24,6 +24,23 @@ def frame_stamps_ns(block_stamp_ns: int, block_start_sample: int, frame_end_samp
     """Time of the newest sample of each frame; ``block_stamp_ns`` is the block's first sample."""
     offsets = np.asarray(frame_end_samples, dtype=np.int64) - 1 - block_start_sample
     return block_stamp_ns + np.round(offsets * (1e9 / sample_rate_hz)).astype(np.int64)
+
+
+class EnvelopeStream:
+    """Raw blocks with their first-sample stamps in, envelope frames with stamps out."""
+
+    def __init__(self, layout: GridLayout, preprocessing: PreprocessingSettings) -> None:
+        self.preprocessor = EmgPreprocessor(layout, preprocessing)
+        self.sample_rate_hz = preprocessing.sample_rate_hz
+
+    def reset(self) -> None:
+        self.preprocessor.reset()
+
+    def push(self, block: np.ndarray, stamp_ns: int) -> tuple[np.ndarray, np.ndarray]:
+        """Frames (``F x C``) completed by ``block`` and the time of each one's newest sample."""
+        start_sample = self.preprocessor.envelope.samples_seen
+        frames, ends = self.preprocessor.process(block)
+        return frames, frame_stamps_ns(stamp_ns, start_sample, ends, self.sample_rate_hz)
 
 
 class CalibrationSession:
