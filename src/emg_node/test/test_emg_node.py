@@ -6,6 +6,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from ament_index_python.packages import get_package_share_directory
 from rclpy.experimental import EventsExecutor
 from rclpy.parameter import Parameter
 
@@ -253,7 +254,9 @@ def test_stale_input_invalidates_the_command(rig_factory, world, calibration_fil
 @pytest.mark.graph
 def test_executable_decodes_with_a_calibration_file(ros_node, node_process, world, calibration_file):
     _, generator = world
-    node_process('emg_node', 'emg_node', parameters={'calibration_file': str(calibration_file[0])},
+    params_file = Path(get_package_share_directory('emg_node')) / 'config' / 'emg.yaml'
+    node_process('emg_node', 'emg_node', params_file=str(params_file),
+                 parameters={'calibration_file': str(calibration_file[0])},
                  ready=lambda: ros_node.wait_for_node('/emg_node', timeout=0.5))
     commands = []
     ros_node.node.create_subscription(SrlCommand, '/srl/command', commands.append, qos.COMMAND)
@@ -275,3 +278,22 @@ def test_executable_refuses_an_rms_hop_that_does_not_divide_the_window(tmp_path)
                         *ros_args({'rms_hop_s': 0.03})], tmp_path)
     assert proc.wait(timeout=30) == EXIT_BAD_CONFIGURATION
     assert 'rms_hop_s' in proc.output() and 'Traceback' not in proc.output()
+
+
+def test_inactive_node_ignores_blocks_and_cleans_up(rig_factory, world):
+    from rclpy.lifecycle import TransitionCallbackReturn
+    _, generator = world
+    rig = rig_factory()
+    rig.stream(generator.generate(hold(0, 0, seconds=0.1)))
+    received = rig.emg.blocks_received
+    assert rig.emg.trigger_deactivate() == TransitionCallbackReturn.SUCCESS
+    witness = []
+    rig.peer.create_subscription(SampleBlock, 'emg/raw', witness.append, qos.SENSOR_SUBSCRIPTION)
+    assert rig.spin_until(lambda: rig.blocks.get_subscription_count() >= 2)
+    rig.blocks.publish(rig.block_message(generator.generate(hold(0, 0, seconds=0.05))[:BLOCK]))
+    # The block reached another subscriber in the same executor; the inactive node ignored it.
+    assert rig.spin_until(lambda: witness)
+    rig.executor.spin_once(timeout_sec=0.05)
+    assert rig.emg.blocks_received == received
+    assert rig.emg.trigger_cleanup() == TransitionCallbackReturn.SUCCESS
+    assert rig.spin_until(lambda: rig.peer.count_publishers('srl/command') == 0)
