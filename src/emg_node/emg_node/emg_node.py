@@ -173,12 +173,15 @@ class EmgNode(LifecycleNode):
         ]
         self._stale_timer = self.create_timer(self.p.stale_timeout_s / 2, self._check_stale)
         self._stats_timer = self.create_timer(1.0, self._update_statistics)
+        self._statistics_ns = self.get_clock().now().nanoseconds
         self.diagnostics.set_value('excluded_channels', '[]')
-        self._set_uncalibrated_summary('no calibration loaded: call ~/load_calibration or calibrate')
+        self.diagnostics.set_summary(WARN, 'no calibration loaded: call ~/load_calibration or calibrate')
         if self.p.calibration_file:
             ok, message, _ = self._load(self.p.calibration_file)
             if not ok:
-                self.diagnostics.problem('calibration_file', message, ERROR)
+                # The summary carries the ERROR level: DiagnosticsReporter.problem logs every
+                # level from one call site, and rclpy refuses two severities from one site.
+                self.diagnostics.set_summary(ERROR, f'calibration file refused: {message}')
         return TransitionCallbackReturn.SUCCESS
 
     def on_activate(self, state) -> TransitionCallbackReturn:
@@ -291,7 +294,8 @@ class EmgNode(LifecycleNode):
         valid = velocity is not None
         values = velocity if valid else np.zeros(len(DOF_NAMES))
         msg = fill_command(SrlCommand(), source=SrlCommand.SOURCE_EMG, dof_names=DOF_NAMES,
-                           dof_modes=[MODE_VELOCITY] * len(DOF_NAMES), values=values, valid=valid)
+                           dof_modes=[MODE_VELOCITY] * len(DOF_NAMES), values=values, valid=valid,
+                           confidence=1.0 if valid else 0.0)
         set_stamp(msg.header.stamp, stamp_ns)
         self.command_publisher.publish(msg)
         self.commands_published += 1
@@ -407,7 +411,6 @@ class EmgNode(LifecycleNode):
             self.get_logger().error(str(error))
             return False, str(error), ''
         self._use(calibration)
-        self.diagnostics.resolve('calibration_file')
         return True, f'loaded {path}', yaml.safe_dump(calibration.summary())
 
     def _use(self, calibration: EmgCalibration) -> None:
@@ -415,9 +418,6 @@ class EmgNode(LifecycleNode):
         self.diagnostics.set_value('excluded_channels', calibration.excluded_channels)
         self.diagnostics.set_summary(OK, f'calibrated ({calibration.session_label})')
         self.get_logger().info(f'calibration in use; excluded channels {calibration.excluded_channels}')
-
-    def _set_uncalibrated_summary(self, message: str) -> None:
-        self.diagnostics.set_summary(WARN, message)
 
 
 main = main_for(EmgNode)

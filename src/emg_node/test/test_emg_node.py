@@ -7,6 +7,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 from ament_index_python.packages import get_package_share_directory
+from diagnostic_msgs.msg import DiagnosticArray
 from rclpy.experimental import EventsExecutor
 from rclpy.parameter import Parameter
 
@@ -179,6 +180,17 @@ def test_calibration_replayed_from_phase_markers_then_decoding(rig_factory, worl
     assert rig.spin_until(lambda: abs(stamp_ns(rig.commands[-1]) - newest_ns) < 1000)
     assert rig.spin_until(lambda: rig.envelopes)
     assert rig.envelopes[-1].channel_count == 192 and rig.envelopes[-1].sample_rate == FS / 32
+
+    statuses = []
+    rig.peer.create_subscription(DiagnosticArray, '/diagnostics', lambda m: statuses.extend(
+        {v.key: v.value for v in s.values} for s in m.status if s.name == '/emg_node'), qos.DIAGNOSTICS)
+    count = rig.settle()
+    rig.stream(generator.generate(hold(0, 0)))
+    assert rig.spin_until(lambda: any(float(v.get('input_rate_hz', 0)) > 0 for v in statuses), timeout=5)
+    values = statuses[-1]
+    assert values['excluded_channels'] == '[7]' and values['dropped_blocks'] == '0'
+    assert 0.0 < float(values['saturation_fraction']) <= 1.0
+    assert len(rig.commands) > count
 
 
 @pytest.fixture(scope='module')
