@@ -140,9 +140,9 @@ def world():
     return synergies, SyntheticEmg(LAYOUT, synergies, seed=2, flat_channels=(7,))
 
 
-def hold(dof, direction, seconds=1.5):
+def hold(dof, direction, seconds=1.5, level=1.0):
     activations = np.zeros((int(seconds * FS), 4))
-    activations[:, 2 * dof + direction] = 1.0
+    activations[:, 2 * dof + direction] = level
     return activations
 
 
@@ -185,11 +185,14 @@ def test_calibration_replayed_from_phase_markers_then_decoding(rig_factory, worl
     rig.peer.create_subscription(DiagnosticArray, '/diagnostics', lambda m: statuses.extend(
         {v.key: v.value for v in s.values} for s in m.status if s.name == '/emg_node'), qos.DIAGNOSTICS)
     count = rig.settle()
-    rig.stream(generator.generate(hold(0, 0)))
-    assert rig.spin_until(lambda: any(float(v.get('input_rate_hz', 0)) > 0 for v in statuses), timeout=5)
-    values = statuses[-1]
+    rig.stream(generator.generate(hold(0, 0, level=3.0)))   # far beyond the calibrated extreme
+    assert rig.spin_until(lambda: any(float(v.get('saturation_fraction', 0)) > 0.5 for v in statuses),
+                          timeout=5)
+    values = next(v for v in statuses if float(v['saturation_fraction']) > 0.5)
+    assert float(values['input_rate_hz']) > 0 and float(values['saturation_fraction']) <= 1.0
     assert values['excluded_channels'] == '[7]' and values['dropped_blocks'] == '0'
-    assert 0.0 < float(values['saturation_fraction']) <= 1.0
+    last_valid = [c for c in rig.commands if c.valid][-1]
+    assert (np.array(last_valid.values) == [1.0, 0.0]).all()
     assert len(rig.commands) > count
 
 
