@@ -255,6 +255,13 @@ def test_bad_blocks_leave_the_node_running_and_publish_nothing_invalid(rig_facto
     rig.stream(good[:4 * BLOCK])
     assert rig.spin_until(lambda: len(rig.commands) >= count + 4)
     assert rig.commands[-1].valid and rig.emg.dropped_blocks == 3
+    # A replay that restarts (sequence and time back to the start) restarts the filters.
+    rig.sequence, rig.sample = 0, 0
+    count = rig.settle()
+    rig.stream(good[:8 * BLOCK])
+    # After the restart the first envelope frame needs a full RMS window (4 blocks) again.
+    assert rig.spin_until(lambda: len(rig.commands) == count + 5)
+    assert totals['stream_restart'] == 1 and rig.commands[-1].valid and rig.emg.dropped_blocks == 3
 
 
 def test_stale_input_invalidates_the_command(rig_factory, world, calibration_file):
