@@ -28,6 +28,7 @@ emg_node:
     c_min_fraction: 0.1
     c_max_fraction: 0.9
     max_synergy_condition: 100.0
+    min_direction_selectivity: 0.6666666666666666
     calibrate_from_markers: true
     max_calibration_s: 600.0
     calibration_file: ''

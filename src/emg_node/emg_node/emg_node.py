@@ -82,6 +82,9 @@ PARAMETERS = [
                   '(seed: 0.9)', minimum=0.01, maximum=1.0, read_only=True),
     ParameterSpec('max_synergy_condition', 100.0, 'refuse a synergy matrix with a larger condition number',
                   minimum=1.0, maximum=1e12, read_only=True),
+    ParameterSpec('min_direction_selectivity', 2 / 3, 'refuse a DoF whose positive (negative) synergy '
+                  'carries less than this share of its activation in the positive (negative) holds',
+                  minimum=0.5, maximum=1.0, read_only=True),
     ParameterSpec('v_max', 1.0, 'normalised velocity at saturation (1 = the robot\'s full speed)',
                   minimum=0.0, maximum=1.0, read_only=True),
     ParameterSpec('calibration_file', '', 'calibration loaded at configure and written by '
@@ -136,7 +139,9 @@ class EmgNode(LifecycleNode):
             min_active_fraction=p.min_active_fraction, extreme_percentile=p.extreme_percentile,
             c_min_fraction=p.c_min_fraction, c_max_fraction=p.c_max_fraction,
             mean_frames=max(1, round(p.mean_window_s * self.frame_rate)),
-            max_synergy_condition=p.max_synergy_condition, bad_channel_high_ratio=p.bad_channel_high_ratio,
+            max_synergy_condition=p.max_synergy_condition,
+            min_direction_selectivity=p.min_direction_selectivity,
+            bad_channel_high_ratio=p.bad_channel_high_ratio,
             bad_channel_flat_ratio=p.bad_channel_flat_ratio, exclude_channels=tuple(p.exclude_channels))
         self._entities: list = []
         self._active = False

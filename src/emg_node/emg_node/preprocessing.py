@@ -12,7 +12,6 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from numpy.lib.stride_tricks import sliding_window_view
 
 from srl_common.signal_filters import StreamingSosFilter, butterworth_sos
 
@@ -98,10 +97,12 @@ class RmsEnvelope:
             self._partial_count += count
             return np.empty((0, self.channels)), np.empty(0, dtype=np.int64)
         ends = np.arange(need, count + 1, self.hop)
-        starts = np.r_[0, ends[:-1]]
+        starts = ends - self.hop
+        starts[0] = 0
         remainder = ends[-1] < count
-        sums = np.add.reduceat(squared, np.r_[starts, ends[-1]] if remainder else starts, axis=0)
-        hop_sums = sums[:ends.size]
+        sums = np.add.reduceat(squared, np.append(starts, ends[-1]) if remainder else starts, axis=0)
+        new_hops = ends.size
+        hop_sums = sums[:new_hops]
         hop_sums[0] += self._partial
         if remainder:
             self._partial = sums[-1].copy()
@@ -110,14 +111,17 @@ class RmsEnvelope:
             self._partial = np.zeros(self.channels)
             self._partial_count = 0
         extended = np.concatenate([self._history, hop_sums])
-        windows = sliding_window_view(extended, self._hops_per_window, axis=0).sum(axis=-1)
+        # Window sums, added slice by slice in the same order for any chunking (exact repeats).
+        windows = extended[:new_hops].copy()
+        for offset in range(1, self._hops_per_window):
+            windows += extended[offset:offset + new_hops]
         first_hop = self._hops_done
-        self._hops_done += ends.size
+        self._hops_done += new_hops
         self._history = extended[extended.shape[0] - (self._hops_per_window - 1):]
-        frame_hops = first_hop + np.arange(ends.size) + 1   # complete hops after each new hop
-        full = frame_hops >= self._hops_per_window
-        frames = np.sqrt(windows[full] / self.window)
-        return frames, frame_hops[full] * self.hop
+        # Frames need a full window: skip those of the first hops_per_window - 1 hops.
+        skip = min(max(self._hops_per_window - 1 - first_hop, 0), new_hops)
+        frame_ends = (first_hop + 1 + np.arange(skip, new_hops)) * self.hop
+        return np.sqrt(windows[skip:] / self.window), frame_ends
 
 
 class EmgPreprocessor:

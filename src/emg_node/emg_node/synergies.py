@@ -45,6 +45,7 @@ class CalibrationSettings:
     c_max_fraction: float = 0.9           # seed
     mean_frames: int = 4                  # 62.5 ms at one frame per 15.625 ms
     max_synergy_condition: float = 100.0  # above: W is treated as rank-deficient
+    min_direction_selectivity: float = 2 / 3  # share of a synergy's activation in its own holds
     bad_channel_high_ratio: float = 10.0
     bad_channel_flat_ratio: float = 0.01
     exclude_channels: tuple[int, ...] = ()
@@ -113,25 +114,54 @@ def label_frames(frame_stamps_ns: np.ndarray, segments: Sequence[Any]) -> tuple[
     return phases, indices
 
 
+def nndsvda_init(matrix: np.ndarray, components: int, eps: float = 1e-6) -> tuple[np.ndarray, np.ndarray]:
+    """NNDSVDa initial factors (Boutsidis and Gallopoulos 2008), from an exact SVD.
+
+    The same construction as scikit-learn's ``init='nndsvda'``, which computes a randomized
+    SVD: for the small matrices of the nested layers that SVD costs more than the fit itself.
+    """
+    U, S, V = np.linalg.svd(matrix, full_matrices=False)
+    basis = np.zeros((matrix.shape[0], components))
+    coefficients = np.zeros((components, matrix.shape[1]))
+    basis[:, 0] = np.sqrt(S[0]) * np.abs(U[:, 0])
+    coefficients[0] = np.sqrt(S[0]) * np.abs(V[0])
+    for j in range(1, components):
+        x, y = U[:, j], V[j]
+        parts = [(np.maximum(x, 0), np.maximum(y, 0)), (np.maximum(-x, 0), np.maximum(-y, 0))]
+        norms = [(np.linalg.norm(u), np.linalg.norm(v)) for u, v in parts]
+        side = 0 if norms[0][0] * norms[0][1] > norms[1][0] * norms[1][1] else 1
+        (u, v), (u_norm, v_norm) = parts[side], norms[side]
+        scale = np.sqrt(S[j] * u_norm * v_norm)
+        basis[:, j] = scale * u / u_norm
+        coefficients[j] = scale * v / v_norm
+    for factor in (basis, coefficients):
+        # NNDSVDa: near-zero entries become the data mean, so no entry starts stuck at 0.
+        factor[(factor < eps) | (factor == 0)] = matrix.mean()
+    return basis, coefficients
+
+
 def multilayer_nmf(data: np.ndarray, components: int, layers: int, *, seed: int = 0,
                    max_iter: int = 400) -> tuple[np.ndarray, np.ndarray]:
     """Multilayer NMF: ``data`` (``N x T``, non-negative) ~ W1 W2 ... WL H_L.
 
     Layer 1 factorises ``data`` = W1 H1; layer l factorises H_{l-1} = W_l H_l. Returns the
     product W (``N x components``) and H_L (``components x T``). scikit-learn's coordinate
-    descent NMF with NNDSVDa initialisation (deterministic for a given ``seed``).
+    descent NMF, every layer started from NNDSVDa (scikit-learn's for layer 1, the exact-SVD
+    ``nndsvda_init`` for the nested layers): deterministic.
     """
-    def factorise(matrix: np.ndarray, iterations: int) -> tuple[np.ndarray, np.ndarray]:
-        model = NMF(n_components=components, init='nndsvda', max_iter=iterations, random_state=seed)
+    def factorise(matrix: np.ndarray, nested: bool) -> tuple[np.ndarray, np.ndarray]:
+        model = NMF(n_components=components, init='custom' if nested else 'nndsvda',
+                    max_iter=max_iter, random_state=seed)
+        start = nndsvda_init(matrix, components) if nested else (None, None)
         with warnings.catch_warnings():
             # A layer that stops at max_iter is still a valid non-negative factorisation.
             warnings.simplefilter('ignore', ConvergenceWarning)
-            basis = model.fit_transform(matrix)
+            basis = model.fit_transform(matrix, W=start[0], H=start[1])
         return basis, model.components_
 
-    synergies, activations = factorise(data, max_iter)
+    synergies, activations = factorise(data, nested=False)
     for _ in range(layers - 1):
-        mixing, activations = factorise(activations, max_iter)
+        mixing, activations = factorise(activations, nested=True)
         synergies = synergies @ mixing
     return synergies, activations
 
@@ -160,13 +190,18 @@ def _check_phases(phases: np.ndarray, indices: np.ndarray, dof_count: int) -> No
 
 
 def _split_directions(synergies: np.ndarray, activations: np.ndarray, positive: np.ndarray,
-                      dof: int) -> tuple[np.ndarray, np.ndarray]:
-    """Order the two NMF components as (W^p, W^n) by where each is active."""
+                      dof: int, min_selectivity: float) -> tuple[np.ndarray, np.ndarray]:
+    """Order the two NMF components as (W^p, W^n) by where each is active.
+
+    Each component must carry at least ``min_selectivity`` of its mean activation in its own
+    direction's holds, or the two directions are not separable.
+    """
     mean_positive = activations[:, positive].mean(axis=1)
     mean_negative = activations[:, ~positive].mean(axis=1)
-    p = int(np.argmax(mean_positive / (mean_positive + mean_negative + 1e-300)))
+    share_positive = mean_positive / (mean_positive + mean_negative + 1e-300)
+    p = int(np.argmax(share_positive))
     n = 1 - p
-    if not (mean_positive[p] > mean_negative[p] and mean_negative[n] > mean_positive[n]):
+    if min(share_positive[p], 1.0 - share_positive[n]) < min_selectivity:
         raise CalibrationError(
             f'DoF {dof}: the positive and negative holds activate the same synergy, so the two '
             'directions cannot be told apart: check that the holds were done in opposite '
@@ -238,7 +273,8 @@ def calibrate(frames: np.ndarray, phases: np.ndarray, indices: np.ndarray, layou
         synergies, activations = multilayer_nmf(
             excess[selected][:, included].T, 2, settings.nmf_layers,
             seed=settings.nmf_seed, max_iter=settings.nmf_max_iter)
-        pair, _ = _split_directions(synergies, activations, positive[selected], dof)
+        pair, _ = _split_directions(synergies, activations, positive[selected], dof,
+                                    settings.min_direction_selectivity)
         columns.append(pair)
         masks.append((positive & active, negative & active))
 

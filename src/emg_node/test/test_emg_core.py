@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
+from sklearn.decomposition import NMF
 
 from emg_node.calibration_io import load_emg_calibration, save_emg_calibration
 from emg_node.decoder import SynergyDecoder, proportional_velocity
@@ -18,7 +19,7 @@ from emg_node.preprocessing import (
     RmsEnvelope,
     detect_bad_channels,
 )
-from emg_node.synergies import CalibrationError, CalibrationSettings, calibrate, multilayer_nmf
+from emg_node.synergies import CalibrationError, CalibrationSettings, calibrate, multilayer_nmf, nndsvda_init
 from emg_node.synthetic import SyntheticEmg, synthetic_synergies
 from srl_common.calibration_files import CalibrationFileError, save_calibration
 
@@ -190,6 +191,25 @@ def test_multilayer_nmf_is_deterministic_and_non_negative():
     np.testing.assert_array_equal(first[0], again[0])
     assert (first[0] >= 0).all() and (first[1] >= 0).all()
     np.testing.assert_allclose(first[0] @ first[1], data, rtol=0.05, atol=0.01)
+
+
+def test_nested_layer_init_is_scikit_learns_nndsvda():
+    rng = np.random.default_rng(1)
+    activations = rng.uniform(size=(2, 400))
+    reference = NMF(2, init='nndsvda', max_iter=2000, random_state=0)
+    expected = reference.fit_transform(activations)
+    start = nndsvda_init(activations, 2)
+    custom = NMF(2, init='custom', max_iter=2000, random_state=0)
+    np.testing.assert_allclose(custom.fit_transform(activations, W=start[0], H=start[1]), expected, atol=1e-9)
+    np.testing.assert_allclose(custom.components_, reference.components_, atol=1e-9)
+
+
+@pytest.mark.parametrize('seed', [0, 2, 3])
+def test_synergies_are_recovered_with_the_seeds_100_layers(seed):
+    synergies = synthetic_synergies(LAYOUT, 2, seed=seed)
+    frames, phases, indices = envelope_frames(synergies, seed=seed)
+    found = calibrate(frames, phases, indices, LAYOUT, PREPROCESSING).synergy_matrix
+    assert (np.sum(found * synergies, axis=0) / np.linalg.norm(found, axis=0) > 0.95).all()
 
 
 # -- refusals ---------------------------------------------------------------------------
