@@ -39,6 +39,22 @@ def calibration(session):
     return calibrate(session.frames, session.phases, session.indices, LAYOUT, PREPROCESSING)
 
 
+def test_synthetic_emg_is_deterministic_and_follows_the_synergies():
+    synergies = synthetic_synergies(LAYOUT, 2, seed=0)
+    np.testing.assert_array_equal(synergies, synthetic_synergies(LAYOUT, 2, seed=0))
+    assert (synergies >= 0).all() and np.allclose(np.linalg.norm(synergies, axis=0), 1.0)
+    activations = np.zeros((4096, 4))
+    activations[:, 2] = 1.0
+    first = SyntheticEmg(LAYOUT, synergies, seed=3).generate(activations)
+    np.testing.assert_array_equal(first, SyntheticEmg(LAYOUT, synergies, seed=3).generate(activations))
+    assert not np.array_equal(first, SyntheticEmg(LAYOUT, synergies, seed=4).generate(activations))
+    # The envelope of synergy 2 alone is proportional to its column (plus the rest level).
+    envelope = np.median(EmgPreprocessor(LAYOUT, PREPROCESSING).process_all(first)[0], axis=0)
+    gains = SyntheticEmg(LAYOUT, synergies, seed=3).gains
+    drive = envelope / gains   # undo the per-channel gains
+    assert np.corrcoef(drive, synergies[:, 2])[0, 1] > 0.95
+
+
 # -- preprocessing ----------------------------------------------------------------------
 
 def _steady_gain(frequency_hz):
