@@ -188,7 +188,7 @@ def test_calibration_replayed_from_phase_markers_then_decoding(rig_factory, worl
     rig.stream(generator.generate(hold(0, 0, level=3.0)))   # far beyond the calibrated extreme
     assert rig.spin_until(lambda: any(float(v.get('saturation_fraction', 0)) > 0.5 for v in statuses),
                           timeout=5)
-    values = next(v for v in statuses if float(v['saturation_fraction']) > 0.5)
+    values = next(v for v in statuses if float(v.get('saturation_fraction', 0)) > 0.5)
     assert float(values['input_rate_hz']) > 0 and float(values['saturation_fraction']) <= 1.0
     assert values['excluded_channels'] == '[7]' and values['dropped_blocks'] == '0'
     last_valid = [c for c in rig.commands if c.valid][-1]
