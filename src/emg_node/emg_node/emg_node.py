@@ -13,7 +13,7 @@ import math
 
 import numpy as np
 import yaml
-from rclpy.lifecycle import LifecycleNode, TransitionCallbackReturn
+from rclpy.lifecycle import TransitionCallbackReturn
 from rclpy.parameter import Parameter
 
 from emg_node.calibration_io import load_emg_calibration, save_emg_calibration
@@ -34,7 +34,7 @@ from srl_common.conversions import (
     stamp_to_nanoseconds,
 )
 from srl_common.diagnostics import ERROR, OK, WARN, DiagnosticsReporter
-from srl_common.lifecycle import declare_autostart
+from srl_common.lifecycle import ManagedNode, declare_autostart
 from srl_common.node_main import main_for
 from srl_common.parameters import ParameterError, ParameterSpec, declare_parameters
 from srl_interfaces.msg import CalibrationPhase, SampleBlock, SrlCommand
@@ -107,7 +107,7 @@ def _samples(seconds: float, rate: float, name: str) -> int:
     return count
 
 
-class EmgNode(LifecycleNode):
+class EmgNode(ManagedNode):
     """Lifecycle node around the EMG preprocessing, calibration and decoder."""
 
     def __init__(self, **kwargs) -> None:
@@ -143,7 +143,6 @@ class EmgNode(LifecycleNode):
             min_direction_selectivity=p.min_direction_selectivity,
             bad_channel_high_ratio=p.bad_channel_high_ratio,
             bad_channel_flat_ratio=p.bad_channel_flat_ratio, exclude_channels=tuple(p.exclude_channels))
-        self._entities: list = []
         self._active = False
         self.stream = EnvelopeStream(self.layout, self.preprocessing)
         self.decoder: SynergyDecoder | None = None
@@ -163,11 +162,12 @@ class EmgNode(LifecycleNode):
     # -- lifecycle ------------------------------------------------------------------------
 
     def on_configure(self, state) -> TransitionCallbackReturn:
-        self.diagnostics = DiagnosticsReporter(self, hardware_id='hd_emg')
-        self.command_publisher = self.create_lifecycle_publisher(SrlCommand, 'srl/command', qos.COMMAND)
-        self.envelope_publisher = (self.create_lifecycle_publisher(
-            SampleBlock, 'emg/envelope', qos.SENSOR_PUBLICATION) if self.p.publish_envelope else None)
-        self._entities = [
+        self.diagnostics = self.own(DiagnosticsReporter(self, hardware_id='hd_emg'))
+        self.command_publisher = self.own(
+            self.create_lifecycle_publisher(SrlCommand, 'srl/command', qos.COMMAND))
+        self.envelope_publisher = (self.own(self.create_lifecycle_publisher(
+            SampleBlock, 'emg/envelope', qos.SENSOR_PUBLICATION)) if self.p.publish_envelope else None)
+        for entity in (
             self.create_subscription(SampleBlock, 'emg/raw', self._on_block, qos.SENSOR_SUBSCRIPTION),
             self.create_subscription(CalibrationPhase, 'srl/calibration/phase', self._on_phase,
                                      qos.CALIBRATION_PHASE),
@@ -175,9 +175,10 @@ class EmgNode(LifecycleNode):
             self.create_service(StopCalibration, '~/stop_calibration', self._stop_calibration),
             self.create_service(ComputeCalibration, '~/compute_calibration', self._compute_calibration),
             self.create_service(LoadCalibration, '~/load_calibration', self._load_calibration),
-        ]
-        self._stale_timer = self.create_timer(self.p.stale_timeout_s / 2, self._check_stale)
-        self._stats_timer = self.create_timer(1.0, self._update_statistics)
+            self.create_timer(self.p.stale_timeout_s / 2, self._check_stale),
+            self.create_timer(1.0, self._update_statistics),
+        ):
+            self.own(entity)
         self._statistics_ns = self.get_clock().now().nanoseconds
         self.diagnostics.set_value('excluded_channels', '[]')
         self.diagnostics.set_summary(WARN, 'no calibration loaded: call ~/load_calibration or calibrate')
@@ -197,35 +198,9 @@ class EmgNode(LifecycleNode):
         self._active = False
         return super().on_deactivate(state)
 
-    def on_cleanup(self, state) -> TransitionCallbackReturn:
-        self._destroy_entities()
-        return TransitionCallbackReturn.SUCCESS
-
-    def on_shutdown(self, state) -> TransitionCallbackReturn:
-        self._destroy_entities()
-        return TransitionCallbackReturn.SUCCESS
-
-    def _destroy_entities(self) -> None:
+    def release(self) -> None:
         self._active = False
-        for entity in self._entities:
-            if hasattr(entity, 'srv_type'):
-                self.destroy_service(entity)
-            else:
-                self.destroy_subscription(entity)
-        self._entities = []
-        for name in ('command_publisher', 'envelope_publisher'):
-            publisher = getattr(self, name, None)
-            if publisher is not None:
-                self.destroy_lifecycle_publisher(publisher)
-                setattr(self, name, None)
-        for name in ('_stale_timer', '_stats_timer'):
-            timer = getattr(self, name, None)
-            if timer is not None:
-                self.destroy_timer(timer)
-                setattr(self, name, None)
-        if getattr(self, 'diagnostics', None) is not None:
-            self.diagnostics.destroy()
-            self.diagnostics = None
+        super().release()
 
     # -- input ----------------------------------------------------------------------------
 
