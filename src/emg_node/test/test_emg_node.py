@@ -8,7 +8,6 @@ import numpy as np
 import pytest
 from ament_index_python.packages import get_package_share_directory
 from diagnostic_msgs.msg import DiagnosticArray
-from rclpy.experimental import EventsExecutor
 from rclpy.parameter import Parameter
 
 from emg_node.calibration_io import save_emg_calibration
@@ -34,15 +33,12 @@ PROTOCOL = CalibrationProtocol(repetitions=2, hold_s=1.0, ramp_s=0.2, pause_s=0.
 class Rig:
     """The node under test and a peer node that streams blocks, markers and calls services."""
 
-    def __init__(self, context, **parameters):
+    def __init__(self, ros_node, **parameters):
         overrides = [Parameter('autostart', value=False), Parameter('nmf_layers', value=10)]
         overrides += [Parameter(k, value=v) for k, v in parameters.items()]
-        self.emg = EmgNode(context=context, parameter_overrides=overrides)
-        import rclpy
-        self.peer = rclpy.create_node('emg_test_peer', context=context)
-        self.executor = EventsExecutor(context=context)
+        self.emg = EmgNode(context=ros_node.context, parameter_overrides=overrides)
+        self.peer, self.executor, self.spin_until = ros_node.node, ros_node.executor, ros_node.spin_until
         self.executor.add_node(self.emg)
-        self.executor.add_node(self.peer)
         self.emg.trigger_configure()
         self.emg.trigger_activate()
         self.blocks = self.peer.create_publisher(SampleBlock, 'emg/raw', qos.SENSOR_PUBLICATION)
@@ -56,15 +52,6 @@ class Rig:
         assert self.spin_until(lambda: self.blocks.get_subscription_count() > 0
                                and self.markers.get_subscription_count() > 0
                                and self.peer.count_publishers('srl/command') > 0)
-
-    def spin_until(self, predicate, timeout=10.0):
-        import time
-        deadline = time.monotonic() + timeout
-        while not predicate():
-            if time.monotonic() > deadline:
-                return predicate()
-            self.executor.spin_once(timeout_sec=0.01)
-        return True
 
     def block_message(self, samples, rate=FS, channels=None):
         msg = fill_sample_block(SampleBlock(), samples, rate, self.sequence)
@@ -116,17 +103,16 @@ class Rig:
         return len(self.commands)
 
     def close(self):
-        self.executor.shutdown()
+        self.executor.remove_node(self.emg)
         self.emg.destroy_node()
-        self.peer.destroy_node()
 
 
 @pytest.fixture
-def rig_factory(ros_context):
+def rig_factory(ros_node):
     rigs = []
 
     def make(**parameters):
-        rigs.append(Rig(ros_context, **parameters))
+        rigs.append(Rig(ros_node, **parameters))
         return rigs[-1]
 
     yield make
