@@ -73,7 +73,7 @@ def test_bad_choice_and_list_element_are_refused(tmp_path):
         assert words in proc.output()
 
 
-UNBUILT = [('gaze_breath_node', 'gaze_breath_node', 4), ('emg_node', 'emg_node', 5)]
+UNBUILT = [('gaze_breath_node', 'gaze_breath_node', 4)]
 
 
 @pytest.mark.graph
