@@ -1,0 +1,309 @@
+"""Diaphragmatic-respiration decoder: belt signal -> FORWARD / REST / BACKWARD (seed 002).
+
+Seed 002, "Gaze-diaphragmatic respiration HMI": the belt is sampled at 512 Hz and filtered
+with a second-order Butterworth; an adaptive two-level threshold, updated every 100 ms,
+splits the signal into three classes::
+
+    upper = mean + 0.5 (max - mean)      above: FORWARD  (voluntary expansion)
+    lower = mean - 0.5 (mean - min)      below: BACKWARD (voluntary contraction)
+                                         between: REST   (normal breathing, hold)
+
+with mean, max and min taken over a sliding window of the filtered signal. The seed says
+"high-pass at 25.6 Hz", which would remove the breathing band (< 1 Hz); DESIGN.md defaults
+to a low-pass at 25.6 Hz and keeps type and cutoff as parameters.
+
+Choices where the seed is silent (see the package README):
+
+- Window statistics alone put every normal inhale peak above ``upper`` while the window
+  holds no voluntary excursion. A baseline phase of normal breathing measures the tidal
+  excursions ``max_b - mean_b`` and ``mean_b - min_b``; the thresholds are kept at least
+  ``baseline_margin`` times those excursions away from the window mean::
+
+      upper = mean + max(0.5 (max - mean), baseline_margin (max_b - mean_b))
+      lower = mean - max(0.5 (mean - min), baseline_margin (mean_b - min_b))
+
+  ``baseline_margin = 0`` gives the seed formula unchanged.
+- The update period is a whole number of samples (51 at 512 Hz, 99.6 ms).
+- Optional hysteresis (a state is left only once the signal is back ``hysteresis`` times
+  the threshold-to-mean distance inside the band) and minimum state duration (a new
+  state is reported only after it has lasted that long) are off by default.
+- The first ``settle_s`` seconds of filter output (the start-up transient of a filter
+  starting from rest) are used neither for the window statistics nor for the baseline.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from srl_common.signal_filters import FILTER_TYPES, StreamingSosFilter, butterworth_sos
+
+#: Breathing states (mirror srl_interfaces/msg/BreathingState.msg).
+STATE_REST = 0
+STATE_FORWARD = 1
+STATE_BACKWARD = 2
+STATE_NAMES = {STATE_REST: 'REST', STATE_FORWARD: 'FORWARD', STATE_BACKWARD: 'BACKWARD'}
+
+#: Marks samples in the hysteresis zone whose state is the previous sample's.
+_KEEP = 255
+
+
+class BaselineError(ValueError):
+    """A baseline recording that cannot be used (too short, flat)."""
+
+
+@dataclass(frozen=True)
+class RespirationConfig:
+    """Tunables of the decoder; defaults from seed 002 and DESIGN.md."""
+
+    sample_rate_hz: float = 512.0
+    filter_type: str = 'lowpass'
+    cutoff_hz: tuple[float, ...] = (25.6,)
+    filter_order: int = 2
+    window_s: float = 10.0
+    update_period_s: float = 0.1
+    hysteresis: float = 0.0
+    min_state_duration_s: float = 0.0
+    baseline_margin: float = 1.25
+    baseline_min_duration_s: float = 5.0
+    require_baseline: bool = True
+    settle_s: float = 0.2
+
+    def __post_init__(self) -> None:
+        if self.filter_type not in FILTER_TYPES:
+            raise ValueError(f'filter type {self.filter_type!r} is not one of {FILTER_TYPES}')
+        if self.update_period_s * self.sample_rate_hz < 1.0:
+            raise ValueError(f'threshold update period {self.update_period_s} s is shorter than one '
+                             f'sample at {self.sample_rate_hz} Hz')
+        if self.window_s < self.update_period_s:
+            raise ValueError(f'threshold window {self.window_s} s must be at least the update '
+                             f'period {self.update_period_s} s')
+        if not 0.0 <= self.hysteresis < 1.0:
+            raise ValueError(f'hysteresis {self.hysteresis} must lie in [0, 1)')
+        if self.min_state_duration_s < 0.0 or self.baseline_margin < 0.0:
+            raise ValueError('min_state_duration_s and baseline_margin must not be negative')
+
+    @property
+    def update_samples(self) -> int:
+        return max(1, round(self.update_period_s * self.sample_rate_hz))
+
+    @property
+    def window_samples(self) -> int:
+        return max(1, round(self.window_s * self.sample_rate_hz))
+
+    def sos(self) -> np.ndarray:
+        cutoff = self.cutoff_hz[0] if len(self.cutoff_hz) == 1 else self.cutoff_hz
+        return butterworth_sos(self.filter_order, cutoff, self.sample_rate_hz, self.filter_type)
+
+
+@dataclass(frozen=True)
+class BaselineStats:
+    """Normal-breathing statistics of the filtered belt signal (belt units)."""
+
+    mean: float
+    maximum: float
+    minimum: float
+    duration_s: float
+
+    @property
+    def expansion(self) -> float:
+        return self.maximum - self.mean
+
+    @property
+    def contraction(self) -> float:
+        return self.mean - self.minimum
+
+
+def seed_thresholds(window: np.ndarray) -> tuple[float, float, float]:
+    """``(mean, upper, lower)`` of a window: upper = mean + 0.5 (max - mean),
+    lower = mean - 0.5 (mean - min) (seed 002)."""
+    mean = float(window.mean())
+    return mean, mean + 0.5 * (float(window.max()) - mean), mean - 0.5 * (mean - float(window.min()))
+
+
+class SlidingWindow:
+    """The last ``length`` samples, kept contiguous (each sample is stored twice)."""
+
+    def __init__(self, length: int) -> None:
+        self.length = int(length)
+        self._buffer = np.zeros(2 * self.length)
+        self._head = 0
+        self.count = 0
+
+    def push(self, values: np.ndarray) -> None:
+        values = values[-self.length:]
+        n = values.size
+        if n == 0:
+            return
+        first = min(n, self.length - self._head)
+        for offset in (0, self.length):
+            self._buffer[offset + self._head:offset + self._head + first] = values[:first]
+            self._buffer[offset:offset + n - first] = values[first:]
+        self._head = (self._head + n) % self.length
+        self.count = min(self.count + n, self.length)
+
+    def view(self) -> np.ndarray:
+        start = (self._head - self.count) % self.length
+        return self._buffer[start:start + self.count]
+
+
+@dataclass(frozen=True)
+class BreathingOutput:
+    """Per-sample output for one chunk (arrays of the chunk's length)."""
+
+    filtered: np.ndarray
+    upper: np.ndarray
+    lower: np.ndarray
+    states: np.ndarray
+
+    @property
+    def state(self) -> int:
+        return int(self.states[-1])
+
+
+class RespirationDecoder:
+    """Streaming belt decoder; ``process`` takes consecutive chunks of one channel."""
+
+    def __init__(self, config: RespirationConfig | None = None) -> None:
+        self.config = config or RespirationConfig()
+        self._filter = StreamingSosFilter(self.config.sos(), 1)
+        self._window = SlidingWindow(self.config.window_samples)
+        self._update_samples = self.config.update_samples
+        self._settle_samples = round(self.config.settle_s * self.config.sample_rate_hz)
+        self._min_state_samples = round(self.config.min_state_duration_s * self.config.sample_rate_hz)
+        self.samples_seen = 0
+        self.mean = self.upper = self.lower = float('nan')
+        self.baseline: BaselineStats | None = None
+        self._baseline_samples: list[np.ndarray] = []
+        self._reported = STATE_REST
+        self._run_state = STATE_REST
+        self._run_length = 0
+
+    @property
+    def calibrated(self) -> bool:
+        return self.baseline is not None or not self.config.require_baseline
+
+    @property
+    def thresholds_ready(self) -> bool:
+        return bool(np.isfinite(self.upper))
+
+    # -- baseline ----------------------------------------------------------------------
+
+    def start_baseline(self) -> None:
+        """Forget the samples of an earlier, unfinished baseline recording."""
+        self._baseline_samples = []
+
+    def finish_baseline(self) -> BaselineStats:
+        """Baseline statistics from the samples marked since ``start_baseline``.
+
+        Raises ``BaselineError`` when the recording is shorter than
+        ``baseline_min_duration_s`` or flat; the previous baseline (if any) is kept.
+        """
+        samples = np.concatenate(self._baseline_samples) if self._baseline_samples else np.empty(0)
+        self._baseline_samples = []
+        duration = samples.size / self.config.sample_rate_hz
+        if duration < self.config.baseline_min_duration_s:
+            raise BaselineError(f'baseline of {duration:.2f} s is shorter than the required '
+                                f'{self.config.baseline_min_duration_s} s: record it again')
+        mean, maximum, minimum = float(samples.mean()), float(samples.max()), float(samples.min())
+        if not maximum > minimum:
+            raise BaselineError('baseline belt signal is flat: check the belt and record it again')
+        self.baseline = BaselineStats(mean, maximum, minimum, duration)
+        return self.baseline
+
+    def set_baseline(self, baseline: BaselineStats | None) -> None:
+        self.baseline = baseline
+
+    # -- streaming ---------------------------------------------------------------------
+
+    def process(self, chunk: np.ndarray, baseline_mask: np.ndarray | None = None) -> BreathingOutput:
+        """Filter one chunk (``S`` samples), update thresholds, classify each sample.
+
+        ``baseline_mask`` (``S`` booleans) marks samples recorded during the baseline phase.
+        """
+        raw = np.asarray(chunk, dtype=float).reshape(-1)
+        filtered = self._filter.process(raw[:, None])[:, 0]
+        if baseline_mask is not None:
+            settled = np.arange(self.samples_seen, self.samples_seen + filtered.size) >= self._settle_samples
+            marked = filtered[np.asarray(baseline_mask, dtype=bool) & settled]
+            if marked.size:
+                self._baseline_samples.append(marked)
+        size = filtered.size
+        mean, upper, lower = np.empty(size), np.empty(size), np.empty(size)
+        position = 0
+        while position < size:
+            segment = min(size - position, self._update_samples - self.samples_seen % self._update_samples)
+            end = position + segment
+            mean[position:end], upper[position:end], lower[position:end] = (
+                self.mean, self.upper, self.lower)
+            usable = max(position, self._settle_samples - self.samples_seen + position)
+            if usable < end:
+                self._window.push(filtered[usable:end])
+            self.samples_seen += segment
+            position = end
+            if self.samples_seen % self._update_samples == 0 and self._window.count:
+                self._update_thresholds()
+        states = self._classify(filtered, mean, upper, lower)
+        return BreathingOutput(filtered, upper, lower, states)
+
+    def _update_thresholds(self) -> None:
+        mean, upper, lower = seed_thresholds(self._window.view())
+        if self.baseline is not None:
+            upper = max(upper, mean + self.config.baseline_margin * self.baseline.expansion)
+            lower = min(lower, mean - self.config.baseline_margin * self.baseline.contraction)
+        self.mean, self.upper, self.lower = mean, upper, lower
+
+    def _classify(self, filtered: np.ndarray, mean: np.ndarray, upper: np.ndarray,
+                  lower: np.ndarray) -> np.ndarray:
+        raw = np.full(filtered.size, STATE_REST, dtype=np.uint8)
+        raw[filtered > upper] = STATE_FORWARD
+        raw[filtered < lower] = STATE_BACKWARD
+        hysteresis = self.config.hysteresis
+        if hysteresis > 0.0:
+            upper_release = upper - hysteresis * (upper - mean)
+            lower_release = lower + hysteresis * (mean - lower)
+            upper_zone = (filtered >= upper_release) & (filtered <= upper)
+            lower_zone = (filtered <= lower_release) & (filtered >= lower)
+            raw[upper_zone | lower_zone] = _KEEP
+            raw = self._hold_previous(raw)
+            # Inside the upper zone a BACKWARD state cannot persist, nor FORWARD in the lower.
+            raw[upper_zone & (raw == STATE_BACKWARD)] = STATE_REST
+            raw[lower_zone & (raw == STATE_FORWARD)] = STATE_REST
+        if not self.calibrated:
+            raw[:] = STATE_REST
+        else:
+            # No thresholds yet (start-up): REST.
+            raw[~np.isfinite(upper)] = STATE_REST
+        return self._debounce(raw)
+
+    def _hold_previous(self, raw: np.ndarray) -> np.ndarray:
+        """Replace ``_KEEP`` entries by the last decided state (carried across chunks)."""
+        decided = raw != _KEEP
+        index = np.where(decided, np.arange(raw.size), -1)
+        np.maximum.accumulate(index, out=index)
+        previous = self._run_state
+        return np.where(index >= 0, raw[np.maximum(index, 0)], previous).astype(np.uint8)
+
+    def _debounce(self, raw: np.ndarray) -> np.ndarray:
+        """Report a new state only once it has lasted ``min_state_duration_s``."""
+        required = self._min_state_samples
+        if required <= 1:
+            if raw.size:
+                self._reported = self._run_state = int(raw[-1])
+            return raw
+        out = np.empty_like(raw)
+        starts = np.concatenate(([0], np.flatnonzero(np.diff(raw)) + 1))
+        ends = np.concatenate((starts[1:], [raw.size]))
+        for start, end in zip(starts, ends, strict=True):
+            value = int(raw[start])
+            previous_length = self._run_length if value == self._run_state else 0
+            self._run_state, self._run_length = value, previous_length + end - start
+            switch = start + max(0, required - previous_length - 1)
+            if value != self._reported and switch < end:
+                out[start:switch] = self._reported
+                out[switch:end] = value
+                self._reported = value
+            else:
+                out[start:end] = self._reported
+        return out
