@@ -61,11 +61,11 @@ class RespirationConfig:
     filter_type: str = 'lowpass'
     cutoff_hz: tuple[float, ...] = (25.6,)
     filter_order: int = 2
-    window_s: float = 10.0
+    window_s: float = 20.0
     update_period_s: float = 0.1
     hysteresis: float = 0.0
     min_state_duration_s: float = 0.0
-    baseline_margin: float = 1.25
+    baseline_margin: float = 1.5
     baseline_min_duration_s: float = 5.0
     require_baseline: bool = True
     settle_s: float = 0.2

@@ -11,8 +11,9 @@ combinations).
 Operational rules used here (the seed gives the classes in words), checked in this order
 over the samples up to the time-out:
 
-1. SUCCESS: the end effector stays inside the target for ``hold_time_s`` without leaving,
-   and that hold completes by the time-out, with the biological arms at rest until then.
+1. SUCCESS: the end effector stays stopped (speed at most ``stop_speed``) inside the
+   target for ``hold_time_s``, that hold completes by the time-out, and the biological arms
+   are at rest until then.
 2. NE: the end effector never leaves the rest sphere (``rest_radius`` around the rest
    position, by default the first sample).
 3. WE: a biological arm left its rest position; or the end effector entered the target and
@@ -92,15 +93,16 @@ def score_ur_trial(times_s: np.ndarray, positions: np.ndarray, spec: UrTrialSpec
     target = np.asarray(spec.target_position, dtype=float)
     rest = points[0] if spec.rest_position is None else np.asarray(spec.rest_position, dtype=float)
     inside = np.linalg.norm(points - target, axis=1) <= spec.target_radius
+    speed = np.linalg.norm(np.diff(points, axis=0), axis=1) / np.diff(elapsed)
+    stopped = speed <= spec.stop_speed
     hold_slack = spec.hold_time_s - 1e-9
 
-    for start, end in _runs(inside):
-        # The run lasts until the first sample outside (or the last sample kept).
-        stop = elapsed[end] if end < elapsed.size else elapsed[-1]
-        if stop - elapsed[start] >= hold_slack:
+    # Interval i (sample i -> i + 1) counts towards the hold when stopped inside the target.
+    for start, end in _runs(stopped & inside[:-1] & inside[1:]):
+        if elapsed[end] - elapsed[start] >= hold_slack:
             done = elapsed[start] + spec.hold_time_s
             if at_rest[elapsed <= done + 1e-9].all():
-                return TrialScore(TrialOutcome.SUCCESS, float(done), 'held inside the target')
+                return TrialScore(TrialOutcome.SUCCESS, float(done), 'stopped inside the target')
             return TrialScore(TrialOutcome.WE, None, 'reached the target but a biological arm left rest')
 
     outside_rest = np.linalg.norm(points - rest, axis=1) > spec.rest_radius
@@ -111,8 +113,7 @@ def score_ur_trial(times_s: np.ndarray, positions: np.ndarray, spec: UrTrialSpec
     if any(end < inside.size for _, end in _runs(inside)):
         return TrialScore(TrialOutcome.WE, None, 'entered the target and left it (did not stop inside)')
     left = int(np.argmax(outside_rest))
-    speed = np.linalg.norm(np.diff(points, axis=0), axis=1) / np.diff(elapsed)
-    stopped_outside = (speed <= spec.stop_speed) & ~inside[1:] & (np.arange(speed.size) >= left)
+    stopped_outside = stopped & ~inside[1:] & (np.arange(speed.size) >= left)
     for start, end in _runs(stopped_outside):
         if elapsed[end] - elapsed[start] >= hold_slack:
             return TrialScore(TrialOutcome.WE, None,

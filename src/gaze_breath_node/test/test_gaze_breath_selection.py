@@ -1,0 +1,194 @@
+"""Gaze selection, XRA command and UR trial scoring cores."""
+
+import math
+
+import numpy as np
+import pytest
+
+from gaze_breath_node.core.command import XraGeometry, extension_command, rotation_command, xra_command
+from gaze_breath_node.core.gaze_selection import GazeSelector, Target, ray_distances
+from gaze_breath_node.core.respiration import STATE_BACKWARD, STATE_FORWARD, STATE_REST
+from gaze_breath_node.core.trial_scoring import TrialOutcome, UrTrialSpec, score_ur_trial
+from srl_common.conversions import InvalidMessage
+
+EYE = np.array([0.0, 0.0, 0.4])
+TARGETS = [Target('left', np.array([0.3, 0.1, 0.0]), 0.05),
+           Target('right', np.array([0.3, -0.1, 0.0]), 0.05)]
+
+
+def look_at(point, offset=(0.0, 0.0, 0.0)):
+    return np.asarray(point) + np.asarray(offset) - EYE
+
+
+def selector(**kwargs):
+    gaze = GazeSelector(**kwargs)
+    gaze.set_targets(TARGETS)
+    return gaze
+
+
+def run(gaze, direction, start_s, duration_s, rate_hz=100.0):
+    state = None
+    for k in range(int(round(duration_s * rate_hz)) + 1):
+        state = gaze.update(start_s + k / rate_hz, EYE, direction)
+    return state
+
+
+def test_ray_distance_and_depth():
+    distance, depth = ray_distances(np.zeros(3), np.array([2.0, 0.0, 0.0]),
+                                    np.array([[1.0, 0.5, 0.0], [-1.0, 0.0, 0.0]]))
+    np.testing.assert_allclose(distance, [0.5, 0.0])
+    np.testing.assert_allclose(depth, [1.0, -1.0])
+
+
+def test_dwell_selects_after_dwell_time_only():
+    gaze = selector(dwell_time_s=0.5)
+    state = run(gaze, look_at(TARGETS[0].position), 0.0, 0.49)
+    assert state.selected is None and state.candidate_id == 'left'
+    assert state.dwell_time == pytest.approx(0.49)
+    state = gaze.update(0.50, EYE, look_at(TARGETS[0].position))
+    assert state.changed and state.selected.id == 'left'
+
+
+def test_selection_is_kept_while_gaze_wanders_and_switches_on_dwell():
+    gaze = selector()
+    run(gaze, look_at(TARGETS[0].position), 0.0, 0.6)
+    state = run(gaze, np.array([1.0, 0.0, 1.0]), 1.0, 2.0)  # looking at the ceiling
+    assert state.selected.id == 'left' and state.candidate_id == ''
+    state = run(gaze, look_at(TARGETS[1].position), 3.5, 0.3)
+    assert state.selected.id == 'left'  # not yet: dwell 0.3 s
+    state = run(gaze, look_at(TARGETS[1].position), 3.81, 0.2)
+    assert state.selected.id == 'right'
+    assert gaze.clear() and gaze.selected is None
+
+
+def test_no_selection_while_the_ray_wanders_between_targets():
+    gaze = selector()
+    for k in range(300):
+        target = TARGETS[(k // 20) % 2]  # 0.2 s on each, alternating
+        state = gaze.update(k / 100.0, EYE, look_at(target.position))
+        assert state.selected is None
+        assert state.dwell_time < 0.5
+
+
+def test_target_at_the_edge_of_the_radius():
+    gaze = selector()
+    # A ray parallel to eye -> centre, shifted sideways: its distance from the centre is the shift.
+    towards = look_at(TARGETS[0].position)
+    side = np.cross(towards, [0.0, 0.0, 1.0])
+    side /= np.linalg.norm(side)
+    for offset, hits in ((0.0499, True), (0.05, True), (0.0501, False)):
+        origin = EYE + offset * side
+        distance, _ = ray_distances(origin, towards, TARGETS[0].position[None])
+        assert distance[0] == pytest.approx(offset)
+        assert (gaze.hit(origin, towards) == 'left') == hits
+    tolerant = selector(tolerance_m=0.01)
+    assert tolerant.hit(EYE + 0.055 * side, towards) == 'left'
+    assert tolerant.hit(EYE + 0.065 * side, towards) == ''
+
+
+def test_low_confidence_resets_dwell_and_bad_rays_raise():
+    gaze = selector()
+    run(gaze, look_at(TARGETS[0].position), 0.0, 0.3)
+    assert gaze.update(0.31, EYE, look_at(TARGETS[0].position), confidence=0.0).candidate_id == ''
+    state = run(gaze, look_at(TARGETS[0].position), 0.32, 0.3)
+    assert state.selected is None
+    with pytest.raises(InvalidMessage) as error:
+        gaze.update(1.0, EYE, np.zeros(3))
+    assert error.value.cause == 'zero_direction'
+    with pytest.raises(InvalidMessage) as error:
+        gaze.update(0.1, EYE, look_at(TARGETS[0].position))
+    assert error.value.cause == 'time_backwards'
+    with pytest.raises(InvalidMessage) as error:
+        gaze.update(2.0, EYE, np.array([np.nan, 0.0, 0.0]))
+    assert error.value.cause == 'non_finite'
+
+
+def test_targets_replaced_drop_a_missing_selection():
+    gaze = selector()
+    gaze.select('right')
+    assert not gaze.set_targets(TARGETS)
+    assert gaze.set_targets(TARGETS[:1]) and gaze.selected is None
+    with pytest.raises(InvalidMessage):
+        gaze.set_targets([TARGETS[0], TARGETS[0]])
+
+
+GEOMETRY = XraGeometry(base_position=np.zeros(3))
+
+
+@pytest.mark.parametrize(('azimuth_deg', 'expected'), [(0.0, 0.5), (18.0, 1.0), (-9.0, 0.25), (40.0, 1.0)])
+def test_rotation_spans_36_degrees(azimuth_deg, expected):
+    angle = math.radians(azimuth_deg)
+    value, clipped = rotation_command(np.array([0.2 * math.cos(angle), 0.2 * math.sin(angle), 0.0]), GEOMETRY)
+    assert value == pytest.approx(expected)
+    assert clipped == (azimuth_deg > 18.0)
+
+
+def test_extension_follows_state_along_end_effector_to_target():
+    target = np.array([0.2, 0.0, 0.0])
+    before, past, at = np.array([0.05, 0, 0]), np.array([0.25, 0, 0]), np.array([0.2005, 0, 0])
+    assert extension_command(STATE_FORWARD, before, target, GEOMETRY) == 1.0
+    assert extension_command(STATE_BACKWARD, before, target, GEOMETRY) == -1.0
+    assert extension_command(STATE_REST, before, target, GEOMETRY) == 0.0
+    assert extension_command(STATE_FORWARD, past, target, GEOMETRY) == -1.0
+    assert extension_command(STATE_FORWARD, at, target, GEOMETRY) == 0.0
+    assert extension_command(STATE_BACKWARD, at, target, GEOMETRY) == -1.0
+    assert extension_command(STATE_FORWARD, None, target, GEOMETRY, speed=0.5) == 0.5
+    command = xra_command(STATE_FORWARD, before, target, GEOMETRY)
+    assert (command.rotation, command.extension) == (0.5, 1.0)
+
+
+# UR trials: the XRA moves along x from rest (0) towards a target 20 cm away at 8.5 cm/s.
+SPEED = 0.085
+SPEC = UrTrialSpec(target_position=np.array([0.2, 0.0, 0.0]), timeout_s=7.6)
+
+
+def trajectory(profile, duration_s=8.0, rate_hz=100.0):
+    t = np.arange(0.0, duration_s, 1.0 / rate_hz)
+    x = np.array([profile(v) for v in t])
+    return t, np.column_stack([x, np.zeros_like(x), np.zeros_like(x)])
+
+
+def move_then_stop(start_s, stop_x):
+    def profile(t):
+        return min(max(0.0, t - start_s) * SPEED, stop_x)
+    return profile
+
+
+def test_ur_success_with_execution_time():
+    t, p = trajectory(move_then_stop(0.5, 0.2))
+    score = score_ur_trial(t, p, SPEC)
+    assert score.outcome is TrialOutcome.SUCCESS
+    stop = 0.5 + 0.2 / SPEED  # stops at the centre
+    assert score.execution_time_s == pytest.approx(stop + 0.5, abs=0.011)
+
+
+def test_ur_no_execution():
+    t, p = trajectory(move_then_stop(0.5, 0.03))  # stays inside the 5 cm rest sphere
+    assert score_ur_trial(t, p, SPEC).outcome is TrialOutcome.NE
+
+
+def test_ur_timing_error_when_hold_runs_past_timeout():
+    t, p = trajectory(move_then_stop(4.5, 0.2))  # stops inside at 6.85 s, hold would end at 7.35 s
+    late = UrTrialSpec(target_position=SPEC.target_position, timeout_s=7.0)
+    assert score_ur_trial(t, p, late).outcome is TrialOutcome.TE
+    t, p = trajectory(move_then_stop(4.5, 0.2))  # the hold ends before the 7.6 s time-out
+    assert score_ur_trial(t, p, SPEC).outcome is TrialOutcome.SUCCESS
+    t, p = trajectory(lambda v: 0.02 * v)  # slow, never stops: 0.152 m at the time-out
+    assert score_ur_trial(t, p, SPEC).outcome is TrialOutcome.TE
+
+
+def test_ur_wrong_execution_cases():
+    t, p = trajectory(move_then_stop(0.5, 0.4))  # passes through the target without stopping
+    assert score_ur_trial(t, p, SPEC).outcome is TrialOutcome.WE
+    t, p = trajectory(move_then_stop(0.5, 0.12))  # stops short of the target
+    score = score_ur_trial(t, p, SPEC)
+    assert score.outcome is TrialOutcome.WE and 'stopped outside' in score.reason
+    t, p = trajectory(move_then_stop(0.5, 0.2))  # correct reach, but a natural arm moved
+    arms = np.ones(t.size, dtype=bool)
+    arms[100:150] = False
+    assert score_ur_trial(t, p, SPEC, arms).outcome is TrialOutcome.WE
+
+
+def test_ur_rejects_malformed_input():
+    with pytest.raises(ValueError, match='increasing'):
+        score_ur_trial(np.array([0.0, 0.0, 1.0]), np.zeros((3, 3)), SPEC)
