@@ -73,7 +73,7 @@ def test_bad_choice_and_list_element_are_refused(tmp_path):
         assert words in proc.output()
 
 
-UNBUILT = [('ikns_node', 'ikns_node', 3), ('gaze_breath_node', 'gaze_breath_node', 4),
+UNBUILT = [('ikns_node', 'ikns_node', 3),
            ('emg_node', 'emg_node', 5), ('vibrotactile_node', 'vibrotactile_node', 6),
            ('sim_robots', 'extra_finger', 7), ('sim_robots', 'planar_xra', 7),
            ('sim_robots', 'panda', 7), ('sim_robots', 'command_mux', 7)]

@@ -1,9 +1,406 @@
-"""Executable ``gaze_breath_node``: not built yet (issue #4); reports that on /diagnostics."""
+"""Executable ``gaze_breath_node``: gaze selection + diaphragmatic-respiration decoder (seed 002).
 
-from functools import partial
+A lifecycle node over the core in ``gaze_breath_node.core``: belt chunks -> breathing state,
+gaze rays -> target selection, both -> the shared command for the planar XRA (rotation
+towards the selected target, extension velocity from the breathing state).
+"""
 
-from srl_common.node_main import main_for
-from srl_common.unavailable import UnavailableNode
+from __future__ import annotations
 
-main = main_for(partial(
-    UnavailableNode, 'gaze_breath_node', 'The gaze + diaphragmatic-respiration decoder', 4))
+import math
+
+import numpy as np
+from geometry_msgs.msg import PoseStamped
+from rclpy.lifecycle import LifecycleNode, LifecycleState, TransitionCallbackReturn
+from std_msgs.msg import Empty
+
+from gaze_breath_node.core.command import DOF_EXTENSION, DOF_ROTATION, XraGeometry, xra_command
+from gaze_breath_node.core.gaze_selection import GazeSelector, Target, check_targets
+from gaze_breath_node.core.respiration import (
+    STATE_NAMES,
+    BaselineError,
+    RespirationConfig,
+    RespirationDecoder,
+)
+from gaze_breath_node.parameters import SPECS, declare_target_parameters
+from srl_common import qos
+from srl_common.calibration_phases import EVENT_BEGIN, PhaseError, PhaseSegments
+from srl_common.conversions import (
+    MODE_POSITION,
+    MODE_VELOCITY,
+    InvalidMessage,
+    fill_command,
+    sample_block_to_array,
+    set_stamp,
+    stamp_to_nanoseconds,
+)
+from srl_common.diagnostics import ERROR, OK, WARN, DiagnosticsReporter
+from srl_common.lifecycle import declare_autostart
+from srl_common.node_main import ConfigurationError, main_for
+from srl_common.parameters import declare_parameters
+from srl_interfaces.msg import (
+    BreathingState,
+    CalibrationPhase,
+    GazeRay,
+    GazeSelection,
+    GazeTargetArray,
+    SampleBlock,
+    SrlCommand,
+)
+
+HMI = SrlCommand.SOURCE_GAZE_BREATH
+DOF_NAMES = (DOF_ROTATION, DOF_EXTENSION)
+DOF_MODES = (MODE_POSITION, MODE_VELOCITY)
+
+
+def _vector(msg) -> np.ndarray:
+    return np.array([msg.x, msg.y, msg.z], dtype=float)
+
+
+def targets_from_parameters(ids, positions, radii) -> list[Target]:
+    """Targets from the ``targets.*`` parameters; ConfigurationError if they disagree."""
+    if len(positions) != 3 * len(ids) or len(radii) != len(ids):
+        raise ConfigurationError(
+            f'gaze_breath_node: targets.ids has {len(ids)} entries, so targets.positions needs '
+            f'{3 * len(ids)} values (x, y, z each) and targets.radii {len(ids)}; got '
+            f'{len(positions)} and {len(radii)}')
+    targets = [Target(i, np.array(positions[3 * k:3 * k + 3], dtype=float), float(r))
+               for k, (i, r) in enumerate(zip(ids, radii, strict=True))]
+    try:
+        check_targets(targets)
+    except InvalidMessage as error:
+        raise ConfigurationError(f'gaze_breath_node: targets parameters: {error}') from None
+    return targets
+
+
+class GazeBreathNode(LifecycleNode):
+    """Lifecycle node: entities are made in ``on_configure`` and destroyed in ``on_cleanup``."""
+
+    def __init__(self, **kwargs) -> None:
+        super().__init__('gaze_breath_node', **kwargs)
+        self.params = p = declare_parameters(self, SPECS)
+        try:
+            self.respiration_config = RespirationConfig(
+                sample_rate_hz=p.belt_sample_rate, filter_type=p.filter_type,
+                cutoff_hz=tuple(p.filter_cutoff), filter_order=p.filter_order,
+                window_s=p.thresholds_window, update_period_s=p.thresholds_update_period,
+                hysteresis=p.thresholds_hysteresis,
+                min_state_duration_s=p.thresholds_min_state_duration,
+                baseline_margin=p.thresholds_baseline_margin,
+                baseline_min_duration_s=p.baseline_min_duration, require_baseline=p.baseline_required)
+            self.respiration_config.sos()
+        except ValueError as error:
+            raise ConfigurationError(f'gaze_breath_node: filter / threshold parameters: {error}') from None
+        if len(p.xra_base_position) != 3:
+            raise ConfigurationError('gaze_breath_node: xra.base_position needs 3 values (x, y, z)')
+        self.initial_targets = targets_from_parameters(*declare_target_parameters(self))
+        self.geometry = XraGeometry(np.array(p.xra_base_position, dtype=float),
+                                    math.radians(p.xra_heading), math.radians(p.xra_rotation_span))
+        self.diagnostics = DiagnosticsReporter(self)
+        self.diagnostics.set_summary(WARN, 'not configured')
+        self.chunks_processed = 0
+        self.gaze_samples = 0
+        self._input_subscriptions: list = []
+        self._output_publishers: list = []
+        self._watchdog_timers: list = []
+        declare_autostart(self)
+
+    # -- lifecycle ---------------------------------------------------------------------
+
+    def on_configure(self, state: LifecycleState) -> TransitionCallbackReturn:
+        p = self.params
+        self.decoder = RespirationDecoder(self.respiration_config)
+        self.selector = GazeSelector(p.gaze_dwell_time, p.gaze_tolerance, p.gaze_min_confidence)
+        self.phases = PhaseSegments(HMI)
+        self._baseline_pending: list[tuple[int, int]] = []
+        self._baseline_begin: int | None = None
+        self._belt_next_ns: int | None = None
+        self._belt_sequence: int | None = None
+        self._belt_receipt_ns: int | None = None
+        self._end_effector: tuple[np.ndarray, int] | None = None
+        self._samples_since_report = 0
+        self._report_start_ns = self.get_clock().now().nanoseconds
+        self.dropped_chunks = self.late_chunks = 0
+        self._set_targets(self.initial_targets)
+
+        self.state_publisher = self.create_lifecycle_publisher(BreathingState, 'breath/state', qos.COMMAND)
+        self.selection_publisher = self.create_lifecycle_publisher(
+            GazeSelection, 'gaze/selection', qos.LATCHED)
+        self.command_publisher = self.create_lifecycle_publisher(SrlCommand, 'srl/command', qos.COMMAND)
+        subscriptions = [
+            (SampleBlock, 'breath/belt', self._on_belt, qos.SENSOR_SUBSCRIPTION),
+            (GazeTargetArray, 'gaze/targets', self._on_targets, qos.LATCHED),
+            (CalibrationPhase, 'srl/calibration/phase', self._on_phase, qos.CALIBRATION_PHASE),
+            (PoseStamped, 'robot/end_effector', self._on_end_effector, qos.SENSOR_SUBSCRIPTION),
+            (Empty, '~/clear_selection', self._on_clear, qos.COMMAND),
+        ]
+        if not p.auto_target:
+            subscriptions.append((GazeRay, 'gaze/ray', self._on_gaze, qos.SENSOR_SUBSCRIPTION))
+        self._output_publishers = [self.state_publisher, self.selection_publisher,
+                                      self.command_publisher]
+        self._input_subscriptions = [self.create_subscription(t, n, c, q) for t, n, c, q in subscriptions]
+        self._watchdog_timers = [self.create_timer(p.watchdog_period, self._watchdog)]
+        self.diagnostics.set_summary(WARN, 'configured, inactive')
+        return TransitionCallbackReturn.SUCCESS
+
+    def on_activate(self, state: LifecycleState) -> TransitionCallbackReturn:
+        result = super().on_activate(state)
+        self.diagnostics.set_summary(OK, 'active')
+        self._publish_selection(self.get_clock().now().nanoseconds, '', 0.0)
+        return result
+
+    def on_deactivate(self, state: LifecycleState) -> TransitionCallbackReturn:
+        self.diagnostics.set_summary(WARN, 'inactive')
+        return super().on_deactivate(state)
+
+    def on_cleanup(self, state: LifecycleState) -> TransitionCallbackReturn:
+        self._destroy_entities()
+        self.diagnostics.set_summary(WARN, 'not configured')
+        return TransitionCallbackReturn.SUCCESS
+
+    def on_shutdown(self, state: LifecycleState) -> TransitionCallbackReturn:
+        self._destroy_entities()
+        return TransitionCallbackReturn.SUCCESS
+
+    def _destroy_entities(self) -> None:
+        for timer in self._watchdog_timers:
+            self.destroy_timer(timer)
+        for subscription in self._input_subscriptions:
+            self.destroy_subscription(subscription)
+        for publisher in self._output_publishers:
+            self.destroy_lifecycle_publisher(publisher)
+        self._input_subscriptions, self._output_publishers, self._watchdog_timers = [], [], []
+
+    # -- belt --------------------------------------------------------------------------
+
+    def _on_belt(self, msg: SampleBlock) -> None:
+        p = self.params
+        try:
+            block = sample_block_to_array(msg, expected_channels=1, expected_rate=p.belt_sample_rate,
+                                          rate_tolerance=p.belt_rate_tolerance)
+        except InvalidMessage as error:
+            self.diagnostics.problem(f'belt.{error.cause}', f'belt block dropped: {error}')
+            return
+        period_ns = 1e9 / p.belt_sample_rate
+        first_ns = stamp_to_nanoseconds(msg.header.stamp)
+        if self._belt_next_ns is not None and first_ns < self._belt_next_ns - period_ns / 2:
+            self.diagnostics.problem('belt.time_backwards', (
+                f'belt block at {first_ns} ns starts before the end of the previous one '
+                f'({self._belt_next_ns} ns): dropped'))
+            return
+        if self._belt_sequence is not None and msg.sequence != self._belt_sequence + 1:
+            missing = int(msg.sequence) - self._belt_sequence - 1
+            self.dropped_chunks += max(missing, 0)
+            self.diagnostics.problem('belt.dropped', f'belt block sequence jumped from '
+                                     f'{self._belt_sequence} to {msg.sequence}')
+        self._belt_sequence = int(msg.sequence)
+        samples = block.shape[0]
+        times_ns = first_ns + np.arange(samples) * period_ns
+        output = self.decoder.process(block[:, 0], self._baseline_mask(times_ns))
+        last_ns = int(times_ns[-1])
+        self._belt_next_ns = int(first_ns + samples * period_ns)
+        self._finish_baselines(last_ns)
+        now_ns = self.get_clock().now().nanoseconds
+        self._belt_receipt_ns = now_ns
+        if now_ns - self._belt_next_ns > p.input_timeout * 1e9:
+            self.late_chunks += 1
+            self.diagnostics.problem('belt.late', 'belt blocks arrive later than input_timeout')
+        self.chunks_processed += 1
+        self._samples_since_report += samples
+        self._publish_state(msg.header.frame_id, last_ns, output)
+        self._publish_command(last_ns, output.state)
+
+    def _baseline_mask(self, times_ns: np.ndarray) -> np.ndarray | None:
+        intervals = list(self._baseline_pending)
+        if self._baseline_begin is not None:
+            intervals.append((self._baseline_begin, np.iinfo(np.int64).max))
+        if not intervals:
+            return None
+        mask = np.zeros(times_ns.size, dtype=bool)
+        for begin, end in intervals:
+            mask |= (times_ns >= begin) & (times_ns <= end)
+        return mask
+
+    def _finish_baselines(self, last_ns: int) -> None:
+        """Close each baseline segment once samples past its end have been processed."""
+        while self._baseline_pending and self._baseline_pending[0][1] <= last_ns:
+            self._baseline_pending.pop(0)
+            try:
+                baseline = self.decoder.finish_baseline()
+            except BaselineError as error:
+                self.diagnostics.problem('baseline', f'baseline refused: {error}', ERROR)
+                continue
+            self.diagnostics.resolve('baseline')
+            self.get_logger().info(
+                f'baseline of {baseline.duration_s:.1f} s: mean {baseline.mean:.4g}, '
+                f'max {baseline.maximum:.4g}, min {baseline.minimum:.4g} (belt units)')
+
+    def _on_phase(self, msg: CalibrationPhase) -> None:
+        if msg.hmi != HMI:
+            return
+        stamp_ns = stamp_to_nanoseconds(msg.header.stamp)
+        try:
+            segment = self.phases.add_marker(msg, stamp_ns)
+        except PhaseError as error:
+            self.diagnostics.problem('calibration.phase', f'calibration marker ignored: {error}')
+            return
+        if msg.phase != CalibrationPhase.PHASE_BASELINE:
+            return
+        if msg.event == EVENT_BEGIN:
+            self._baseline_begin = stamp_ns
+            self.decoder.start_baseline()
+            self.get_logger().info('baseline phase: breathe normally')
+        elif segment is not None:
+            self._baseline_begin = None
+            self._baseline_pending.append((segment.begin_ns, segment.end_ns))
+
+    # -- gaze, targets, end effector -------------------------------------------------------
+
+    def _frame_ok(self, frame_id: str, what: str) -> bool:
+        if frame_id == self.params.frame_id:
+            return True
+        self.diagnostics.problem(f'{what}.frame', (
+            f'{what} in frame {frame_id!r}, this node works in {self.params.frame_id!r} '
+            f'(no tf here): ignored'))
+        return False
+
+    def _on_gaze(self, msg: GazeRay) -> None:
+        if not self._frame_ok(msg.header.frame_id, 'gaze'):
+            return
+        stamp_ns = stamp_to_nanoseconds(msg.header.stamp)
+        confidence = float(msg.confidence)
+        try:
+            if not math.isfinite(confidence):
+                raise InvalidMessage('non_finite', 'gaze confidence is not finite')
+            state = self.selector.update(stamp_ns * 1e-9, _vector(msg.origin), _vector(msg.direction),
+                                         confidence)
+        except InvalidMessage as error:
+            self.diagnostics.problem(f'gaze.{error.cause}', f'gaze sample dropped: {error}')
+            return
+        self.gaze_samples += 1
+        if state.changed or state.candidate_id != self._last_candidate:
+            self._publish_selection(stamp_ns, state.candidate_id, state.dwell_time)
+        self._last_candidate = state.candidate_id
+
+    def _on_targets(self, msg: GazeTargetArray) -> None:
+        if not self._frame_ok(msg.header.frame_id, 'targets'):
+            return
+        targets = [Target(t.id, _vector(t.position), float(t.radius)) for t in msg.targets]
+        try:
+            self._set_targets(targets)
+        except InvalidMessage as error:
+            self.diagnostics.problem(f'targets.{error.cause}', f'target set ignored: {error}')
+            return
+        self.diagnostics.resolve('targets.target_ids')
+        self._publish_selection(stamp_to_nanoseconds(msg.header.stamp), '', 0.0)
+
+    def _set_targets(self, targets: list[Target]) -> None:
+        self.selector.set_targets(targets)
+        self._last_candidate = ''
+        if self.params.auto_target and targets:
+            self.selector.select(targets[0].id)
+
+    def _on_clear(self, msg: Empty) -> None:
+        if self.selector.clear():
+            self.get_logger().info('selection cleared by the operator')
+        self._publish_selection(self.get_clock().now().nanoseconds, '', 0.0)
+
+    def _on_end_effector(self, msg: PoseStamped) -> None:
+        if not self._frame_ok(msg.header.frame_id, 'end_effector'):
+            return
+        position = _vector(msg.pose.position)
+        if not np.isfinite(position).all():
+            self.diagnostics.problem('end_effector.non_finite', 'end-effector position is not finite')
+            return
+        self._end_effector = (position, self.get_clock().now().nanoseconds)
+
+    # -- outputs -----------------------------------------------------------------------
+
+    def _fresh_end_effector(self) -> np.ndarray | None:
+        if self._end_effector is None:
+            return None
+        position, received_ns = self._end_effector
+        age = (self.get_clock().now().nanoseconds - received_ns) * 1e-9
+        return position if age <= self.params.input_timeout else None
+
+    def _publish_state(self, frame_id: str, stamp_ns: int, output) -> None:
+        msg = BreathingState()
+        set_stamp(msg.header.stamp, stamp_ns)
+        msg.header.frame_id = frame_id
+        ready = self.decoder.thresholds_ready
+        msg.filtered_signal = float(output.filtered[-1])
+        msg.upper_threshold = float(output.upper[-1]) if ready else 0.0
+        msg.lower_threshold = float(output.lower[-1]) if ready else 0.0
+        msg.state = output.state
+        msg.calibrated = self.decoder.calibrated and ready
+        self.state_publisher.publish(msg)
+        d = self.diagnostics
+        d.set_value('state', STATE_NAMES[output.state])
+        d.set_value('calibrated', msg.calibrated)
+        d.set_value('upper_threshold', f'{msg.upper_threshold:.6g}')
+        d.set_value('lower_threshold', f'{msg.lower_threshold:.6g}')
+        d.set_value('dropped_chunks', self.dropped_chunks)
+        d.set_value('late_chunks', self.late_chunks)
+
+    def _publish_selection(self, stamp_ns: int, candidate_id: str, dwell_time: float) -> None:
+        msg = GazeSelection()
+        set_stamp(msg.header.stamp, stamp_ns)
+        msg.header.frame_id = self.params.frame_id
+        target = self.selector.selected
+        msg.selected = target is not None
+        if target is not None:
+            msg.target_id = target.id
+            msg.target_position.x, msg.target_position.y, msg.target_position.z = (
+                float(v) for v in target.position)
+        msg.candidate_id, msg.dwell_time = candidate_id, float(dwell_time)
+        self.selection_publisher.publish(msg)
+        self.diagnostics.set_value('selection', target.id if target is not None else '(none)')
+
+    def _hold_reason(self, end_effector: np.ndarray | None) -> str | None:
+        if not self.decoder.calibrated:
+            return 'no baseline recorded yet'
+        if self.selector.selected is None:
+            return 'no target selected'
+        if end_effector is None and self.params.command_require_end_effector:
+            return 'no fresh end-effector pose'
+        return None
+
+    def _publish_command(self, stamp_ns: int, state: int, stale: str | None = None) -> None:
+        end_effector = self._fresh_end_effector()
+        reason = stale or self._hold_reason(end_effector)
+        target = self.selector.selected
+        rotation, extension = 0.5, 0.0
+        if reason is None:
+            command = xra_command(state, end_effector, target.position, self.geometry,
+                                  self.params.command_speed, self.params.command_arrival_tolerance)
+            rotation, extension = command.rotation, command.extension
+            if command.rotation_clipped:
+                self.diagnostics.problem('target_outside_span', (
+                    f'target {target.id} lies outside the XRA rotation span: rotation clipped'))
+        msg = SrlCommand()
+        set_stamp(msg.header.stamp, stamp_ns)
+        msg.header.frame_id = self.params.frame_id
+        fill_command(msg, source=HMI, dof_names=DOF_NAMES, dof_modes=DOF_MODES,
+                     values=np.array([rotation, extension]), valid=reason is None)
+        if target is not None:
+            msg.has_target, msg.target_id = True, target.id
+            msg.target.x, msg.target.y, msg.target.z = (float(v) for v in target.position)
+        self.command_publisher.publish(msg)
+        self.diagnostics.set_value('command', 'valid' if reason is None else f'hold: {reason}')
+
+    def _watchdog(self) -> None:
+        now_ns = self.get_clock().now().nanoseconds
+        elapsed = (now_ns - self._report_start_ns) * 1e-9
+        if elapsed >= 1.0:
+            self.diagnostics.set_value('belt_rate_hz', f'{self._samples_since_report / elapsed:.1f}')
+            self._samples_since_report, self._report_start_ns = 0, now_ns
+        if self._belt_receipt_ns is not None and (
+                now_ns - self._belt_receipt_ns) * 1e-9 <= self.params.input_timeout:
+            self.diagnostics.resolve('belt.stale')
+            return
+        if self._belt_receipt_ns is not None:
+            self.diagnostics.problem('belt.stale', 'no belt block within input_timeout: holding')
+        self._publish_command(now_ns, 0, stale='belt input stale')
+
+
+main = main_for(GazeBreathNode)

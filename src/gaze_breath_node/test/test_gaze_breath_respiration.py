@@ -81,7 +81,7 @@ def test_chunking_does_not_change_thresholds_or_states():
 def test_default_filter_frequency_response():
     sos = RespirationConfig().sos()
     assert sos.shape == (1, 6)  # second order
-    freqs, response = signal.sosfreqz(sos, worN=[0.1, 0.25, 1.0, 2.0, 25.6, 100.0], fs=FS)
+    _freqs, response = signal.sosfreqz(sos, worN=[0.1, 0.25, 1.0, 2.0, 25.6, 100.0], fs=FS)
     gain_db = 20 * np.log10(np.abs(response))
     assert np.all(np.abs(gain_db[:4]) < 0.01)  # breathing band passes unchanged
     assert gain_db[4] == pytest.approx(-3.01, abs=0.05)  # cutoff
@@ -195,7 +195,7 @@ def transitions(states):
 
 
 def test_hysteresis_and_minimum_duration_reduce_chatter():
-    t, belt = chatter_belt()
+    _t, belt = chatter_belt()
     plain = feed(RespirationDecoder(), belt, 32, baseline_until_s=20.0)['states']
     hysteresis = feed(RespirationDecoder(RespirationConfig(hysteresis=0.3)), belt, 32,
                       baseline_until_s=20.0)['states']
@@ -210,7 +210,7 @@ def test_hysteresis_and_minimum_duration_reduce_chatter():
 
 
 def test_minimum_duration_delays_by_at_most_its_length():
-    t, belt = synthetic_belt([(25.0, 2.0, 3.0)], duration_s=30.0)
+    _t, belt = synthetic_belt([(25.0, 2.0, 3.0)], duration_s=30.0)
     plain = feed(RespirationDecoder(), belt, 32, baseline_until_s=20.0)['states']
     slow = feed(RespirationDecoder(RespirationConfig(min_state_duration_s=0.2)), belt, 32,
                 baseline_until_s=20.0)['states']

@@ -28,7 +28,7 @@ def selector(**kwargs):
 
 def run(gaze, direction, start_s, duration_s, rate_hz=100.0):
     state = None
-    for k in range(int(round(duration_s * rate_hz)) + 1):
+    for k in range(round(duration_s * rate_hz) + 1):
         state = gaze.update(start_s + k / rate_hz, EYE, direction)
     return state
 

@@ -1,0 +1,84 @@
+"""Declared parameters of gaze_breath_node (defaults from seed 002 and DESIGN.md)."""
+
+from __future__ import annotations
+
+from rcl_interfaces.msg import ParameterDescriptor
+from rclpy.parameter import Parameter
+
+from srl_common.parameters import ParameterSpec
+from srl_common.signal_filters import FILTER_TYPES
+
+SPECS = [
+    ParameterSpec('frame_id', 'chest', 'frame of gaze rays, targets and the end-effector pose '
+                  '(x forward, y left, z up)', read_only=True),
+    ParameterSpec('belt.sample_rate', 512.0, 'expected belt sample rate', unit='Hz',
+                  minimum=1.0, maximum=100000.0, read_only=True),
+    ParameterSpec('belt.rate_tolerance', 0.01, 'accepted relative deviation of the belt rate field',
+                  minimum=0.0, maximum=0.5),
+    ParameterSpec('filter.type', 'lowpass', 'Butterworth filter type of the belt signal',
+                  choices=FILTER_TYPES, read_only=True),
+    ParameterSpec('filter.cutoff', [25.6], 'cutoff frequency (two for band filters)', unit='Hz',
+                  minimum=0.001, maximum=50000.0, read_only=True),
+    ParameterSpec('filter.order', 2, 'Butterworth filter order (the seed uses 2)',
+                  minimum=1, maximum=8, read_only=True),
+    ParameterSpec('thresholds.window', 20.0, 'sliding window of the adaptive thresholds', unit='s',
+                  minimum=0.1, maximum=600.0, read_only=True),
+    ParameterSpec('thresholds.update_period', 0.1, 'threshold update period', unit='s',
+                  minimum=0.001, maximum=10.0, read_only=True),
+    ParameterSpec('thresholds.hysteresis', 0.0, 'fraction of the threshold-to-mean distance a state '
+                  'must fall back before it is left (0: off)', minimum=0.0, maximum=0.95, read_only=True),
+    ParameterSpec('thresholds.min_state_duration', 0.0, 'a new state is reported once it lasted this '
+                  'long (0: off)', unit='s', minimum=0.0, maximum=5.0, read_only=True),
+    ParameterSpec('thresholds.baseline_margin', 1.5, 'thresholds stay at least this many baseline '
+                  'tidal excursions from the window mean (0: seed formula only)',
+                  minimum=0.0, maximum=10.0, read_only=True),
+    ParameterSpec('baseline.required', True, 'hold (REST, invalid command) until a baseline phase '
+                  'was recorded', read_only=True),
+    ParameterSpec('baseline.min_duration', 5.0, 'shortest usable baseline recording', unit='s',
+                  minimum=0.5, maximum=600.0, read_only=True),
+    ParameterSpec('gaze.dwell_time', 0.5, 'time the gaze must stay on a target to select it', unit='s',
+                  minimum=0.0, maximum=10.0),
+    ParameterSpec('gaze.tolerance', 0.0, 'extra distance beyond a target radius that still hits it',
+                  unit='m', minimum=0.0, maximum=1.0),
+    ParameterSpec('gaze.min_confidence', 0.5, 'gaze samples below this tracker confidence hit nothing',
+                  minimum=0.0, maximum=1.0),
+    ParameterSpec('auto_target', False, 'simplified planar XRA: select the first target of each '
+                  'target set at once, without gaze', read_only=True),
+    ParameterSpec('xra.base_position', [0.0, 0.0, 0.0], 'XRA rotation axis position in frame_id',
+                  unit='m', read_only=True),
+    ParameterSpec('xra.heading', 0.0, 'azimuth of the centre of the rotation span about +z from +x',
+                  unit='deg', minimum=-180.0, maximum=180.0, read_only=True),
+    ParameterSpec('xra.rotation_span', 36.0, 'rotation span of the planar XRA', unit='deg',
+                  minimum=1.0, maximum=360.0, read_only=True),
+    ParameterSpec('command.speed', 1.0, 'normalised extension speed for FORWARD / BACKWARD '
+                  '(1 = the robot\'s full speed, 8.5 cm/s on the XRA)', minimum=0.0, maximum=1.0),
+    ParameterSpec('command.arrival_tolerance', 0.002, 'FORWARD stops this close to the target along '
+                  'the band', unit='m', minimum=0.0, maximum=0.1),
+    ParameterSpec('command.require_end_effector', True, 'invalid command without a fresh end-effector '
+                  'pose (false: assume it lies between base and target)', read_only=True),
+    ParameterSpec('input_timeout', 0.5, 'belt and end-effector inputs older than this are stale',
+                  unit='s', minimum=0.01, maximum=10.0),
+    ParameterSpec('watchdog_period', 0.1, 'period of the stale-input check', unit='s',
+                  minimum=0.01, maximum=1.0, read_only=True),
+]
+
+#: List parameters whose default is empty: declared by type (an empty-list default would be
+#: typed BYTE_ARRAY by rclpy and refuse every override), see ``declare_target_parameters``.
+TARGET_LISTS = [
+    ('targets.ids', Parameter.Type.STRING_ARRAY,
+     'target ids (used until a gaze/targets message arrives)'),
+    ('targets.positions', Parameter.Type.DOUBLE_ARRAY,
+     'target centres in frame_id, x, y, z per target, flattened [m]'),
+    ('targets.radii', Parameter.Type.DOUBLE_ARRAY, 'target radii, one per target [m]'),
+]
+
+
+def declare_target_parameters(node) -> tuple[list, list, list]:
+    """Declare the ``targets.*`` lists (read-only, empty by default); return their values."""
+    values = []
+    for name, kind, description in TARGET_LISTS:
+        descriptor = ParameterDescriptor(name=name, type=kind.value, description=description,
+                                         read_only=True)
+        value = node.declare_parameter(name, kind, descriptor).value
+        values.append([] if value is None else list(value))
+    return tuple(values)

@@ -1,0 +1,250 @@
+"""gaze_breath_node with real rclpy messages: belt + gaze -> selection -> command; bad input."""
+
+import math
+
+import numpy as np
+import pytest
+from geometry_msgs.msg import PoseStamped
+from rclpy.parameter import Parameter
+
+from gaze_breath_node.gaze_breath_node import GazeBreathNode
+from srl_common import qos
+from srl_common.conversions import command_arrays, fill_sample_block, set_stamp
+from srl_common.node_main import ConfigurationError
+from srl_common.parameters import ParameterError
+from srl_interfaces.msg import (
+    BreathingState,
+    CalibrationPhase,
+    GazeRay,
+    GazeSelection,
+    GazeTarget,
+    GazeTargetArray,
+    SampleBlock,
+    SrlCommand,
+)
+
+FS = 512.0
+CHUNK = 256
+T0_NS = 1_000_000_000_000
+TARGET = (0.2 * math.cos(math.radians(9.0)), 0.2 * math.sin(math.radians(9.0)), 0.0)
+
+
+class Graph:
+    """The node under test and a test node with publishers and recorders on one context."""
+
+    def __init__(self, ros_node, **parameters):
+        self.ros = ros_node
+        overrides = [Parameter('autostart', value=False), Parameter('baseline.min_duration', value=2.0)]
+        overrides += [Parameter(k, value=v) for k, v in parameters.items()]
+        self.node = GazeBreathNode(context=ros_node.context, parameter_overrides=overrides)
+        ros_node.executor.add_node(self.node)
+        test = ros_node.node
+        self.belt = test.create_publisher(SampleBlock, 'breath/belt', qos.SENSOR_PUBLICATION)
+        self.gaze = test.create_publisher(GazeRay, 'gaze/ray', qos.SENSOR_PUBLICATION)
+        self.targets = test.create_publisher(GazeTargetArray, 'gaze/targets', qos.LATCHED)
+        self.phase = test.create_publisher(CalibrationPhase, 'srl/calibration/phase', qos.CALIBRATION_PHASE)
+        self.pose = test.create_publisher(PoseStamped, 'robot/end_effector', qos.SENSOR_PUBLICATION)
+        self.commands, self.states, self.selections = [], [], []
+        test.create_subscription(SrlCommand, 'srl/command', self.commands.append, qos.COMMAND)
+        test.create_subscription(BreathingState, 'breath/state', self.states.append, qos.COMMAND)
+        test.create_subscription(GazeSelection, 'gaze/selection', self.selections.append, qos.LATCHED)
+        self.node.trigger_configure()
+        self.node.trigger_activate()
+        gaze_subscribers = 0 if parameters.get('auto_target') else 1
+        assert ros_node.spin_until(lambda: self.node.count_subscribers('srl/command') > 0
+                                   and self.belt.get_subscription_count() > 0
+                                   and self.gaze.get_subscription_count() >= gaze_subscribers, 10)
+        self.sequence = 0
+        self.sample = 0
+
+    def send_belt(self, values, rate=FS, stamp_ns=None):
+        msg = SampleBlock()
+        msg.header.frame_id = 'belt'
+        set_stamp(msg.header.stamp, T0_NS + int(self.sample * 1e9 / FS) if stamp_ns is None else stamp_ns)
+        fill_sample_block(msg, np.asarray(values, dtype=float).reshape(-1, 1), rate, self.sequence)
+        before = self.node.chunks_processed
+        self.belt.publish(msg)
+        self.sequence += 1
+        self.sample += len(values)
+        return self.ros.spin_until(lambda: self.node.chunks_processed > before, 2.0)
+
+    def send_phase(self, event, stamp_ns):
+        msg = CalibrationPhase(hmi='gaze_breath', phase='baseline', event=event)
+        set_stamp(msg.header.stamp, stamp_ns)
+        self.phase.publish(msg)
+        self.ros.spin_for(0.05)
+
+    def send_targets(self):
+        msg = GazeTargetArray()
+        msg.header.frame_id = 'chest'
+        msg.targets = [GazeTarget(id='t1', radius=0.05), GazeTarget(id='t2', radius=0.05)]
+        msg.targets[0].position.x, msg.targets[0].position.y = TARGET[0], TARGET[1]
+        msg.targets[1].position.x, msg.targets[1].position.y = 0.2, -0.1
+        self.targets.publish(msg)
+        assert self.ros.spin_until(lambda: len(self.node.selector.targets) == 2, 5)
+
+    def send_pose(self, x=0.05, y=0.0):
+        msg = PoseStamped()
+        msg.header.frame_id = 'chest'
+        msg.pose.position.x, msg.pose.position.y = x, y
+        self.pose.publish(msg)
+        assert self.ros.spin_until(lambda: self.node._end_effector is not None, 5)
+
+    def send_gaze(self, stamp_ns, direction, origin=(0.0, 0.0, 0.4), frame='chest'):
+        msg = GazeRay(confidence=1.0)
+        msg.header.frame_id = frame
+        set_stamp(msg.header.stamp, stamp_ns)
+        msg.origin.x, msg.origin.y, msg.origin.z = origin
+        msg.direction.x, msg.direction.y, msg.direction.z = direction
+        before = self.handled_gaze()
+        self.gaze.publish(msg)
+        self.ros.spin_until(lambda: self.handled_gaze() > before, 2.0)
+
+    def handled_gaze(self):
+        """Gaze samples used or refused (each refusal counts in the problem tracker)."""
+        return self.node.gaze_samples + sum(self.node.diagnostics.tracker.total.values())
+
+    def close(self):
+        self.ros.executor.remove_node(self.node)
+        self.node.destroy_node()
+
+
+def tidal(seconds, start_sample, offset=5.0):
+    t = (start_sample + np.arange(int(seconds * FS))) / FS
+    return offset + np.sin(2 * np.pi * 0.25 * t)
+
+
+@pytest.fixture
+def graph(ros_node):
+    graph = Graph(ros_node)
+    yield graph
+    graph.close()
+
+
+def calibrate(graph, seconds=4.0):
+    graph.send_phase(CalibrationPhase.EVENT_BEGIN, T0_NS)
+    signal = tidal(seconds + 0.5, 0)
+    for start in range(0, int(seconds * FS), CHUNK):
+        assert graph.send_belt(signal[start:start + CHUNK])
+    graph.send_phase(CalibrationPhase.EVENT_END, T0_NS + int(seconds * 1e9) - 1)
+    assert graph.send_belt(tidal(CHUNK / FS, graph.sample))
+    assert graph.node.decoder.baseline is not None
+
+
+def select_by_gaze(graph, target=TARGET):
+    eye = np.array([0.0, 0.0, 0.4])
+    start = T0_NS + int(graph.sample * 1e9 / FS)
+    for k in range(31):  # 0.6 s at 50 Hz
+        graph.send_gaze(start + k * 20_000_000, np.asarray(target) - eye)
+    assert graph.ros.spin_until(lambda: graph.selections and graph.selections[-1].selected, 3)
+
+
+def test_end_to_end_belt_and_gaze_to_command(graph):
+    calibrate(graph)
+    graph.send_targets()
+    graph.send_pose()
+    assert graph.commands and not graph.commands[-1].valid  # calibrated but no target: hold
+    select_by_gaze(graph)
+    assert graph.selections[-1].target_id == 't1'
+    # Voluntary expansion: the belt rises 3 units above normal breathing for 1 s.
+    before = len(graph.commands)
+    assert graph.send_belt(np.full(CHUNK, 8.0))
+    assert graph.send_belt(np.full(CHUNK, 8.0))
+    assert graph.ros.spin_until(lambda: len(graph.commands) >= before + 2, 3)
+    command = graph.commands[-1]
+    modes, values = command_arrays(command)
+    assert command.valid and command.source == SrlCommand.SOURCE_GAZE_BREATH
+    assert list(command.dof_names) == ['rotation', 'extension']
+    assert list(modes) == [SrlCommand.MODE_POSITION, SrlCommand.MODE_VELOCITY]
+    assert values[0] == pytest.approx(0.75)  # 9 deg left of centre over a 36 deg span
+    assert values[1] == 1.0
+    assert command.has_target and command.target_id == 't1'
+    assert command.target.x == pytest.approx(TARGET[0])
+    assert graph.states[-1].state == BreathingState.STATE_FORWARD and graph.states[-1].calibrated
+    # Voluntary contraction: backward.
+    assert graph.send_belt(np.full(CHUNK, 2.0))
+    assert graph.send_belt(np.full(CHUNK, 2.0))
+    assert graph.ros.spin_until(lambda: command_arrays(graph.commands[-1])[1][1] == -1.0, 3)
+    assert graph.states[-1].state == BreathingState.STATE_BACKWARD
+
+
+def test_auto_target_mode_selects_the_trial_target(ros_node):
+    graph = Graph(ros_node, auto_target=True, **{'command.require_end_effector': False})
+    try:
+        calibrate(graph)
+        graph.send_targets()
+        assert graph.node.selector.selected.id == 't1'
+        assert graph.send_belt(np.full(CHUNK, 8.0))
+        assert graph.send_belt(np.full(CHUNK, 8.0))
+        assert graph.ros.spin_until(lambda: graph.commands and graph.commands[-1].valid, 3)
+        assert command_arrays(graph.commands[-1])[1][1] == 1.0
+    finally:
+        graph.close()
+
+
+def test_bad_input_is_reported_once_and_never_commanded(graph):
+    calibrate(graph)
+    graph.send_targets()
+    graph.send_pose()
+    processed = graph.node.chunks_processed
+    nan_block = tidal(CHUNK / FS, graph.sample)
+    nan_block[3] = np.nan
+    for _ in range(2):
+        graph.send_belt(nan_block)  # NaN samples
+    graph.send_belt(np.empty(0))  # empty chunk
+    graph.send_belt(tidal(CHUNK / FS, graph.sample), rate=500.0)  # wrong rate field
+    graph.send_belt(tidal(CHUNK / FS, graph.sample), stamp_ns=T0_NS)  # time going backwards
+    graph.ros.spin_for(0.2)
+    assert graph.node.chunks_processed == processed  # every bad block dropped
+    eye_to_target = np.asarray(TARGET) - np.array([0.0, 0.0, 0.4])
+    stamp = T0_NS + int(graph.sample * 1e9 / FS)
+    graph.send_gaze(stamp, (0.0, 0.0, 0.0))  # zero-length direction
+    graph.send_gaze(stamp + 10, eye_to_target)
+    graph.send_gaze(stamp, eye_to_target)  # gaze time going backwards
+    graph.send_gaze(stamp + 20, eye_to_target, frame='world')  # wrong frame
+    problems = graph.node.diagnostics.tracker
+    for cause in ('belt.non_finite', 'belt.empty', 'belt.sample_rate', 'belt.time_backwards',
+                  'gaze.zero_direction', 'gaze.time_backwards', 'gaze.frame'):
+        assert cause in problems.problems, f'{cause} not reported: {sorted(problems.problems)}'
+    assert problems.total['belt.non_finite'] == 2
+    # The node keeps running: a good block is processed; no target selected -> hold only.
+    assert graph.send_belt(tidal(CHUNK / FS, graph.sample))
+    assert graph.ros.spin_until(lambda: graph.commands, 2)
+    for command in graph.commands:
+        command_arrays(command)  # well-formed, values finite and in range
+        assert not command.valid
+
+
+def test_stale_belt_publishes_hold(graph):
+    calibrate(graph)
+    graph.send_targets()
+    graph.send_pose()
+    graph.node.selector.select('t1')
+    count = len(graph.commands)
+    # No belt block for longer than input_timeout (0.5 s): the watchdog holds.
+    assert graph.ros.spin_until(lambda: 'belt.stale' in graph.node.diagnostics.tracker.problems, 3)
+    assert graph.ros.spin_until(lambda: len(graph.commands) > count, 2)
+    assert not graph.commands[-1].valid
+
+
+def test_parameter_errors_are_refused_at_start(ros_node):
+    with pytest.raises(ParameterError, match=r'gaze\.dwell_time'):
+        GazeBreathNode(context=ros_node.context,
+                       parameter_overrides=[Parameter('gaze.dwell_time', value=-1.0)])
+    with pytest.raises(ConfigurationError, match=r'targets\.positions'):
+        GazeBreathNode(context=ros_node.context, parameter_overrides=[
+            Parameter('targets.ids', value=['a']), Parameter('targets.positions', value=[0.1, 0.2]),
+            Parameter('targets.radii', value=[0.05])])
+    with pytest.raises(ConfigurationError, match='window'):
+        GazeBreathNode(context=ros_node.context, parameter_overrides=[
+            Parameter('thresholds.window', value=0.1), Parameter('thresholds.update_period', value=0.5)])
+
+
+def test_targets_from_parameters(ros_node):
+    graph = Graph(ros_node, **{'targets.ids': ['a', 'b'], 'targets.radii': [0.05, 0.03],
+                               'targets.positions': [0.2, 0.0, 0.0, 0.2, 0.05, 0.0]})
+    try:
+        assert [t.id for t in graph.node.selector.targets] == ['a', 'b']
+        assert graph.node.selector.targets[1].radius == 0.03
+    finally:
+        graph.close()
