@@ -230,13 +230,16 @@ class RespirationDecoder:
             if marked.size:
                 self._baseline_samples.append(marked)
         size = filtered.size
-        mean, upper, lower = np.empty(size), np.empty(size), np.empty(size)
+        # Thresholds are constant between updates: one segment per update period.
+        means, uppers, lowers, lengths = [], [], [], []
         position = 0
         while position < size:
             segment = min(size - position, self._update_samples - self.samples_seen % self._update_samples)
             end = position + segment
-            mean[position:end], upper[position:end], lower[position:end] = (
-                self.mean, self.upper, self.lower)
+            means.append(self.mean)
+            uppers.append(self.upper)
+            lowers.append(self.lower)
+            lengths.append(segment)
             usable = max(position, self._settle_samples - self.samples_seen + position)
             if usable < end:
                 self._window.push(filtered[usable:end])
@@ -244,6 +247,10 @@ class RespirationDecoder:
             position = end
             if self.samples_seen % self._update_samples == 0 and self._window.count:
                 self._update_thresholds()
+        if len(lengths) == 1:
+            mean, upper, lower = (np.full(size, value) for value in (means[0], uppers[0], lowers[0]))
+        else:
+            mean, upper, lower = (np.repeat(values, lengths) for values in (means, uppers, lowers))
         states = self._classify(filtered, mean, upper, lower)
         return BreathingOutput(filtered, upper, lower, states)
 
@@ -272,9 +279,7 @@ class RespirationDecoder:
             raw[lower_zone & (raw == STATE_FORWARD)] = STATE_REST
         if not self.calibrated:
             raw[:] = STATE_REST
-        else:
-            # No thresholds yet (start-up): REST.
-            raw[~np.isfinite(upper)] = STATE_REST
+        # Before the first update the thresholds are NaN and every comparison is false: REST.
         return self._debounce(raw)
 
     def _hold_previous(self, raw: np.ndarray) -> np.ndarray:
