@@ -1,6 +1,7 @@
 """gaze_breath_node with real rclpy messages: belt + gaze -> selection -> command; bad input."""
 
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -248,3 +249,26 @@ def test_targets_from_parameters(ros_node):
         assert graph.node.selector.targets[1].radius == 0.03
     finally:
         graph.close()
+
+
+@pytest.mark.graph
+def test_executable_with_config_file_holds_without_calibration(ros_node, node_process):
+    """The installed executable starts from config/gaze_breath.yaml and publishes holds only."""
+    params_file = str(Path(__file__).resolve().parents[1] / 'config' / 'gaze_breath.yaml')
+    commands = []
+    ros_node.node.create_subscription(SrlCommand, 'srl/command', commands.append, qos.COMMAND)
+    belt = ros_node.node.create_publisher(SampleBlock, 'breath/belt', qos.SENSOR_PUBLICATION)
+    node_process('gaze_breath_node', 'gaze_breath_node', params_file=params_file,
+                 ready=lambda: ros_node.wait_for_node('/gaze_breath_node', timeout=0.5))
+    assert ros_node.spin_until(lambda: belt.get_subscription_count() > 0, 10)
+    for sequence in range(5):
+        msg = SampleBlock()
+        msg.header.frame_id = 'belt'
+        set_stamp(msg.header.stamp, T0_NS + sequence * 500_000_000)
+        fill_sample_block(msg, tidal(CHUNK / FS, sequence * CHUNK).reshape(-1, 1), FS, sequence)
+        belt.publish(msg)
+        ros_node.spin_for(0.02)
+    assert ros_node.spin_until(lambda: len(commands) >= 3, 10)
+    for command in commands:
+        command_arrays(command)
+        assert command.source == SrlCommand.SOURCE_GAZE_BREATH and not command.valid
