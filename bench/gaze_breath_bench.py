@@ -44,7 +44,8 @@ def main() -> None:
               f'{ratio:,.0f}x real time at 512 Hz (target {TARGET_RATIO:.0f}x, '
               f'ratio to target {ratio / TARGET_RATIO:.2f})')
         iterator = iter(chunks * 2)
-        times = time_calls(lambda it=iterator, d=decoder: d.process(next(it)), repeats=min(5000, len(chunks)))
+        repeats = min(5000, len(chunks))
+        times = time_calls(lambda it=iterator, d=decoder: d.process(next(it)), repeats=repeats)
         print('   ' + summary(f'per {chunk}-sample chunk ({label})', times, target_s=chunk / FS / TARGET_RATIO))
 
 
