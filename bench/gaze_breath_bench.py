@@ -28,25 +28,25 @@ def calibrated_decoder(config: RespirationConfig) -> RespirationDecoder:
 
 
 def main() -> None:
+    """Throughput over a 600 s recording per chunk size; then per-chunk latency."""
     signal = belt_signal(600.0)
-    for chunk, label in ((32, 'default'), (32, 'hysteresis+min duration'), (256, 'default')):
-        config = RespirationConfig() if label == 'default' else RespirationConfig(
-            hysteresis=0.3, min_state_duration_s=0.2)
+    cases = [(32, RespirationConfig(), 'default'), (256, RespirationConfig(), 'default'),
+             (512, RespirationConfig(), 'default'),
+             (32, RespirationConfig(hysteresis=0.3, min_state_duration_s=0.2), 'hysteresis+min duration')]
+    for chunk, config, label in cases:
         decoder = calibrated_decoder(config)
         chunks = [signal[i:i + chunk] for i in range(0, signal.size - chunk + 1, chunk)]
         start = time.perf_counter()
         for part in chunks:
             decoder.process(part)
         elapsed = time.perf_counter() - start
-        samples_per_s = len(chunks) * chunk / elapsed
-        ratio = samples_per_s / FS
-        print(f'respiration {label}, {chunk}-sample chunks: {samples_per_s:,.0f} samples/s = '
-              f'{ratio:,.0f}x real time at 512 Hz (target {TARGET_RATIO:.0f}x, '
-              f'ratio to target {ratio / TARGET_RATIO:.2f})')
+        ratio = len(chunks) * chunk / elapsed / FS
+        print(f'respiration {label}, {chunk}-sample chunks: {len(chunks) * chunk / elapsed:,.0f} samples/s '
+              f'= {ratio:,.0f}x real time at 512 Hz (target {TARGET_RATIO:.0f}x: '
+              f'ratio {ratio / TARGET_RATIO:.2f})')
         iterator = iter(chunks * 2)
-        repeats = min(5000, len(chunks))
-        times = time_calls(lambda it=iterator, d=decoder: d.process(next(it)), repeats=repeats)
-        print('   ' + summary(f'per {chunk}-sample chunk ({label})', times, target_s=chunk / FS / TARGET_RATIO))
+        times = time_calls(lambda it=iterator, d=decoder: d.process(next(it)), repeats=min(3000, len(chunks)))
+        print('   ' + summary(f'latency per {chunk}-sample chunk', times, target_s=chunk / FS / TARGET_RATIO))
 
 
 if __name__ == '__main__':
