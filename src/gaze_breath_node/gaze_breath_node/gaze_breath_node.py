@@ -175,6 +175,13 @@ class GazeBreathNode(LifecycleNode):
 
     def _on_belt(self, msg: SampleBlock) -> None:
         p = self.params
+        # Gaps in the source's counter are blocks lost on the way (refused blocks are not).
+        if self._belt_sequence is not None and msg.sequence != self._belt_sequence + 1:
+            missing = int(msg.sequence) - self._belt_sequence - 1
+            self.dropped_chunks += max(missing, 0)
+            self.diagnostics.problem('belt.dropped', f'belt block sequence jumped from '
+                                     f'{self._belt_sequence} to {msg.sequence}')
+        self._belt_sequence = int(msg.sequence)
         try:
             block = sample_block_to_array(msg, expected_channels=1, expected_rate=p.belt_sample_rate,
                                           rate_tolerance=p.belt_rate_tolerance)
@@ -188,12 +195,6 @@ class GazeBreathNode(LifecycleNode):
                 f'belt block at {first_ns} ns starts before the end of the previous one '
                 f'({self._belt_next_ns} ns): dropped'))
             return
-        if self._belt_sequence is not None and msg.sequence != self._belt_sequence + 1:
-            missing = int(msg.sequence) - self._belt_sequence - 1
-            self.dropped_chunks += max(missing, 0)
-            self.diagnostics.problem('belt.dropped', f'belt block sequence jumped from '
-                                     f'{self._belt_sequence} to {msg.sequence}')
-        self._belt_sequence = int(msg.sequence)
         samples = block.shape[0]
         times_ns = first_ns + np.arange(samples) * period_ns
         output = self.decoder.process(block[:, 0], self._baseline_mask(times_ns))

@@ -5,7 +5,9 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import PoseStamped
+from rclpy.lifecycle import TransitionCallbackReturn
 from rclpy.parameter import Parameter
 
 from gaze_breath_node.gaze_breath_node import GazeBreathNode
@@ -216,6 +218,36 @@ def test_bad_input_is_reported_once_and_never_commanded(graph):
         assert not command.valid
 
 
+def test_lost_blocks_are_counted_from_sequence_gaps(graph):
+    assert graph.send_belt(tidal(CHUNK / FS, graph.sample))
+    graph.sequence += 3  # three blocks lost on the way
+    assert graph.send_belt(tidal(CHUNK / FS, graph.sample))
+    assert graph.node.dropped_chunks == 3
+    assert 'belt.dropped' in graph.node.diagnostics.tracker.problems
+
+
+def test_lifecycle_cleanup_and_reconfigure(graph):
+    node = graph.node
+    calibrate(graph)
+    # Every processed block has produced its command before the node is deactivated.
+    assert graph.ros.spin_until(lambda: len(graph.commands) >= node.chunks_processed, 3)
+    assert node.trigger_deactivate() == TransitionCallbackReturn.SUCCESS
+    count = len(graph.commands)
+    assert graph.send_belt(tidal(CHUNK / FS, graph.sample))  # processed, not published
+    graph.ros.spin_for(0.1)
+    assert len(graph.commands) == count
+    assert node.trigger_cleanup() == TransitionCallbackReturn.SUCCESS
+    assert graph.ros.spin_until(lambda: node.count_publishers('srl/command') == 0, 5)
+    assert node.trigger_configure() == TransitionCallbackReturn.SUCCESS
+    assert node.trigger_activate() == TransitionCallbackReturn.SUCCESS
+    assert node.decoder.baseline is None  # a new configuration starts uncalibrated
+    graph.sequence = 0
+    assert graph.ros.spin_until(lambda: node.count_publishers('srl/command') == 1, 5)
+    assert graph.ros.spin_until(lambda: graph.belt.get_subscription_count() > 0, 5)
+    assert graph.send_belt(tidal(CHUNK / FS, graph.sample))
+    assert graph.ros.spin_until(lambda: len(graph.commands) > count, 5)
+
+
 def test_stale_belt_publishes_hold(graph):
     calibrate(graph)
     graph.send_targets()
@@ -255,8 +287,11 @@ def test_targets_from_parameters(ros_node):
 def test_executable_with_config_file_holds_without_calibration(ros_node, node_process):
     """The installed executable starts from config/gaze_breath.yaml and publishes holds only."""
     params_file = str(Path(__file__).resolve().parents[1] / 'config' / 'gaze_breath.yaml')
-    commands = []
+    commands, statuses = [], []
     ros_node.node.create_subscription(SrlCommand, 'srl/command', commands.append, qos.COMMAND)
+    ros_node.node.create_subscription(
+        DiagnosticArray, '/diagnostics',
+        lambda msg: statuses.extend(s for s in msg.status if s.name == '/gaze_breath_node'), qos.DIAGNOSTICS)
     belt = ros_node.node.create_publisher(SampleBlock, 'breath/belt', qos.SENSOR_PUBLICATION)
     node_process('gaze_breath_node', 'gaze_breath_node', params_file=params_file,
                  ready=lambda: ros_node.wait_for_node('/gaze_breath_node', timeout=0.5))
@@ -272,3 +307,7 @@ def test_executable_with_config_file_holds_without_calibration(ros_node, node_pr
     for command in commands:
         command_arrays(command)
         assert command.source == SrlCommand.SOURCE_GAZE_BREATH and not command.valid
+    assert ros_node.spin_until(lambda: any(
+        {v.key for v in s.values} >= {'state', 'calibrated', 'command'} for s in statuses), 5)
+    values = {v.key: v.value for v in statuses[-1].values}
+    assert values['calibrated'] == 'False' and values['command'].startswith('hold')

@@ -1,5 +1,7 @@
 """Respiration pipeline: filter, seed thresholds, states on synthetic belt signals."""
 
+import itertools
+
 import numpy as np
 import pytest
 from hypothesis import given, settings
@@ -235,3 +237,22 @@ def test_config_cross_rules():
         RespirationConfig(hysteresis=1.0)
     with pytest.raises(ValueError, match='filter type'):
         RespirationConfig(filter_type='notch')
+
+
+@settings(max_examples=25, deadline=None)
+@given(st.lists(st.integers(1, 700), min_size=1, max_size=40), st.sampled_from([0.0, 0.3]),
+       st.sampled_from([0.0, 0.1]))
+def test_any_chunking_gives_the_one_shot_result(sizes, hysteresis, min_duration):
+    """Filter state, window, update phase, hysteresis and debouncing all carry across chunks."""
+    _, belt = synthetic_belt([(3.0, 1.0, 3.0), (5.0, 1.0, -3.0)], duration_s=8.0)
+    config = RespirationConfig(require_baseline=False, window_s=2.0, hysteresis=hysteresis,
+                               min_state_duration_s=min_duration)
+    whole = RespirationDecoder(config).process(belt)
+    decoder = RespirationDecoder(config)
+    bounds = np.cumsum([0, *sizes])
+    bounds = np.unique(np.append(bounds[bounds < belt.size], belt.size))
+    parts = [decoder.process(belt[a:b]) for a, b in itertools.pairwise(bounds)]
+    np.testing.assert_allclose(np.concatenate([p.filtered for p in parts]), whole.filtered, atol=1e-12)
+    np.testing.assert_array_equal(np.concatenate([p.states for p in parts]), whole.states)
+    np.testing.assert_array_equal(np.concatenate([p.upper for p in parts]), whole.upper)
+    assert STATE_FORWARD in whole.states and STATE_BACKWARD in whole.states
