@@ -22,7 +22,7 @@ from gaze_breath_node.core.respiration import (
     RespirationConfig,
     RespirationDecoder,
 )
-from gaze_breath_node.parameters import SPECS, declare_target_parameters
+from gaze_breath_node.parameters import SPECS
 from srl_common import qos
 from srl_common.calibration_phases import EVENT_BEGIN, PhaseError, PhaseSegments
 from srl_common.conversions import (
@@ -93,7 +93,7 @@ class GazeBreathNode(LifecycleNode):
             raise ConfigurationError(f'gaze_breath_node: filter / threshold parameters: {error}') from None
         if len(p.xra_base_position) != 3:
             raise ConfigurationError('gaze_breath_node: xra.base_position needs 3 values (x, y, z)')
-        self.initial_targets = targets_from_parameters(*declare_target_parameters(self))
+        self.initial_targets = targets_from_parameters(p.targets_ids, p.targets_positions, p.targets_radii)
         self.geometry = XraGeometry(np.array(p.xra_base_position, dtype=float),
                                     math.radians(p.xra_heading), math.radians(p.xra_rotation_span))
         self.diagnostics = DiagnosticsReporter(self)

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.parameter import Parameter
 
 from srl_common.parameters import ParameterSpec
@@ -42,6 +41,12 @@ SPECS = [
                   unit='m', minimum=0.0, maximum=1.0),
     ParameterSpec('gaze.min_confidence', 0.5, 'gaze samples below this tracker confidence hit nothing',
                   minimum=0.0, maximum=1.0),
+    ParameterSpec('targets.ids', [], 'target ids (used until a gaze/targets message arrives)',
+                  type=Parameter.Type.STRING_ARRAY, read_only=True),
+    ParameterSpec('targets.positions', [], 'target centres in frame_id, x, y, z per target, flattened',
+                  unit='m', type=Parameter.Type.DOUBLE_ARRAY, read_only=True),
+    ParameterSpec('targets.radii', [], 'target radii, one per target', unit='m',
+                  type=Parameter.Type.DOUBLE_ARRAY, minimum=0.0, read_only=True),
     ParameterSpec('auto_target', False, 'simplified planar XRA: select the first target of each '
                   'target set at once, without gaze', read_only=True),
     ParameterSpec('xra.base_position', [0.0, 0.0, 0.0], 'XRA rotation axis position in frame_id',
@@ -62,23 +67,3 @@ SPECS = [
                   minimum=0.01, maximum=1.0, read_only=True),
 ]
 
-#: List parameters whose default is empty: declared by type (an empty-list default would be
-#: typed BYTE_ARRAY by rclpy and refuse every override), see ``declare_target_parameters``.
-TARGET_LISTS = [
-    ('targets.ids', Parameter.Type.STRING_ARRAY,
-     'target ids (used until a gaze/targets message arrives)'),
-    ('targets.positions', Parameter.Type.DOUBLE_ARRAY,
-     'target centres in frame_id, x, y, z per target, flattened [m]'),
-    ('targets.radii', Parameter.Type.DOUBLE_ARRAY, 'target radii, one per target [m]'),
-]
-
-
-def declare_target_parameters(node) -> tuple[list, list, list]:
-    """Declare the ``targets.*`` lists (read-only, empty by default); return their values."""
-    values = []
-    for name, kind, description in TARGET_LISTS:
-        descriptor = ParameterDescriptor(name=name, type=kind.value, description=description,
-                                         read_only=True)
-        value = node.declare_parameter(name, kind, descriptor).value
-        values.append([] if value is None else list(value))
-    return tuple(values)

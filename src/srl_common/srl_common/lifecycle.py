@@ -27,8 +27,16 @@ def declare_autostart(node: LifecycleNode) -> bool:
     if not declare_parameters(node, [AUTOSTART]).autostart:
         return False
 
+    started = False
+
     def _start() -> None:
+        # The EventsExecutor may run a zero-period timer again before destroy_timer takes
+        # effect; a second configure from the active state would raise and end the node.
+        nonlocal started
         node.destroy_timer(timer)
+        if started:
+            return
+        started = True
         if node.trigger_configure() == TransitionCallbackReturn.SUCCESS:
             node.trigger_activate()
 

@@ -44,3 +44,12 @@ def test_autostart(context, autostart, configure_ok, expected):
     assert node.calls == expected
     executor.shutdown()
     node.destroy_node()
+
+
+def test_autostart_runs_once_even_if_its_timer_fires_twice(context):
+    node = Managed(context, True)
+    (timer,) = node.timers
+    timer.callback()
+    timer.callback()  # a second, queued expiry: must not configure an active node again
+    assert node.calls == ['configure', 'activate']
+    node.destroy_node()
