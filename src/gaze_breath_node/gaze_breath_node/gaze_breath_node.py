@@ -14,23 +14,18 @@ from geometry_msgs.msg import PoseStamped
 from rclpy.lifecycle import LifecycleNode, LifecycleState, TransitionCallbackReturn
 from std_msgs.msg import Empty
 
+from gaze_breath_node.core.belt_stream import BeltStream
 from gaze_breath_node.core.command import DOF_EXTENSION, DOF_ROTATION, XraGeometry, xra_command
 from gaze_breath_node.core.gaze_selection import GazeSelector, Target, check_targets
-from gaze_breath_node.core.respiration import (
-    STATE_NAMES,
-    BaselineError,
-    RespirationConfig,
-    RespirationDecoder,
-)
+from gaze_breath_node.core.respiration import STATE_NAMES, BaselineError, BaselineStats, RespirationConfig
 from gaze_breath_node.parameters import SPECS
 from srl_common import qos
-from srl_common.calibration_phases import EVENT_BEGIN, PhaseError, PhaseSegments
+from srl_common.calibration_phases import PhaseError
 from srl_common.conversions import (
     MODE_POSITION,
     MODE_VELOCITY,
     InvalidMessage,
     fill_command,
-    sample_block_to_array,
     set_stamp,
     stamp_to_nanoseconds,
 )
@@ -109,18 +104,14 @@ class GazeBreathNode(LifecycleNode):
 
     def on_configure(self, state: LifecycleState) -> TransitionCallbackReturn:
         p = self.params
-        self.decoder = RespirationDecoder(self.respiration_config)
+        self.stream = BeltStream(self.respiration_config, p.belt_rate_tolerance)
+        self.decoder = self.stream.decoder
         self.selector = GazeSelector(p.gaze_dwell_time, p.gaze_tolerance, p.gaze_min_confidence)
-        self.phases = PhaseSegments(HMI)
-        self._baseline_pending: list[tuple[int, int]] = []
-        self._baseline_begin: int | None = None
-        self._belt_next_ns: int | None = None
-        self._belt_sequence: int | None = None
         self._belt_receipt_ns: int | None = None
         self._end_effector: tuple[np.ndarray, int] | None = None
         self._samples_since_report = 0
         self._report_start_ns = self.get_clock().now().nanoseconds
-        self.dropped_chunks = self.late_chunks = 0
+        self.late_chunks = 0
         self._set_targets(self.initial_targets)
 
         self.state_publisher = self.create_lifecycle_publisher(BreathingState, 'breath/state', qos.COMMAND)
@@ -174,86 +165,43 @@ class GazeBreathNode(LifecycleNode):
     # -- belt --------------------------------------------------------------------------
 
     def _on_belt(self, msg: SampleBlock) -> None:
-        p = self.params
         # Gaps in the source's counter are blocks lost on the way (refused blocks are not).
-        if self._belt_sequence is not None and msg.sequence != self._belt_sequence + 1:
-            missing = int(msg.sequence) - self._belt_sequence - 1
-            self.dropped_chunks += max(missing, 0)
-            self.diagnostics.problem('belt.dropped', f'belt block sequence jumped from '
-                                     f'{self._belt_sequence} to {msg.sequence}')
-        self._belt_sequence = int(msg.sequence)
+        if self.stream.note_sequence(msg.sequence):
+            self.diagnostics.problem('belt.dropped', f'belt blocks lost before sequence {msg.sequence}')
         try:
-            block = sample_block_to_array(msg, expected_channels=1, expected_rate=p.belt_sample_rate,
-                                          rate_tolerance=p.belt_rate_tolerance)
+            result = self.stream.process(msg)
         except InvalidMessage as error:
             self.diagnostics.problem(f'belt.{error.cause}', f'belt block dropped: {error}')
             return
-        period_ns = 1e9 / p.belt_sample_rate
-        first_ns = stamp_to_nanoseconds(msg.header.stamp)
-        if self._belt_next_ns is not None and first_ns < self._belt_next_ns - period_ns / 2:
-            self.diagnostics.problem('belt.time_backwards', (
-                f'belt block at {first_ns} ns starts before the end of the previous one '
-                f'({self._belt_next_ns} ns): dropped'))
-            return
-        samples = block.shape[0]
-        times_ns = first_ns + np.arange(samples) * period_ns
-        output = self.decoder.process(block[:, 0], self._baseline_mask(times_ns))
-        last_ns = int(times_ns[-1])
-        self._belt_next_ns = int(first_ns + samples * period_ns)
-        self._finish_baselines(last_ns)
+        for baseline in result.baselines:
+            self._report_baseline(baseline)
         now_ns = self.get_clock().now().nanoseconds
         self._belt_receipt_ns = now_ns
-        if now_ns - self._belt_next_ns > p.input_timeout * 1e9:
+        if (now_ns - result.last_ns) * 1e-9 > self.params.input_timeout:
             self.late_chunks += 1
             self.diagnostics.problem('belt.late', 'belt blocks arrive later than input_timeout')
         self.chunks_processed += 1
-        self._samples_since_report += samples
-        self._publish_state(msg.header.frame_id, last_ns, output)
-        self._publish_command(last_ns, output.state)
+        self._samples_since_report += result.times_ns.size
+        self._publish_state(msg.header.frame_id, result.last_ns, result.output)
+        self._publish_command(result.last_ns, result.output.state)
 
-    def _baseline_mask(self, times_ns: np.ndarray) -> np.ndarray | None:
-        intervals = list(self._baseline_pending)
-        if self._baseline_begin is not None:
-            intervals.append((self._baseline_begin, np.iinfo(np.int64).max))
-        if not intervals:
-            return None
-        mask = np.zeros(times_ns.size, dtype=bool)
-        for begin, end in intervals:
-            mask |= (times_ns >= begin) & (times_ns <= end)
-        return mask
-
-    def _finish_baselines(self, last_ns: int) -> None:
-        """Close each baseline segment once samples past its end have been processed."""
-        while self._baseline_pending and self._baseline_pending[0][1] <= last_ns:
-            self._baseline_pending.pop(0)
-            try:
-                baseline = self.decoder.finish_baseline()
-            except BaselineError as error:
-                self.diagnostics.problem('baseline', f'baseline refused: {error}', ERROR)
-                continue
-            self.diagnostics.resolve('baseline')
-            self.get_logger().info(
-                f'baseline of {baseline.duration_s:.1f} s: mean {baseline.mean:.4g}, '
-                f'max {baseline.maximum:.4g}, min {baseline.minimum:.4g} (belt units)')
+    def _report_baseline(self, baseline: BaselineStats | BaselineError) -> None:
+        if isinstance(baseline, BaselineError):
+            self.diagnostics.problem('baseline', f'baseline refused: {baseline}', ERROR)
+            return
+        self.diagnostics.resolve('baseline')
+        self.get_logger().info(
+            f'baseline of {baseline.duration_s:.1f} s: mean {baseline.mean:.4g}, '
+            f'max {baseline.maximum:.4g}, min {baseline.minimum:.4g} (belt units)')
 
     def _on_phase(self, msg: CalibrationPhase) -> None:
-        if msg.hmi != HMI:
-            return
-        stamp_ns = stamp_to_nanoseconds(msg.header.stamp)
         try:
-            segment = self.phases.add_marker(msg, stamp_ns)
+            baseline_marker = self.stream.add_marker(msg)
         except PhaseError as error:
             self.diagnostics.problem('calibration.phase', f'calibration marker ignored: {error}')
             return
-        if msg.phase != CalibrationPhase.PHASE_BASELINE:
-            return
-        if msg.event == EVENT_BEGIN:
-            self._baseline_begin = stamp_ns
-            self.decoder.start_baseline()
+        if baseline_marker and msg.event == CalibrationPhase.EVENT_BEGIN:
             self.get_logger().info('baseline phase: breathe normally')
-        elif segment is not None:
-            self._baseline_begin = None
-            self._baseline_pending.append((segment.begin_ns, segment.end_ns))
 
     # -- gaze, targets, end effector -------------------------------------------------------
 
@@ -340,7 +288,7 @@ class GazeBreathNode(LifecycleNode):
         d.set_value('calibrated', msg.calibrated)
         d.set_value('upper_threshold', f'{msg.upper_threshold:.6g}')
         d.set_value('lower_threshold', f'{msg.lower_threshold:.6g}')
-        d.set_value('dropped_chunks', self.dropped_chunks)
+        d.set_value('dropped_chunks', self.stream.lost_blocks)
         d.set_value('late_chunks', self.late_chunks)
 
     def _publish_selection(self, stamp_ns: int, candidate_id: str, dwell_time: float) -> None:

@@ -222,7 +222,7 @@ def test_lost_blocks_are_counted_from_sequence_gaps(graph):
     assert graph.send_belt(tidal(CHUNK / FS, graph.sample))
     graph.sequence += 3  # three blocks lost on the way
     assert graph.send_belt(tidal(CHUNK / FS, graph.sample))
-    assert graph.node.dropped_chunks == 3
+    assert graph.node.stream.lost_blocks == 3
     assert 'belt.dropped' in graph.node.diagnostics.tracker.problems
 
 

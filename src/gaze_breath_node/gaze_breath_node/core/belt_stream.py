@@ -1,0 +1,174 @@
+"""Belt blocks + baseline phase markers -> the respiration decoder, live and offline (no rclpy).
+
+The node feeds live ``SampleBlock`` and ``CalibrationPhase`` messages through a
+``BeltStream``; ``decode_recording`` feeds the same stream from a recording (rosbags
+messages or any objects with the same fields), so an offline run over a bag reproduces the
+live calibration and state sequence exactly.
+
+Sample ``k`` of a block is at ``stamp + k / sample_rate``. A sample belongs to the baseline
+when its time lies between a BEGIN and the matching END marker of phase ``baseline`` for HMI
+``gaze_breath``; the baseline is computed once samples past the END stamp have been
+processed, so an END marker that overtakes belt data does not cut the baseline short.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterable
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from gaze_breath_node.core.respiration import (
+    BaselineError,
+    BaselineStats,
+    BreathingOutput,
+    RespirationConfig,
+    RespirationDecoder,
+)
+from srl_common.calibration_phases import EVENT_BEGIN, PhaseSegments
+from srl_common.conversions import InvalidMessage, sample_block_to_array, stamp_to_nanoseconds
+
+#: Mirror srl_interfaces: SrlCommand.SOURCE_GAZE_BREATH and CalibrationPhase.PHASE_BASELINE.
+HMI = 'gaze_breath'
+PHASE_BASELINE = 'baseline'
+
+
+@dataclass(frozen=True)
+class BlockResult:
+    """One processed block: decoder output, sample times and baselines it completed."""
+
+    output: BreathingOutput
+    times_ns: np.ndarray
+    baselines: list[BaselineStats | BaselineError] = field(default_factory=list)
+
+    @property
+    def last_ns(self) -> int:
+        return int(self.times_ns[-1])
+
+
+class BeltStream:
+    """Validates belt blocks, labels baseline samples and runs the decoder."""
+
+    def __init__(self, config: RespirationConfig, rate_tolerance: float = 0.01) -> None:
+        self.config = config
+        self.rate_tolerance = rate_tolerance
+        self.decoder = RespirationDecoder(config)
+        self.phases = PhaseSegments(HMI)
+        self._pending: list[tuple[int, int]] = []
+        self._begin_ns: int | None = None
+        self._next_ns: int | None = None
+        self._sequence: int | None = None
+        self.lost_blocks = 0
+
+    def add_marker(self, msg: Any) -> bool:
+        """Add a ``CalibrationPhase`` marker; True if it began or ended a baseline phase.
+
+        Raises ``PhaseError`` for markers that do not form valid segments.
+        """
+        stamp_ns = stamp_to_nanoseconds(msg.header.stamp)
+        segment = self.phases.add_marker(msg, stamp_ns)
+        if msg.hmi != HMI or msg.phase != PHASE_BASELINE:
+            return False
+        if int(msg.event) == EVENT_BEGIN:
+            self._begin_ns = stamp_ns
+            self.decoder.start_baseline()
+        elif segment is not None:
+            self._begin_ns = None
+            self._pending.append((segment.begin_ns, segment.end_ns))
+        return True
+
+    def note_sequence(self, sequence: int) -> int:
+        """Record a block's sequence counter; return how many blocks were lost before it."""
+        lost = 0 if self._sequence is None else max(int(sequence) - self._sequence - 1, 0)
+        self._sequence = int(sequence)
+        self.lost_blocks += lost
+        return lost
+
+    def process(self, msg: Any) -> BlockResult:
+        """Decode one ``SampleBlock``; raises ``InvalidMessage`` (block not used) for empty or
+        malformed blocks, NaN, a wrong rate field or a block older than the previous one."""
+        rate = self.config.sample_rate_hz
+        block = sample_block_to_array(msg, expected_channels=1, expected_rate=rate,
+                                      rate_tolerance=self.rate_tolerance)
+        period_ns = 1e9 / rate
+        first_ns = stamp_to_nanoseconds(msg.header.stamp)
+        if self._next_ns is not None and first_ns < self._next_ns - period_ns / 2:
+            raise InvalidMessage('time_backwards', (
+                f'belt block at {first_ns} ns starts before the end of the previous one '
+                f'({self._next_ns} ns)'))
+        times_ns = first_ns + (np.arange(block.shape[0]) * period_ns).astype(np.int64)
+        output = self.decoder.process(block[:, 0], self._baseline_mask(times_ns))
+        self._next_ns = int(first_ns + block.shape[0] * period_ns)
+        return BlockResult(output, times_ns, self._finish_baselines(int(times_ns[-1])))
+
+    def _baseline_mask(self, times_ns: np.ndarray) -> np.ndarray | None:
+        intervals = list(self._pending)
+        if self._begin_ns is not None:
+            intervals.append((self._begin_ns, np.iinfo(np.int64).max))
+        if not intervals:
+            return None
+        mask = np.zeros(times_ns.size, dtype=bool)
+        for begin, end in intervals:
+            mask |= (times_ns >= begin) & (times_ns <= end)
+        return mask
+
+    def _finish_baselines(self, last_ns: int) -> list[BaselineStats | BaselineError]:
+        finished: list[BaselineStats | BaselineError] = []
+        while self._pending and self._pending[0][1] <= last_ns:
+            self._pending.pop(0)
+            try:
+                finished.append(self.decoder.finish_baseline())
+            except BaselineError as error:
+                finished.append(error)
+        return finished
+
+
+@dataclass(frozen=True)
+class DecodedRecording:
+    """Per-sample result of ``decode_recording`` (arrays of the used samples)."""
+
+    times_ns: np.ndarray
+    filtered: np.ndarray
+    upper: np.ndarray
+    lower: np.ndarray
+    states: np.ndarray
+    baselines: list[BaselineStats | BaselineError]
+    refused: dict[str, int]
+
+
+def decode_recording(belt_blocks: Iterable[Any], phase_markers: Iterable[Any],
+                     config: RespirationConfig | None = None,
+                     rate_tolerance: float = 0.01) -> DecodedRecording:
+    """Run the decoder over recorded belt blocks (in recording order) and phase markers.
+
+    Markers are applied first, in stamp order: their segments label samples by time, so the
+    result equals the live run whatever the interleaving was. Refused blocks are counted
+    per cause in ``refused`` and skipped, as the node does.
+    """
+    stream = BeltStream(config or RespirationConfig(), rate_tolerance)
+    for marker in sorted(phase_markers, key=lambda m: stamp_to_nanoseconds(m.header.stamp)):
+        stream.add_marker(marker)
+    results: list[BlockResult] = []
+    refused: dict[str, int] = {}
+    baselines: list[BaselineStats | BaselineError] = []
+    for block in belt_blocks:
+        stream.note_sequence(block.sequence)
+        try:
+            result = stream.process(block)
+        except InvalidMessage as error:
+            refused[error.cause] = refused.get(error.cause, 0) + 1
+            continue
+        results.append(result)
+        baselines.extend(result.baselines)
+
+    def joined(values: list[np.ndarray], dtype: type) -> np.ndarray:
+        return np.concatenate(values) if values else np.empty(0, dtype=dtype)
+
+    return DecodedRecording(
+        joined([r.times_ns for r in results], np.int64),
+        joined([r.output.filtered for r in results], float),
+        joined([r.output.upper for r in results], float),
+        joined([r.output.lower for r in results], float),
+        joined([r.output.states for r in results], np.uint8),
+        baselines, refused)
