@@ -296,14 +296,19 @@ def test_executable_with_config_file_holds_without_calibration(ros_node, node_pr
     node_process('gaze_breath_node', 'gaze_breath_node', params_file=params_file,
                  ready=lambda: ros_node.wait_for_node('/gaze_breath_node', timeout=0.5))
     assert ros_node.spin_until(lambda: belt.get_subscription_count() > 0, 10)
-    for sequence in range(5):
+    def from_belt():
+        return [c for c in commands if c.header.stamp.sec * 10**9 + c.header.stamp.nanosec >= T0_NS]
+
+    # Discovery may still be completing: send blocks until the node has decoded some.
+    for sequence in range(40):
         msg = SampleBlock()
         msg.header.frame_id = 'belt'
         set_stamp(msg.header.stamp, T0_NS + sequence * 500_000_000)
         fill_sample_block(msg, tidal(CHUNK / FS, sequence * CHUNK).reshape(-1, 1), FS, sequence)
         belt.publish(msg)
-        ros_node.spin_for(0.02)
-    assert ros_node.spin_until(lambda: len(commands) >= 3, 10)
+        if ros_node.spin_until(lambda: len(from_belt()) >= 3, 0.1):
+            break
+    assert len(from_belt()) >= 3
     for command in commands:
         command_arrays(command)
         assert command.source == SrlCommand.SOURCE_GAZE_BREATH and not command.valid
