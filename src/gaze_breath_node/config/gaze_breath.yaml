@@ -26,7 +26,7 @@ gaze_breath_node:
       min_confidence: 0.5
     auto_target: false              # true: simplified planar XRA (first target of gaze/targets)
     xra:
-      base_position: [0.0, 0.0, 0.0]  # m, in frame_id
+      base_position: [0.10, 0.0, 0.0]  # m, in frame_id (sim_robots planar_xra default)
       heading: 0.0                  # deg
       rotation_span: 36.0           # deg
     command:

@@ -49,7 +49,7 @@ SPECS = [
                   type=Parameter.Type.DOUBLE_ARRAY, minimum=0.0, read_only=True),
     ParameterSpec('auto_target', False, 'simplified planar XRA: select the first target of each '
                   'target set at once, without gaze', read_only=True),
-    ParameterSpec('xra.base_position', [0.0, 0.0, 0.0], 'XRA rotation axis position in frame_id',
+    ParameterSpec('xra.base_position', [0.10, 0.0, 0.0], 'XRA rotation axis position in frame_id',
                   unit='m', read_only=True),
     ParameterSpec('xra.heading', 0.0, 'azimuth of the centre of the rotation span about +z from +x',
                   unit='deg', minimum=-180.0, maximum=180.0, read_only=True),

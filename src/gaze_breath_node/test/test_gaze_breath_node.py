@@ -29,7 +29,8 @@ from srl_interfaces.msg import (
 FS = 512.0
 CHUNK = 256
 T0_NS = 1_000_000_000_000
-TARGET = (0.2 * math.cos(math.radians(9.0)), 0.2 * math.sin(math.radians(9.0)), 0.0)
+BASE = (0.10, 0.0, 0.0)  # the default xra.base_position
+TARGET = (BASE[0] + 0.2 * math.cos(math.radians(9.0)), 0.2 * math.sin(math.radians(9.0)), 0.0)
 
 
 class Graph:
@@ -86,7 +87,7 @@ class Graph:
         self.targets.publish(msg)
         assert self.ros.spin_until(lambda: len(self.node.selector.targets) == 2, 5)
 
-    def send_pose(self, x=0.05, y=0.0):
+    def send_pose(self, x=0.15, y=0.0):
         msg = PoseStamped()
         msg.header.frame_id = 'chest'
         msg.pose.position.x, msg.pose.position.y = x, y
