@@ -231,15 +231,14 @@ class RespirationDecoder:
                 self._baseline_samples.append(marked)
         size = filtered.size
         # Thresholds are constant between updates: one segment per update period.
-        means, uppers, lowers, lengths = [], [], [], []
+        levels = np.empty((3, size))
         position = 0
         while position < size:
             segment = min(size - position, self._update_samples - self.samples_seen % self._update_samples)
             end = position + segment
-            means.append(self.mean)
-            uppers.append(self.upper)
-            lowers.append(self.lower)
-            lengths.append(segment)
+            levels[0, position:end] = self.mean
+            levels[1, position:end] = self.upper
+            levels[2, position:end] = self.lower
             usable = max(position, self._settle_samples - self.samples_seen + position)
             if usable < end:
                 self._window.push(filtered[usable:end])
@@ -247,10 +246,7 @@ class RespirationDecoder:
             position = end
             if self.samples_seen % self._update_samples == 0 and self._window.count:
                 self._update_thresholds()
-        if len(lengths) == 1:
-            mean, upper, lower = (np.full(size, value) for value in (means[0], uppers[0], lowers[0]))
-        else:
-            mean, upper, lower = (np.repeat(values, lengths) for values in (means, uppers, lowers))
+        mean, upper, lower = levels
         states = self._classify(filtered, mean, upper, lower)
         return BreathingOutput(filtered, upper, lower, states)
 
@@ -263,7 +259,7 @@ class RespirationDecoder:
 
     def _classify(self, filtered: np.ndarray, mean: np.ndarray, upper: np.ndarray,
                   lower: np.ndarray) -> np.ndarray:
-        raw = np.full(filtered.size, STATE_REST, dtype=np.uint8)
+        raw = np.zeros(filtered.size, dtype=np.uint8)  # STATE_REST
         raw[filtered > upper] = STATE_FORWARD
         raw[filtered < lower] = STATE_BACKWARD
         hysteresis = self.config.hysteresis
