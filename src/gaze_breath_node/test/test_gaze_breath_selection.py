@@ -4,6 +4,8 @@ import math
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from gaze_breath_node.core.command import XraGeometry, extension_command, rotation_command, xra_command
 from gaze_breath_node.core.gaze_selection import GazeSelector, Target, ray_distances
@@ -192,3 +194,27 @@ def test_ur_wrong_execution_cases():
 def test_ur_rejects_malformed_input():
     with pytest.raises(ValueError, match='increasing'):
         score_ur_trial(np.array([0.0, 0.0, 1.0]), np.zeros((3, 3)), SPEC)
+
+
+@settings(max_examples=60, deadline=None)
+@given(st.lists(st.tuples(st.sampled_from(['left', 'right', '']), st.integers(1, 40)),
+                min_size=1, max_size=12))
+def test_selection_happens_exactly_when_a_dwell_completes(segments):
+    """Reference model: a target is selected at the first sample where it has been hit without
+    interruption for the dwell time, and only then; otherwise the selection is unchanged."""
+    gaze = selector(dwell_time_s=0.2)
+    away = np.array([1.0, 0.0, 1.0])
+    directions = {'left': look_at(TARGETS[0].position), 'right': look_at(TARGETS[1].position), '': away}
+    stamp, selected, run_id, run_start = 0.0, None, '', 0.0
+    for target_id, count in segments:
+        for _ in range(count):
+            state = gaze.update(stamp, EYE, directions[target_id])
+            if target_id != run_id:
+                run_id, run_start = target_id, stamp
+            expected = selected
+            if target_id and stamp - run_start >= 0.2 - 1e-9:
+                expected = target_id
+            assert state.changed == (expected != selected)
+            selected = expected
+            assert (state.selected.id if state.selected else None) == selected
+            stamp = round(stamp + 0.01, 6)
