@@ -98,7 +98,19 @@ class GazeBreathNode(LifecycleNode):
         self._input_subscriptions: list = []
         self._output_publishers: list = []
         self._watchdog_timers: list = []
+        self.add_post_set_parameters_callback(self._on_parameters_set)
         declare_autostart(self)
+
+    def _on_parameters_set(self, parameters) -> None:
+        """Run-time changes (already checked against their ranges) take effect at once."""
+        for parameter in parameters:
+            setattr(self.params, parameter.name.replace('.', '_'), parameter.value)
+        if hasattr(self, 'selector'):
+            p = self.params
+            self.selector.dwell_time_s = p.gaze_dwell_time
+            self.selector.tolerance_m = p.gaze_tolerance
+            self.selector.min_confidence = p.gaze_min_confidence
+            self.stream.rate_tolerance = p.belt_rate_tolerance
 
     # -- lifecycle ---------------------------------------------------------------------
 

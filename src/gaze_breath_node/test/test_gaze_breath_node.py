@@ -261,6 +261,16 @@ def test_stale_belt_publishes_hold(graph):
     assert not graph.commands[-1].valid
 
 
+def test_run_time_parameter_changes_take_effect_and_bad_ones_are_refused(graph):
+    results = graph.node.set_parameters([Parameter('gaze.dwell_time', value=0.2),
+                                         Parameter('command.speed', value=0.5)])
+    assert all(r.successful for r in results)
+    assert graph.node.selector.dwell_time_s == 0.2 and graph.node.params.command_speed == 0.5
+    refused = graph.node.set_parameters([Parameter('gaze.tolerance', value=-0.1)])
+    assert not refused[0].successful
+    assert graph.node.selector.tolerance_m == 0.0
+
+
 def test_parameter_errors_are_refused_at_start(ros_node):
     with pytest.raises(ParameterError, match=r'gaze\.dwell_time'):
         GazeBreathNode(context=ros_node.context,
