@@ -20,8 +20,8 @@ from gaze_breath_node.core.respiration import (
 )
 
 FS = 512.0
-#: Latency bound of a state change after the voluntary excursion starts (s).
-LATENCY_S = 0.5
+#: Latency bound of a state change after a voluntary excursion (0.2 s ramp) starts (s).
+LATENCY_S = 0.25
 
 
 def feed(decoder, belt, chunk=32, baseline_until_s=None):
