@@ -73,7 +73,7 @@ def test_bad_choice_and_list_element_are_refused(tmp_path):
         assert words in proc.output()
 
 
-UNBUILT = [('ikns_node', 'ikns_node', 3), ('emg_node', 'emg_node', 5)]
+UNBUILT = [('emg_node', 'emg_node', 5)]
 
 
 @pytest.mark.graph
