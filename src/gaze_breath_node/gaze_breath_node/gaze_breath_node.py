@@ -11,7 +11,7 @@ import math
 
 import numpy as np
 from geometry_msgs.msg import PoseStamped
-from rclpy.lifecycle import LifecycleNode, LifecycleState, TransitionCallbackReturn
+from rclpy.lifecycle import LifecycleState, TransitionCallbackReturn
 from std_msgs.msg import Empty
 
 from gaze_breath_node.core.belt_stream import BeltStream
@@ -30,7 +30,7 @@ from srl_common.conversions import (
     stamp_to_nanoseconds,
 )
 from srl_common.diagnostics import ERROR, OK, WARN, DiagnosticsReporter
-from srl_common.lifecycle import declare_autostart
+from srl_common.lifecycle import ManagedNode, declare_autostart
 from srl_common.node_main import ConfigurationError, main_for
 from srl_common.parameters import declare_parameters
 from srl_interfaces.msg import (
@@ -68,8 +68,8 @@ def targets_from_parameters(ids, positions, radii) -> list[Target]:
     return targets
 
 
-class GazeBreathNode(LifecycleNode):
-    """Lifecycle node: entities are made in ``on_configure`` and destroyed in ``on_cleanup``."""
+class GazeBreathNode(ManagedNode):
+    """Lifecycle node: entities made in ``on_configure`` are owned and destroyed at cleanup."""
 
     def __init__(self, **kwargs) -> None:
         super().__init__('gaze_breath_node', **kwargs)
@@ -95,9 +95,6 @@ class GazeBreathNode(LifecycleNode):
         self.diagnostics.set_summary(WARN, 'not configured')
         self.chunks_processed = 0
         self.gaze_samples = 0
-        self._input_subscriptions: list = []
-        self._output_publishers: list = []
-        self._watchdog_timers: list = []
         self.add_post_set_parameters_callback(self._on_parameters_set)
         declare_autostart(self)
 
@@ -126,10 +123,12 @@ class GazeBreathNode(LifecycleNode):
         self.late_chunks = 0
         self._set_targets(self.initial_targets)
 
-        self.state_publisher = self.create_lifecycle_publisher(BreathingState, 'breath/state', qos.COMMAND)
-        self.selection_publisher = self.create_lifecycle_publisher(
-            GazeSelection, 'gaze/selection', qos.LATCHED)
-        self.command_publisher = self.create_lifecycle_publisher(SrlCommand, 'srl/command', qos.COMMAND)
+        self.state_publisher = self.own(
+            self.create_lifecycle_publisher(BreathingState, 'breath/state', qos.COMMAND))
+        self.selection_publisher = self.own(
+            self.create_lifecycle_publisher(GazeSelection, 'gaze/selection', qos.LATCHED))
+        self.command_publisher = self.own(
+            self.create_lifecycle_publisher(SrlCommand, 'srl/command', qos.COMMAND))
         subscriptions = [
             (SampleBlock, 'breath/belt', self._on_belt, qos.SENSOR_SUBSCRIPTION),
             (GazeTargetArray, 'gaze/targets', self._on_targets, qos.LATCHED),
@@ -139,10 +138,9 @@ class GazeBreathNode(LifecycleNode):
         ]
         if not p.auto_target:
             subscriptions.append((GazeRay, 'gaze/ray', self._on_gaze, qos.SENSOR_SUBSCRIPTION))
-        self._output_publishers = [self.state_publisher, self.selection_publisher,
-                                      self.command_publisher]
-        self._input_subscriptions = [self.create_subscription(t, n, c, q) for t, n, c, q in subscriptions]
-        self._watchdog_timers = [self.create_timer(p.watchdog_period, self._watchdog)]
+        for msg_type, topic, callback, profile in subscriptions:
+            self.own(self.create_subscription(msg_type, topic, callback, profile))
+        self.own(self.create_timer(p.watchdog_period, self._watchdog))
         self.diagnostics.set_summary(WARN, 'configured, inactive')
         return TransitionCallbackReturn.SUCCESS
 
@@ -157,22 +155,8 @@ class GazeBreathNode(LifecycleNode):
         return super().on_deactivate(state)
 
     def on_cleanup(self, state: LifecycleState) -> TransitionCallbackReturn:
-        self._destroy_entities()
         self.diagnostics.set_summary(WARN, 'not configured')
-        return TransitionCallbackReturn.SUCCESS
-
-    def on_shutdown(self, state: LifecycleState) -> TransitionCallbackReturn:
-        self._destroy_entities()
-        return TransitionCallbackReturn.SUCCESS
-
-    def _destroy_entities(self) -> None:
-        for timer in self._watchdog_timers:
-            self.destroy_timer(timer)
-        for subscription in self._input_subscriptions:
-            self.destroy_subscription(subscription)
-        for publisher in self._output_publishers:
-            self.destroy_lifecycle_publisher(publisher)
-        self._input_subscriptions, self._output_publishers, self._watchdog_timers = [], [], []
+        return super().on_cleanup(state)
 
     # -- belt --------------------------------------------------------------------------
 
