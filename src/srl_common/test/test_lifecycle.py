@@ -47,6 +47,15 @@ def test_autostart(context, autostart, configure_ok, expected):
     node.destroy_node()
 
 
+def test_autostart_runs_once_even_if_its_timer_fires_twice(context):
+    node = Managed(context, True)
+    (timer,) = node.timers
+    timer.callback()
+    timer.callback()  # a second, queued expiry: must not configure an active node again
+    assert node.calls == ['configure', 'activate']
+    node.destroy_node()
+
+
 class Owner(ManagedNode):
     def on_configure(self, state):
         self.own(self.create_subscription(String, 'in', lambda msg: None, 10))
