@@ -59,5 +59,11 @@ class StreamingSosFilter:
         samples = np.asarray(chunk, dtype=float)
         if samples.ndim != 2 or samples.shape[1] != self.channels:
             raise ValueError(f'chunk of shape {samples.shape}, expected (samples, {self.channels})')
+        if self.sos.shape[0] == 1:
+            # One biquad (e.g. the 2nd-order belt filter): lfilter has ~5x less per-call
+            # overhead than sosfilt and keeps the same direct-form-II-transposed state.
+            out, self._state[0] = signal.lfilter(self.sos[0, :3], self.sos[0, 3:], samples,
+                                                 axis=0, zi=self._state[0])
+            return out
         out, self._state = signal.sosfilt(self.sos, samples, axis=0, zi=self._state)
         return out

@@ -8,10 +8,14 @@ from srl_common.signal_filters import StreamingSosFilter, butterworth_sos
 
 
 @pytest.mark.parametrize('chunk', [1, 7, 32, 1000])
-def test_chunked_equals_one_shot(chunk):
+@pytest.mark.parametrize(('order', 'cutoff', 'btype'), [
+    (4, (20.0, 500.0), 'bandpass'),   # four sections: sosfilt
+    (2, 25.6, 'lowpass'),             # one section: the lfilter path
+])
+def test_chunked_equals_one_shot(chunk, order, cutoff, btype):
     rng = np.random.default_rng(0)
     x = rng.standard_normal((2048, 5))
-    sos = butterworth_sos(4, (20.0, 500.0), 2048.0, 'bandpass')
+    sos = butterworth_sos(order, cutoff, 2048.0, btype)
     stream = StreamingSosFilter(sos, 5)
     out = np.vstack([stream.process(x[i:i + chunk]) for i in range(0, len(x), chunk)])
     np.testing.assert_allclose(out, signal.sosfilt(sos, x, axis=0), rtol=1e-12, atol=1e-12)
