@@ -1,3 +1,5 @@
+from glob import glob
+
 from setuptools import find_packages, setup
 
 package_name = 'srl_bringup'
@@ -9,6 +11,8 @@ setup(
     data_files=[
         ('share/ament_index/resource_index/packages', ['resource/' + package_name]),
         ('share/' + package_name, ['package.xml']),
+        ('share/' + package_name + '/graphs', glob('graphs/*.yaml')),
+        ('share/' + package_name + '/launch', glob('launch/*.launch.py')),
     ],
     install_requires=['setuptools'],
     zip_safe=True,
@@ -20,6 +24,12 @@ setup(
         'console_scripts': [
             'command_echo = srl_bringup.command_echo:main',
             'demo = srl_bringup.__main__:main',
+            'play = srl_bringup.play:main',
+            'record = srl_bringup.record:main',
+            'run_graph = srl_bringup.tools:graph_main',
+            'offline = srl_bringup.tools:offline_main',
+            'evaluate = srl_bringup.tools:evaluate_main',
+            'generate = srl_bringup.tools:generate_main',
         ],
     },
 )

@@ -1,4 +1,7 @@
-"""``python -m srl_bringup demo``: the workspace's main job on bundled defaults.
+"""``python -m srl_bringup``: the demo and the session tools (play, record, graph, offline,
+evaluate, generate).
+
+``demo`` is the workspace's main job on bundled defaults.
 
 Until the decoders and robots land, the main job is the command round trip between two
 processes (see ``srl_bringup.roundtrip``); it prints what it did and what it measured.
@@ -51,8 +54,13 @@ def main(argv: list[str] | None = None) -> int:
     demo_parser.add_argument('--count', type=int, default=500, help='commands to send')
     demo_parser.add_argument('--rate', type=float, default=100.0, help='send rate [Hz]')
     demo_parser.add_argument('--out', default='out/demo', help='output directory')
+    from srl_bringup import tools
+
+    tools.add_subcommands(commands)
     args = parser.parse_args(argv)
-    return {'demo': demo}[args.command](args)
+    if args.command == 'demo':
+        return demo(args)
+    return tools.run_subcommand(args)
 
 
 if __name__ == '__main__':

@@ -1,0 +1,62 @@
+rosbag2_bagfile_information:
+  compression_format: ''
+  compression_mode: ''
+  custom_data: null
+  duration:
+    nanoseconds: 179900000001
+  files:
+  - duration:
+      nanoseconds: 179900000001
+    message_count: 12614
+    path: vipro_panda_session.mcap
+    starting_time:
+      nanoseconds_since_epoch: 1767225600000000000
+  message_count: 12614
+  relative_file_paths:
+  - vipro_panda_session.mcap
+  ros_distro: rosbags
+  starting_time:
+    nanoseconds_since_epoch: 1767225600000000000
+  storage_identifier: mcap
+  topics_with_message_count:
+  - message_count: 20
+    topic_metadata:
+      name: /vipro/target
+      offered_qos_profiles: []
+      serialization_format: cdr
+      type: geometry_msgs/msg/PointStamped
+      type_description_hash: 
+        RIHS01_4c0296af86e01e562e9e0405d138a01537247580076c58ea38d7923ac1045897
+  - message_count: 1800
+    topic_metadata:
+      name: /srl/command
+      offered_qos_profiles: []
+      serialization_format: cdr
+      type: srl_interfaces/msg/SrlCommand
+      type_description_hash: 
+        RIHS01_02d9a260742a72acd5342db1509d1364cadcc957a69f9d24efb7794a6c179cea
+  - message_count: 1800
+    topic_metadata:
+      name: /vipro/hand
+      offered_qos_profiles: []
+      serialization_format: cdr
+      type: geometry_msgs/msg/PointStamped
+      type_description_hash: 
+        RIHS01_4c0296af86e01e562e9e0405d138a01537247580076c58ea38d7923ac1045897
+  - message_count: 4497
+    topic_metadata:
+      name: /panda/joint_states
+      offered_qos_profiles: []
+      serialization_format: cdr
+      type: sensor_msgs/msg/JointState
+      type_description_hash: 
+        RIHS01_a13ee3a330e346c9d87b5aa18d24e11690752bd33a0350f11c5882bc9179260e
+  - message_count: 4497
+    topic_metadata:
+      name: /panda/end_effector
+      offered_qos_profiles: []
+      serialization_format: cdr
+      type: geometry_msgs/msg/PoseStamped
+      type_description_hash: 
+        RIHS01_10f3786d7d40fd2b54367835614bff85d4ad3b5dab62bf8bca0cc232d73b4cd8
+  version: 9

@@ -1,0 +1,12 @@
+description: >-
+  Extra finger driven through the command mux. An HMI decoder joins by publishing on the
+  mux input of its kind (e.g. the IKNS decoder with remapping srl/command:=srl/mux/ikns).
+nodes:
+  - package: sim_robots
+    executable: command_mux
+    name: command_mux
+    params_files: [pkg://sim_robots/config/sim_robots.yaml]
+  - package: sim_robots
+    executable: extra_finger
+    name: extra_finger
+    params_files: [pkg://sim_robots/config/sim_robots.yaml]

@@ -1,0 +1,143 @@
+"""Reading and writing session bags with clear errors (no rclpy).
+
+Every tool opens bags here, so a corrupt, truncated or foreign bag, or a bag without a
+requested topic, ends in one ``BagError`` that says what is wrong and what to do, never a
+traceback from deep inside the reader. MCAP and sqlite3 bags are read (rosbags), with the
+srl_interfaces typestore.
+"""
+
+from __future__ import annotations
+
+import shutil
+from collections.abc import Iterable, Iterator, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from rosbags.rosbag2 import Reader
+from rosbags.typesys.store import Typestore
+
+from srl_common.bag_types import open_bag_writer, srl_typestore
+
+
+class BagError(RuntimeError):
+    """A bag that cannot be used; the message names the bag, the problem and the fix."""
+
+
+@dataclass(frozen=True)
+class BagTopic:
+    name: str
+    msgtype: str
+    count: int
+
+
+class SessionBag:
+    """An open rosbag2 bag: its topics, and its messages in log-time order.
+
+    Use as a context manager. ``topics`` selects topics (all when empty); a selected topic
+    that is absent raises ``BagError``, and so does a message type the typestore does not know.
+    """
+
+    def __init__(self, path: Path | str, topics: Sequence[str] = (),
+                 typestore: Typestore | None = None) -> None:
+        self.path = Path(path)
+        self.typestore = typestore or srl_typestore()
+        if not self.path.exists():
+            raise BagError(f'{self.path}: no such bag (give the bag directory or its .mcap/.db3 file)')
+        try:
+            self._reader = Reader(self.path)
+            self._reader.open()
+        except Exception as error:  # rosbags raises many kinds for damaged files
+            raise BagError(f'{self.path}: not a readable rosbag2 bag ({_describe(error)}); '
+                           'it may be corrupt or truncated: record it again') from None
+        by_topic = {c.topic: c for c in self._reader.connections}
+        missing = [t for t in topics if t not in by_topic]
+        if missing:
+            self.close()
+            raise BagError(f'{self.path}: no topic {", ".join(missing)} in this bag; it has '
+                           f'{", ".join(sorted(by_topic)) or "no topics"}')
+        self.connections = [by_topic[t] for t in topics] if topics else list(self._reader.connections)
+        unknown = sorted({c.msgtype for c in self.connections
+                          if c.msgtype not in self.typestore.fielddefs})
+        if unknown:
+            self.close()
+            raise BagError(f'{self.path}: unknown message type {", ".join(unknown)} (a foreign bag?); '
+                           'only ROS 2 Jazzy common interfaces and srl_interfaces are known')
+
+    def __enter__(self) -> SessionBag:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+    def close(self) -> None:
+        try:
+            self._reader.close()
+        except Exception:  # closing a damaged bag must not hide the first error
+            pass
+
+    @property
+    def topics(self) -> list[BagTopic]:
+        counts: dict[str, int] = {}
+        for c in self.connections:
+            counts[c.topic] = counts.get(c.topic, 0) + c.msgcount
+        return [BagTopic(c.topic, c.msgtype, counts[c.topic]) for c in self.connections]
+
+    @property
+    def start_ns(self) -> int:
+        return self._reader.start_time
+
+    @property
+    def end_ns(self) -> int:
+        return self._reader.end_time
+
+    def raw_messages(self) -> Iterator[tuple[Any, int, bytes]]:
+        """``(connection, log time ns, CDR bytes)`` in log-time order."""
+        try:
+            yield from self._reader.messages(connections=self.connections)
+        except BagError:
+            raise
+        except Exception as error:
+            raise BagError(f'{self.path}: reading failed part-way ({_describe(error)}); the bag is '
+                           'corrupt or truncated: record it again') from None
+
+    def messages(self) -> Iterator[tuple[str, int, Any]]:
+        """``(topic, log time ns, message)`` in log-time order, deserialised."""
+        for connection, time_ns, data in self.raw_messages():
+            try:
+                msg = self.typestore.deserialize_cdr(data, connection.msgtype)
+            except Exception as error:
+                raise BagError(f'{self.path}: a {connection.msgtype} message on {connection.topic} '
+                               f'does not decode ({_describe(error)}); the bag is corrupt') from None
+            yield connection.topic, time_ns, msg
+
+
+def _describe(error: BaseException) -> str:
+    text = str(error).strip().splitlines()
+    return f'{type(error).__name__}: {text[0]}' if text else type(error).__name__
+
+
+def write_bag(path: Path | str, messages: Iterable[tuple[str, str, int, Any]],
+              typestore: Typestore | None = None, overwrite: bool = False) -> dict[str, int]:
+    """Write ``(topic, msgtype, log time ns, message or CDR bytes)`` into a new MCAP bag.
+
+    Returns the message count per topic. An existing bag is refused unless ``overwrite``.
+    """
+    path = Path(path)
+    typestore = typestore or srl_typestore()
+    if path.exists():
+        if not overwrite:
+            raise BagError(f'{path} exists: choose another output or remove it')
+        shutil.rmtree(path)
+    counts: dict[str, int] = {}
+    connections: dict[str, Any] = {}
+    with open_bag_writer(path) as writer:
+        for topic, msgtype, time_ns, msg in messages:
+            connection = connections.get(topic)
+            if connection is None:
+                connection = connections[topic] = writer.add_connection(topic, msgtype, typestore=typestore)
+            data = msg if isinstance(msg, (bytes, bytearray, memoryview)) else \
+                typestore.serialize_cdr(msg, msgtype)
+            writer.write(connection, time_ns, bytes(data))
+            counts[topic] = counts.get(topic, 0) + 1
+    return counts

@@ -1,0 +1,186 @@
+"""Graph files: which nodes make up a graph, and a runner that starts them as processes.
+
+A graph file is YAML (the same file is read by ``launch/graph.launch.py`` on ROS machines)::
+
+    description: what the graph does
+    nodes:
+      - package: sim_robots            # required
+        executable: panda              # required
+        name: panda                    # optional node name (__node:=)
+        params_files:                  # optional; 'pkg://<package>/<path>' is in the
+          - pkg://sim_robots/config/sim_robots.yaml   # package's share directory, other
+        parameters: {mode: planar}     # relative paths are relative to the graph file
+        remappings: {srl/command: /srl/robots/command}
+        arguments: []                  # optional arguments before --ros-args
+
+The runner (``run_graph``) starts every node as a separate process
+(``srl_common.processes.NodeProcess``) in the file's order and stops them all with SIGINT
+in reverse order. This module has no rclpy import.
+"""
+
+from __future__ import annotations
+
+import signal
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import yaml
+
+from srl_common.processes import NodeProcess, executable_path, ros_args
+
+PACKAGE_PREFIX = 'pkg://'
+NODE_KEYS = {'package', 'executable', 'name', 'params_files', 'parameters', 'remappings', 'arguments'}
+
+
+class GraphError(ValueError):
+    """A graph file that cannot be run; the message names the file, node and fix."""
+
+
+@dataclass(frozen=True)
+class GraphNode:
+    package: str
+    executable: str
+    name: str = ''
+    params_files: tuple[str, ...] = ()
+    parameters: dict[str, Any] = field(default_factory=dict)
+    remappings: dict[str, str] = field(default_factory=dict)
+    arguments: tuple[str, ...] = ()
+
+    @property
+    def label(self) -> str:
+        return self.name or self.executable
+
+
+@dataclass(frozen=True)
+class Graph:
+    path: Path
+    description: str
+    nodes: tuple[GraphNode, ...]
+
+
+def share_directory(package: str) -> Path:
+    from ament_index_python.packages import get_package_share_directory
+
+    return Path(get_package_share_directory(package))
+
+
+def resolve_params_file(entry: str, graph_dir: Path,
+                        share: Callable[[str], Path] = share_directory) -> Path:
+    """A params file path: ``pkg://<package>/<path>`` or relative to the graph file."""
+    if entry.startswith(PACKAGE_PREFIX):
+        package, _, rest = entry[len(PACKAGE_PREFIX):].partition('/')
+        return share(package) / rest
+    path = Path(entry)
+    return path if path.is_absolute() else graph_dir / path
+
+
+def load_graph(path: Path | str) -> Graph:
+    """Read and check a graph file; ``GraphError`` for anything that does not fit the format."""
+    path = Path(path)
+    try:
+        document = yaml.safe_load(path.read_text())
+    except OSError as error:
+        raise GraphError(f'{path}: cannot read ({error.strerror})') from None
+    except yaml.YAMLError as error:
+        raise GraphError(f'{path}: not valid YAML ({error})') from None
+    if not isinstance(document, dict) or not isinstance(document.get('nodes'), list) or not document['nodes']:
+        raise GraphError(f'{path}: needs a non-empty list "nodes"')
+    nodes = []
+    for index, entry in enumerate(document['nodes']):
+        where = f'{path}: node {index}'
+        if not isinstance(entry, dict):
+            raise GraphError(f'{where}: must be a mapping with package and executable')
+        unknown = set(entry) - NODE_KEYS
+        if unknown:
+            raise GraphError(f'{where}: unknown keys {sorted(unknown)}; allowed: {sorted(NODE_KEYS)}')
+        if not entry.get('package') or not entry.get('executable'):
+            raise GraphError(f'{where}: package and executable are required')
+        for key, kind in (('parameters', dict), ('remappings', dict), ('params_files', list),
+                          ('arguments', list)):
+            if not isinstance(entry.get(key, kind()), kind):
+                raise GraphError(f'{where}: {key} must be a {kind.__name__}')
+        nodes.append(GraphNode(
+            str(entry['package']), str(entry['executable']), str(entry.get('name') or ''),
+            tuple(str(p) for p in entry.get('params_files', [])), dict(entry.get('parameters', {})),
+            {str(k): str(v) for k, v in entry.get('remappings', {}).items()},
+            tuple(str(a) for a in entry.get('arguments', []))))
+    labels = [n.label for n in nodes]
+    duplicates = sorted({label for label in labels if labels.count(label) > 1})
+    if duplicates:
+        raise GraphError(f'{path}: node names {duplicates} appear twice; give each a unique name')
+    return Graph(path, str(document.get('description', '')), tuple(nodes))
+
+
+def node_command(node: GraphNode, graph_dir: Path,
+                 share: Callable[[str], Path] = share_directory) -> list[str]:
+    """The command line that starts ``node``: executable, arguments, ``--ros-args``."""
+    args = ros_args(node.parameters, node.remappings, None, node.name or None)
+    files = []
+    for entry in node.params_files:
+        files += ['--params-file', str(resolve_params_file(entry, graph_dir, share))]
+    return [str(executable_path(node.package, node.executable)), *node.arguments, args[0], *files, *args[1:]]
+
+
+class GraphRunner:
+    """Starts a graph's nodes as processes; ``stop()`` SIGINTs them all (reverse order)."""
+
+    def __init__(self, graph: Graph, log_dir: Path) -> None:
+        self.graph, self.log_dir = graph, Path(log_dir)
+        self.processes: list[tuple[GraphNode, NodeProcess]] = []
+
+    def start(self) -> None:
+        for node in self.graph.nodes:
+            command = node_command(node, self.graph.path.parent)
+            if not Path(command[0]).exists():
+                self.stop()
+                raise GraphError(f'{self.graph.path}: node {node.label}: no executable {command[0]} '
+                                 '(build the workspace and source install/setup.bash)')
+            self.processes.append((node, NodeProcess(command, self.log_dir)))
+
+    def exited(self) -> list[tuple[GraphNode, int]]:
+        """Nodes whose process has ended, with the exit code."""
+        return [(n, p.process.returncode) for n, p in self.processes if not p.running()]
+
+    def stop(self, timeout: float = 10.0) -> dict[str, int]:
+        codes = {}
+        for node, process in reversed(self.processes):
+            codes[node.label] = process.stop(timeout)
+        self.processes = []
+        return codes
+
+    def __enter__(self) -> GraphRunner:
+        self.start()
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.stop()
+
+
+def run_graph(graph: Graph, log_dir: Path, duration: float = 0.0,
+              report: Callable[[str], None] = lambda line: None) -> int:
+    """Run until SIGINT/SIGTERM, ``duration`` s (0: no limit) or a node exits; 0 when every
+    node then stops with exit code 0."""
+    stop = []
+    handlers = {s: signal.signal(s, lambda *_: stop.append(True)) for s in (signal.SIGINT, signal.SIGTERM)}
+    runner = GraphRunner(graph, log_dir)
+    try:
+        runner.start()
+        report(f'graph {graph.path.name}: started {len(graph.nodes)} nodes '
+               f'({", ".join(n.label for n in graph.nodes)}); logs in {log_dir}')
+        end = time.monotonic() + duration if duration > 0 else float('inf')
+        while not stop and time.monotonic() < end and not runner.exited():
+            time.sleep(0.05)
+        for node, code in runner.exited():
+            report(f'graph: node {node.label} exited early with code {code}')
+        early = bool(runner.exited())
+        codes = runner.stop()
+    finally:
+        runner.stop()
+        for sig, handler in handlers.items():
+            signal.signal(sig, handler)
+    failed = {label: code for label, code in codes.items() if code != 0}
+    report('graph: stopped; ' + (f'exit codes {failed}' if failed else 'every node exited with 0'))
+    return 1 if failed or early else 0

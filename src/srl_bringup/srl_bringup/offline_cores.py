@@ -1,0 +1,192 @@
+"""Offline adapters of the cores that exist: the Panda simulator and the feedback session.
+
+Each adapter does what its node does between messages and timer ticks, on the bag's time
+base (as the node does with ``use_sim_time``): ``PandaCore`` mirrors
+``sim_robots.robot_node.RobotNode`` + ``PandaNode`` (command checks, safety layer, command
+map, whole internal steps with the remainder carried); ``FeedbackCore`` mirrors
+``vibrotactile_node``'s subscriptions and timer around ``FeedbackSession``. Parameters come
+from the packages' installed parameter files, with overrides as options.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from types import SimpleNamespace
+from typing import Any
+
+import numpy as np
+import yaml
+from rosbags.typesys.store import Typestore
+
+from sim_robots.command_checks import checked_command
+from sim_robots.core.command_map import AxisCommand, CommandMap, bindings_from_parameters
+from sim_robots.core.panda import PandaParameters, PandaSimulator
+from sim_robots.core.safety import SafetyLayer, SafetyState
+from sim_robots.core.singularity import DlsParameters
+from srl_bringup.offline import Output, register_core
+from srl_common.conversions import InvalidMessage, stamp_to_nanoseconds
+from srl_common.robot_models import PANDA_ARM_JOINTS, panda_arm_model
+
+
+def package_parameters(package: str, file: str, node: str, overrides: dict[str, Any]) -> SimpleNamespace:
+    """A node's ``ros__parameters`` from a package's installed parameter file, overridden."""
+    from ament_index_python.packages import get_package_share_directory
+
+    path = Path(get_package_share_directory(package)) / 'config' / file
+    parameters = dict(yaml.safe_load(path.read_text())[node]['ros__parameters'])
+    parameters.update(overrides)
+    return SimpleNamespace(**{k.replace('.', '_'): v for k, v in parameters.items()})
+
+
+class MessageFactory:
+    """Builds rosbags messages of the typestore (headers stamped in ns)."""
+
+    def __init__(self, typestore: Typestore) -> None:
+        self.types = typestore.types
+
+    def time(self, time_ns: int) -> Any:
+        sec, nanosec = divmod(int(time_ns), 1_000_000_000)
+        return self.types['builtin_interfaces/msg/Time'](sec=sec, nanosec=nanosec)
+
+    def header(self, time_ns: int, frame_id: str = '') -> Any:
+        return self.types['std_msgs/msg/Header'](stamp=self.time(time_ns), frame_id=frame_id)
+
+
+class PandaCore:
+    """``panda`` offline: ``<robot>/joint_states`` and ``<robot>/end_effector`` at control_rate."""
+
+    name = 'panda'
+
+    def __init__(self, typestore: Typestore, command_topic: str = '/srl/command',
+                 robot_topic: str = '/panda', **overrides: Any) -> None:
+        self.make = MessageFactory(typestore)
+        if 'command_dofs' in overrides:   # one scale and sign per axis unless given
+            axes = len(overrides['command_dofs'])
+            overrides = {'command_scales': [1.0] * axes, 'command_signs': [1.0] * axes, **overrides}
+        p = self.params = package_parameters('sim_robots', 'sim_robots.yaml', 'panda', overrides)
+        self.robot = PandaSimulator(panda_arm_model(), PandaParameters(
+            mode=p.mode, rate=p.internal_rate, single_joint=p.single_joint,
+            single_joint_speed=np.deg2rad(p.single_joint_speed), planar_speed=p.planar_speed,
+            move_duration=p.move_duration, linear_speed=p.linear_speed, angular_speed=p.angular_speed,
+            joint_limit_margin=p.joint_limit_margin, initial_positions=tuple(p.initial_positions),
+            dls=DlsParameters(max_damping=p.damping, damping_threshold=p.damping_threshold,
+                              slow_condition=p.slow_condition, halt_condition=p.halt_condition)))
+        bindings = bindings_from_parameters(p.command_dofs, p.command_scales, p.command_signs,
+                                            len(self.robot.axis_names))
+        r = self.robot
+        self.command_map = CommandMap(bindings, r.lower, r.upper, r.max_speed)
+        self.safety = SafetyLayer(p.watchdog_timeout)
+        self.axis_command = AxisCommand.empty(len(r.axis_names))
+        self.command_topic = command_topic
+        self.joint_topic, self.pose_topic = f'{robot_topic}/joint_states', f'{robot_topic}/end_effector'
+        self.inputs = {command_topic: 'srl_interfaces/msg/SrlCommand'}
+        self.outputs = {self.joint_topic: 'sensor_msgs/msg/JointState',
+                        self.pose_topic: 'geometry_msgs/msg/PoseStamped'}
+        self.period_ns = round(1e9 / p.control_rate)
+        self.rejected: dict[str, int] = {}
+        self._last_s: float | None = None
+        self._carry = 0.0
+
+    def receive(self, topic: str, time_ns: int, msg: Any) -> list[Output]:
+        try:
+            modes, values = checked_command(msg, time_ns, self.params.max_command_age)
+        except InvalidMessage as error:
+            self.rejected[error.cause] = self.rejected.get(error.cause, 0) + 1
+            return []
+        self.safety.command_received(time_ns * 1e-9, msg.valid)
+        if msg.valid:
+            self.axis_command = self.command_map.map(list(msg.dof_names), modes, values)
+        return []
+
+    def tick(self, time_ns: int) -> list[Output]:
+        now = time_ns * 1e-9
+        if self._last_s is None or now <= self._last_s:
+            self._last_s = now   # first tick: the node only starts its timing
+            return []
+        dt = min(now - self._last_s, 5.0 / self.params.control_rate)
+        self._last_s = now
+        if self.safety.state(now) is SafetyState.ACTIVE:
+            self.robot.command(self.axis_command, dt)
+        else:
+            self.robot.hold()
+        self._carry += dt
+        self._carry -= self.robot.advance(self._carry) * self.robot.dt
+        return self.state_messages(time_ns)
+
+    def state_messages(self, time_ns: int) -> list[Output]:
+        t, r = self.make.types, self.robot
+        joints = t['sensor_msgs/msg/JointState'](
+            header=self.make.header(time_ns), name=list(PANDA_ARM_JOINTS), position=r.q.copy(),
+            velocity=r.dq.copy(), effort=r.effort.copy())
+        placement = r.tool_pose()
+        import pinocchio as pin
+
+        q = pin.Quaternion(placement.rotation)
+        x, y, z = (float(v) for v in placement.translation)
+        pose = t['geometry_msgs/msg/PoseStamped'](
+            header=self.make.header(time_ns, self.params.frame_id),
+            pose=t['geometry_msgs/msg/Pose'](
+                position=t['geometry_msgs/msg/Point'](x=x, y=y, z=z),
+                orientation=t['geometry_msgs/msg/Quaternion'](x=q.x, y=q.y, z=q.z, w=q.w)))
+        return [(self.joint_topic, joints), (self.pose_topic, pose)]
+
+
+class FeedbackCore:
+    """``vibrotactile_node`` offline: ``feedback/vibrotactile`` and ``feedback/haptic_display``."""
+
+    name = 'feedback'
+
+    def __init__(self, typestore: Typestore, robot_topic: str = '/panda',
+                 feedback_topic: str = '/feedback', **overrides: Any) -> None:
+        from vibrotactile_node.session import FeedbackSession, check_settings, ranges_from_settings
+
+        self.make = MessageFactory(typestore)
+        s = self.settings = package_parameters('vibrotactile_node', 'vibrotactile.yaml',
+                                               'vibrotactile_node', overrides)
+        check_settings(s)
+        self.session = FeedbackSession(s, ranges_from_settings(s))
+        self.topics = {f'{robot_topic}/joint_states': 'joint_state', f'{robot_topic}/end_effector': 'end_effector',
+                       f'{robot_topic}/contacts': 'contact'}
+        self.inputs = dict(zip(self.topics, ('sensor_msgs/msg/JointState', 'geometry_msgs/msg/PoseStamped',
+                                             'srl_interfaces/msg/ContactEvent'), strict=True))
+        self.vibrotactile_topic = f'{feedback_topic}/vibrotactile'
+        self.display_topic = f'{feedback_topic}/haptic_display'
+        self.outputs = {self.vibrotactile_topic: 'srl_interfaces/msg/VibrotactileCommand',
+                        self.display_topic: 'srl_interfaces/msg/HapticDisplayCommand'}
+        self.period_ns = round(1e9 / s.publish_rate)
+        self.invalid = 0
+        self._last_stamp: dict[str, int] = {}
+
+    def receive(self, topic: str, time_ns: int, msg: Any) -> list[Output]:
+        kind, now = self.topics[topic], time_ns * 1e-9
+        stamp_ns = stamp_to_nanoseconds(msg.header.stamp)
+        try:
+            if kind == 'contact':
+                self.session.contact(msg.kind, stamp_ns * 1e-9, now)
+                return []
+            if stamp_ns < self._last_stamp.get(kind, -1):
+                return []   # stamps going backwards: the node drops the message
+            self._last_stamp[kind] = stamp_ns
+            (self.session.joint_state if kind == 'joint_state' else self.session.end_effector)(msg, now)
+        except ValueError:
+            self.invalid += 1
+        return []
+
+    def tick(self, time_ns: int) -> list[Output]:
+        s, t = self.settings, self.make.types
+        out = self.session.tick(time_ns * 1e-9)
+        vibrotactile = t['srl_interfaces/msg/VibrotactileCommand'](
+            header=self.make.header(time_ns), motor_ids=list(s.motor_ids),
+            duty_cycles=np.asarray(out.duty_cycles, dtype=float), pwm_period=s.pwm_period,
+            supply_voltage=s.supply_voltage, catch_trial=bool(out.catch_trial))
+        events = [t['srl_interfaces/msg/VibrationEvent'](
+            motor=p.motor, intensity=p.intensity, start=self.make.time(round(p.start_s * 1e9)),
+            duration=p.duration_s) for p in out.pulses]
+        display = t['srl_interfaces/msg/HapticDisplayCommand'](
+            header=self.make.header(time_ns), tactor_angle=out.tactor_angle,
+            left_intensity=out.left_intensity, right_intensity=out.right_intensity, events=events)
+        return [(self.vibrotactile_topic, vibrotactile), (self.display_topic, display)]
+
+
+register_core('panda', PandaCore)
+register_core('feedback', FeedbackCore)

@@ -1,0 +1,192 @@
+"""Executable ``play``: publish a bag into the live graph with its original timing.
+
+Messages go out as the recorded CDR bytes (``Publisher.publish(bytes)``), nothing is
+re-encoded. Message k is published at wall time t0 + (log_time_k - log_time_0) / rate.
+With ``--clock`` the bag's time is published on ``/clock`` (rosgraph_msgs/Clock) at
+``--clock-rate`` and just before every message, so nodes with ``use_sim_time`` run on the
+bag's time base. Progress goes to stderr.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import signal
+import sys
+import time
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+
+import rclpy
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.signals import SignalHandlerOptions
+from rclpy.utilities import remove_ros_args
+
+from srl_bringup.bag_io import BagError, SessionBag
+from srl_bringup.progress import Progress
+
+#: Reliable and deep: matches best-effort and reliable subscribers, drops nothing in bursts.
+PLAY_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=100,
+                      reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.VOLATILE)
+#: Topics played latched (transient local), as their publishers in the graph are.
+LATCHED_TOPICS = ('/srl/estop', '/srl/mux/lock', '/gaze/targets')
+LATCHED_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1,
+                         reliability=ReliabilityPolicy.RELIABLE,
+                         durability=DurabilityPolicy.TRANSIENT_LOCAL)
+
+
+def message_class(msgtype: str) -> type:
+    """The rclpy message class of ``pkg/msg/Type``; ``BagError`` if it is not installed."""
+    package, _, name = msgtype.split('/')
+    try:
+        return getattr(importlib.import_module(f'{package}.msg'), name)
+    except (ImportError, AttributeError):
+        raise BagError(f'message type {msgtype} is not installed here: source the workspace '
+                       '(install/setup.bash) or leave its topic out with --topics') from None
+
+
+def parse_remaps(items: Sequence[str]) -> dict[str, str]:
+    """``['/a:=/b', ...]`` -> ``{'/a': '/b'}``."""
+    remaps = {}
+    for item in items:
+        source, sep, target = item.partition(':=')
+        if not sep or not source or not target:
+            raise BagError(f'remap {item!r}: write it as /topic:=/new_topic')
+        remaps[source] = target
+    return remaps
+
+
+@dataclass
+class PlayResult:
+    published: dict[str, int] = field(default_factory=dict)
+    clock_messages: int = 0
+    loops: int = 0
+    max_lateness_s: float = 0.0   # largest delay of a message after its scheduled wall time
+
+
+class Player:
+    """Publishes one bag on a node; ``play()`` blocks until done (or ``stop()``)."""
+
+    def __init__(self, node, bag: SessionBag, rate: float = 1.0, loop: bool = False,
+                 remaps: dict[str, str] | None = None, clock: bool = False,
+                 clock_rate: float = 100.0, progress: Progress | None = None) -> None:
+        if rate <= 0:
+            raise BagError(f'rate {rate} must be positive')
+        if clock_rate <= 0:
+            raise BagError(f'clock rate {clock_rate} must be positive')
+        self.node, self.bag, self.rate, self.loop = node, bag, rate, loop
+        self.remaps = remaps or {}
+        self.clock_period = 1.0 / clock_rate
+        self.progress = progress
+        self.result = PlayResult()
+        self._stop = False
+        self.publishers = {}
+        for topic in bag.topics:
+            out = self.remaps.get(topic.name, topic.name)
+            profile = LATCHED_QOS if out in LATCHED_TOPICS else PLAY_QOS
+            self.publishers[topic.name] = node.create_publisher(message_class(topic.msgtype), out, profile)
+        self.clock_publisher = None
+        if clock:
+            from rosgraph_msgs.msg import Clock
+
+            self._clock_msg = Clock()
+            self.clock_publisher = node.create_publisher(Clock, '/clock', PLAY_QOS)
+
+    def stop(self) -> None:
+        self._stop = True
+
+    def publish_clock(self, bag_ns: int) -> None:
+        if self.clock_publisher is None:
+            return
+        self._clock_msg.clock.sec, self._clock_msg.clock.nanosec = divmod(int(bag_ns), 1_000_000_000)
+        self.clock_publisher.publish(self._clock_msg)
+        self.result.clock_messages += 1
+
+    def play(self) -> PlayResult:
+        while not self._stop:
+            self._play_once()
+            self.result.loops += 1
+            if not self.loop:
+                break
+        if self.progress:
+            self.progress.finish()
+        return self.result
+
+    def _play_once(self) -> None:
+        start_ns, duration_s = self.bag.start_ns, (self.bag.end_ns - self.bag.start_ns) * 1e-9
+        wall0 = time.monotonic()
+        last_clock = -1.0
+        for connection, time_ns, data in self.bag.raw_messages():
+            due = wall0 + (time_ns - start_ns) * 1e-9 / self.rate
+            while True:
+                now = time.monotonic()
+                if self._stop:
+                    return
+                if now >= due:
+                    break
+                if self.clock_publisher is not None and now - last_clock >= self.clock_period:
+                    self.publish_clock(start_ns + int((now - wall0) * self.rate * 1e9))
+                    last_clock = now
+                pause = due - now
+                if self.clock_publisher is not None:
+                    pause = min(pause, max(last_clock + self.clock_period - now, 0.0))
+                time.sleep(min(pause, 0.05))
+            self.result.max_lateness_s = max(self.result.max_lateness_s, time.monotonic() - due)
+            self.publish_clock(time_ns)
+            self.publishers[connection.topic].publish(data)
+            self.result.published[connection.topic] = self.result.published.get(connection.topic, 0) + 1
+            if self.progress:
+                self.progress.update((time_ns - start_ns) * 1e-9, duration_s)
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument('bag', help='bag directory (or .mcap / .db3 file)')
+    parser.add_argument('--rate', type=float, default=1.0, help='playback rate factor (2: twice as fast)')
+    parser.add_argument('--loop', action='store_true', help='play again from the start until Ctrl-C')
+    parser.add_argument('--topics', nargs='+', default=[], help='play only these topics')
+    parser.add_argument('--remap', nargs='+', default=[], metavar='FROM:=TO', help='publish a topic under another name')
+    parser.add_argument('--clock', action='store_true', help='publish the bag time on /clock (use_sim_time)')
+    parser.add_argument('--clock-rate', type=float, default=100.0, help='/clock rate between messages [Hz]')
+    parser.add_argument('--quiet', action='store_true', help='no progress on stderr')
+    parser.add_argument('--wait-subscribers', type=float, default=0.0, metavar='S',
+                        help='wait up to S seconds for a subscriber on every played topic first')
+
+
+def run(args: argparse.Namespace) -> int:
+    """Play as the arguments say; 0 when done, 1 with one error line for an unusable bag."""
+    context = rclpy.Context()
+    rclpy.init(context=context, signal_handler_options=SignalHandlerOptions.NO)
+    player = None
+    previous = signal.getsignal(signal.SIGINT)
+    try:
+        remaps = parse_remaps(args.remap)
+        with SessionBag(args.bag, topics=args.topics) as bag:
+            node = rclpy.create_node('srl_play', context=context)
+            player = Player(node, bag, rate=args.rate, loop=args.loop, remaps=remaps, clock=args.clock,
+                            clock_rate=args.clock_rate, progress=None if args.quiet else Progress('play'))
+            signal.signal(signal.SIGINT, lambda *_: player.stop())
+            deadline = time.monotonic() + args.wait_subscribers
+            while time.monotonic() < deadline and not all(
+                    p.get_subscription_count() for p in player.publishers.values()):
+                time.sleep(0.02)
+            result = player.play()
+        total = sum(result.published.values())
+        print(f'play: published {total} messages on {len(result.published)} topics'
+              + (f', {result.clock_messages} /clock' if args.clock else ''), file=sys.stderr)
+        return 0
+    except BagError as error:
+        print(f'play: {error}', file=sys.stderr)
+        return 1
+    finally:
+        signal.signal(signal.SIGINT, previous)
+        rclpy.try_shutdown(context=context)
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(prog='play', description=__doc__)
+    add_arguments(parser)
+    return run(parser.parse_args(argv if argv is not None else remove_ros_args(sys.argv)[1:]))
+
+
+if __name__ == '__main__':
+    sys.exit(main())

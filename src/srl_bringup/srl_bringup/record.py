@@ -1,0 +1,148 @@
+"""Executable ``record``: record chosen topics of the live graph into a new MCAP bag.
+
+Subscriptions are raw (the CDR bytes are written as received, nothing is decoded). Each
+topic's type comes from the graph (``--types`` names it for a topic not published yet);
+its QoS follows its publishers (reliable when they all are, transient local when they all
+are), so a reliable stream loses nothing. The log time of a message is its receipt time
+(node clock: ``/clock`` with ``use_sim_time``). On SIGINT (Ctrl-C) the recorder takes every
+message already delivered, then closes the bag, so the file is complete and indexed.
+"""
+
+from __future__ import annotations
+
+import argparse
+import signal
+import sys
+import time
+from pathlib import Path
+
+import rclpy
+from rclpy.experimental import EventsExecutor
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.signals import SignalHandlerOptions
+from rclpy.utilities import remove_ros_args
+
+from srl_bringup.bag_io import BagError
+from srl_bringup.play import message_class
+from srl_common.bag_types import open_bag_writer, srl_typestore
+
+
+def subscription_qos(publishers: list) -> QoSProfile:
+    """The QoS that matches every publisher of a topic and loses nothing they keep."""
+    reliable = bool(publishers) and all(
+        p.qos_profile.reliability == ReliabilityPolicy.RELIABLE for p in publishers)
+    latched = bool(publishers) and all(
+        p.qos_profile.durability == DurabilityPolicy.TRANSIENT_LOCAL for p in publishers)
+    return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1000,
+                      reliability=ReliabilityPolicy.RELIABLE if reliable else ReliabilityPolicy.BEST_EFFORT,
+                      durability=DurabilityPolicy.TRANSIENT_LOCAL if latched else DurabilityPolicy.VOLATILE)
+
+
+class Recorder:
+    """Subscribes topics on ``node`` and writes what arrives into the bag at ``path``."""
+
+    def __init__(self, node, path: Path, topics: list[str], types: dict[str, str],
+                 discovery_timeout: float = 5.0) -> None:
+        self.node, self.path = node, Path(path)
+        if self.path.exists():
+            raise BagError(f'{self.path} exists: choose another output or remove it')
+        self.typestore = srl_typestore()
+        self.counts = dict.fromkeys(topics, 0)
+        resolved = self._resolve_types(topics, types, discovery_timeout)
+        for topic, msgtype in resolved.items():
+            if msgtype not in self.typestore.fielddefs:
+                raise BagError(f'{topic}: type {msgtype} is not known to the bag typestore')
+            message_class(msgtype)
+        self.writer = open_bag_writer(self.path)
+        self.writer.open()
+        self.subscriptions = []
+        for topic, msgtype in resolved.items():
+            connection = self.writer.add_connection(topic, msgtype, typestore=self.typestore)
+            qos = subscription_qos(node.get_publishers_info_by_topic(topic))
+            self.subscriptions.append(node.create_subscription(
+                message_class(msgtype), topic,
+                lambda data, c=connection, t=topic: self._write(c, t, data), qos, raw=True))
+
+    def _resolve_types(self, topics: list[str], types: dict[str, str], timeout: float) -> dict[str, str]:
+        resolved = {t: types[t] for t in topics if t in types}
+        deadline = time.monotonic() + timeout
+        while len(resolved) < len(topics):
+            graph = dict(self.node.get_topic_names_and_types())
+            for topic in topics:
+                if topic not in resolved and graph.get(topic):
+                    resolved[topic] = graph[topic][0]
+            if len(resolved) == len(topics) or time.monotonic() > deadline:
+                break
+            time.sleep(0.05)
+        missing = [t for t in topics if t not in resolved]
+        if missing:
+            raise BagError(f'no publisher of {", ".join(missing)} within {timeout:g} s: start it first '
+                           'or name its type with --types TOPIC:=pkg/msg/Type')
+        return {t: resolved[t] for t in topics}
+
+    def _write(self, connection, topic: str, data: bytes) -> None:
+        self.writer.write(connection, self.node.get_clock().now().nanoseconds, data)
+        self.counts[topic] += 1
+
+    def close(self) -> None:
+        for subscription in self.subscriptions:
+            self.node.destroy_subscription(subscription)
+        self.subscriptions = []
+        self.writer.close()
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument('output', help='new bag directory (MCAP)')
+    parser.add_argument('topics', nargs='+', help='topics to record (absolute names)')
+    parser.add_argument('--types', nargs='+', default=[], metavar='TOPIC:=TYPE',
+                        help='type of a topic not published yet, e.g. /srl/command:=srl_interfaces/msg/SrlCommand')
+    parser.add_argument('--discovery-timeout', type=float, default=5.0, help='seconds to wait for publishers')
+    parser.add_argument('--duration', type=float, default=0.0, help='stop after this many seconds (0: Ctrl-C)')
+
+
+def run(args: argparse.Namespace) -> int:
+    context = rclpy.Context()
+    rclpy.init(context=context, signal_handler_options=SignalHandlerOptions.NO)
+    stop = []
+    previous = signal.signal(signal.SIGINT, lambda *_: stop.append(True))
+    recorder = None
+    try:
+        types = {}
+        for item in args.types:
+            topic, sep, msgtype = item.partition(':=')
+            if not sep:
+                raise BagError(f'--types {item!r}: write it as /topic:=pkg/msg/Type')
+            types[topic] = msgtype
+        node = rclpy.create_node('srl_record', context=context)
+        executor = EventsExecutor(context=context)
+        executor.add_node(node)
+        recorder = Recorder(node, Path(args.output), list(args.topics), types, args.discovery_timeout)
+        print(f'record: recording {", ".join(args.topics)} into {args.output} (Ctrl-C stops)',
+              file=sys.stderr, flush=True)
+        end = time.monotonic() + args.duration if args.duration > 0 else float('inf')
+        while not stop and time.monotonic() < end:
+            executor.spin_once(timeout_sec=0.05)
+        # Take what DDS has already delivered before closing: nothing received is lost.
+        drain_until = time.monotonic() + 0.2
+        while time.monotonic() < drain_until:
+            executor.spin_once(timeout_sec=0.02)
+        recorder.close()
+        counts = ', '.join(f'{t} {n}' for t, n in recorder.counts.items())
+        print(f'record: closed {args.output}: {counts}', file=sys.stderr)
+        return 0
+    except BagError as error:
+        print(f'record: {error}', file=sys.stderr)
+        return 1
+    finally:
+        signal.signal(signal.SIGINT, previous)
+        rclpy.try_shutdown(context=context)
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(prog='record', description=__doc__)
+    add_arguments(parser)
+    return run(parser.parse_args(argv if argv is not None else remove_ros_args(sys.argv)[1:]))
+
+
+if __name__ == '__main__':
+    sys.exit(main())

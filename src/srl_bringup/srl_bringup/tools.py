@@ -1,0 +1,146 @@
+"""The session tools' command lines, shared by ``python -m srl_bringup`` and the executables.
+
+Every tool ends an unusable input (bag, graph file) with one ``<tool>: <what is wrong>``
+line on stderr and exit code 1, no traceback.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+from pathlib import Path
+
+from srl_bringup.bag_io import BagError
+from srl_bringup.graph import GraphError
+
+DEFAULT_SESSION = 'bags/vipro_panda_session'
+
+
+def _graph_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument('graph_file', help='graph YAML (see srl_bringup.graph)')
+    parser.add_argument('--logs', default='out/graph/logs', help='directory for the node logs')
+    parser.add_argument('--duration', type=float, default=0.0, help='stop after this many seconds (0: Ctrl-C)')
+
+
+def _offline_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument('bag', help='input bag')
+    parser.add_argument('output', help='new output bag (MCAP)')
+    parser.add_argument('--cores', nargs='+', default=['panda', 'feedback'], help='registered cores to run')
+    parser.add_argument('--set', nargs='+', default=[], metavar='CORE.PARAM:=YAML',
+                        help="core option, e.g. panda.mode:=planar panda.command_dofs:='[dof1, dof2]'")
+    parser.add_argument('--no-inputs', action='store_true', help='do not copy the input topics')
+    parser.add_argument('--overwrite', action='store_true', help='replace an existing output bag')
+
+
+def _evaluate_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument('bag', help='session or output bag')
+    parser.add_argument('--task', choices=['vipro'], default='vipro', help='task whose metrics to compute')
+    parser.add_argument('--out', default='out/evaluate', help='directory for the JSON and PNG')
+
+
+def _generate_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument('output', nargs='?', default=DEFAULT_SESSION, help='new bag directory')
+    parser.add_argument('--session', choices=['vipro_panda'], default='vipro_panda')
+    parser.add_argument('--seed', type=int, default=0)
+    parser.add_argument('--trials', type=int, default=20)
+    parser.add_argument('--overwrite', action='store_true')
+
+
+def add_subcommands(commands) -> None:
+    from srl_bringup import play, record
+
+    play.add_arguments(commands.add_parser('play', help='publish a bag into the live graph'))
+    record.add_arguments(commands.add_parser('record', help='record live topics into an MCAP bag'))
+    _graph_arguments(commands.add_parser('graph', help='run a graph file as processes'))
+    _offline_arguments(commands.add_parser('offline', help='run cores over a bag, no DDS'))
+    _evaluate_arguments(commands.add_parser('evaluate', help='metrics of a session as JSON and PNG'))
+    _generate_arguments(commands.add_parser('generate', help='write a virtual-subject session bag'))
+
+
+def parse_options(items: list[str]) -> dict[str, dict]:
+    import yaml
+
+    options: dict[str, dict] = {}
+    for item in items:
+        key, sep, value = item.partition(':=')
+        core, dot, name = key.partition('.')
+        if not sep or not dot:
+            raise BagError(f'--set {item!r}: write it as core.parameter:=value')
+        options.setdefault(core, {})[name] = yaml.safe_load(value)
+    return options
+
+
+def run_subcommand(args: argparse.Namespace) -> int:
+    name = args.command
+    try:
+        if name == 'play':
+            from srl_bringup import play
+
+            return play.run(args)
+        if name == 'record':
+            from srl_bringup import record
+
+            return record.run(args)
+        if name == 'graph':
+            from srl_bringup.graph import load_graph, run_graph
+
+            return run_graph(load_graph(args.graph_file), Path(args.logs), args.duration,
+                             report=lambda line: print(line, file=sys.stderr, flush=True))
+        if name == 'offline':
+            from srl_bringup.offline import run_offline
+
+            started = time.perf_counter()
+            result = run_offline(args.bag, args.output, args.cores, parse_options(args.set),
+                                 copy_inputs=not args.no_inputs, overwrite=args.overwrite)
+            elapsed = time.perf_counter() - started
+            counts = ', '.join(f'{t} {n}' for t, n in sorted(result.output_counts.items()))
+            print(f'offline: {result.input_messages} input messages over {result.duration_s:.1f} s of bag time '
+                  f'in {elapsed:.2f} s ({result.duration_s / max(elapsed, 1e-9):.0f}x real time); '
+                  f'wrote {args.output}: {counts}')
+            return 0
+        if name == 'evaluate':
+            from srl_bringup.evaluate import evaluate_vipro
+
+            report = evaluate_vipro(args.bag, args.out)
+            print(json.dumps(report['summary'], indent=2))
+            print(f'evaluate: report and plot in {", ".join(report["files"])}')
+            return 0
+        if name == 'generate':
+            from srl_bringup.generate import generate_vipro_session
+
+            counts = generate_vipro_session(args.output, seed=args.seed, trials=args.trials,
+                                            overwrite=args.overwrite)
+            print(f'generate: wrote {args.output}: ' + ', '.join(f'{t} {n}' for t, n in counts.items()))
+            return 0
+    except (BagError, GraphError) as error:
+        print(f'{name}: {error}', file=sys.stderr)
+        return 1
+    raise ValueError(f'unknown subcommand {name}')
+
+
+def _main(command: str, add, argv: list[str] | None) -> int:
+    from rclpy.utilities import remove_ros_args
+
+    parser = argparse.ArgumentParser(prog=command)
+    add(parser)
+    args = parser.parse_args(argv if argv is not None else remove_ros_args(sys.argv)[1:])
+    args.command = command
+    return run_subcommand(args)
+
+
+def graph_main(argv: list[str] | None = None) -> int:
+    return _main('graph', _graph_arguments, argv)
+
+
+def offline_main(argv: list[str] | None = None) -> int:
+    return _main('offline', _offline_arguments, argv)
+
+
+def evaluate_main(argv: list[str] | None = None) -> int:
+    return _main('evaluate', _evaluate_arguments, argv)
+
+
+def generate_main(argv: list[str] | None = None) -> int:
+    return _main('generate', _generate_arguments, argv)
