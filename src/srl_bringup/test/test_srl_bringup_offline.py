@@ -1,0 +1,82 @@
+"""The generator and the offline cores: the Panda reaches the targets, the feedback follows."""
+
+import numpy as np
+import pytest
+
+from srl_bringup.bag_io import SessionBag
+from srl_bringup.generate import AREA_X, AREA_Z, CENTRE, PlanarIk, generate_vipro_session, virtual_session
+from srl_bringup.offline import registered_cores, run_offline
+
+
+def test_virtual_session_is_deterministic_and_inside_the_area():
+    a, b = virtual_session(seed=3), virtual_session(seed=3)
+    np.testing.assert_array_equal(a.targets, b.targets)
+    assert a.targets.shape == (20, 2)
+    assert (a.targets[:, 0] >= AREA_X[0]).all() and (a.targets[:, 0] <= AREA_X[1]).all()
+    assert (a.targets[:, 1] >= AREA_Z[0]).all() and (a.targets[:, 1] <= AREA_Z[1]).all()
+    assert not np.array_equal(a.targets, virtual_session(seed=4).targets)
+    ik = PlanarIk()
+    np.testing.assert_allclose(ik.position(a.centre_joints), CENTRE, atol=1e-9)
+    assert ((a.commands >= 0) & (a.commands <= 1)).all()
+
+
+@pytest.fixture(scope='module')
+def session(tmp_path_factory):
+    path = tmp_path_factory.mktemp('gen') / 'vipro'
+    generate_vipro_session(path, seed=1, trials=2)
+    return path
+
+
+def end_effector_and_targets(path):
+    poses, targets = [], []
+    with SessionBag(path, topics=['/panda/end_effector', '/vipro/target']) as bag:
+        for topic, time_ns, msg in bag.messages():
+            if topic == '/vipro/target':
+                targets.append((time_ns, msg.point.x, msg.point.z))
+            else:
+                poses.append((time_ns, msg.pose.position.x, msg.pose.position.z))
+    return np.array(poses), np.array(targets)
+
+
+def test_the_panda_core_reaches_each_target_in_its_minimum_jerk_move(session):
+    poses, targets = end_effector_and_targets(session)
+    for begin, x, z in targets:
+        # 4 s move plus the command's first period; the tool is then at the target.
+        after = poses[(poses[:, 0] >= begin + 4.3e9) & (poses[:, 0] <= begin + 4.5e9)]
+        assert after.size, 'no pose after the move'
+        np.testing.assert_allclose(after[:, 1:], np.tile([x, z], (len(after), 1)), atol=2e-3)
+        halfway = poses[np.argmin(np.abs(poses[:, 0] - (begin + 2.1e9)))]
+        # Minimum jerk is half-way at half time (plus the first command's delay).
+        progress = np.linalg.norm(halfway[1:] - CENTRE) / np.linalg.norm(np.array([x, z]) - CENTRE)
+        assert 0.3 < progress < 0.7
+
+
+def test_offline_feedback_over_the_session_encodes_the_task_plane(session, tmp_path):
+    assert {'panda', 'feedback'} <= set(registered_cores())
+    options = {'feedback': {'kinematic.axes': ['x', 'z'], 'kinematic.minimum': [0.35, 0.15],
+                            'kinematic.centre': [0.5, 0.4], 'kinematic.maximum': [0.65, 0.65]}}
+    result = run_offline(session, tmp_path / 'out', ['feedback'], options)
+    assert result.output_counts['/feedback/vibrotactile'] >= 0.99 * result.duration_s * 100
+    duty = []
+    with SessionBag(tmp_path / 'out', topics=['/feedback/vibrotactile', '/panda/end_effector']) as bag:
+        last_pose = None
+        for topic, _, msg in bag.messages():
+            if topic == '/panda/end_effector':
+                last_pose = (msg.pose.position.x, msg.pose.position.z)
+            elif last_pose is not None:
+                duty.append((*last_pose, *np.asarray(msg.duty_cycles)))
+    duty = np.array(duty)
+    # Motor 1A (x above the centre) drives only while x > centre, 1B only below it.
+    far = np.abs(duty[:, 0] - 0.5) > 0.03
+    assert ((duty[far, 2] > 0) == (duty[far, 0] > 0.5)).mean() > 0.95
+    assert ((duty[far, 3] > 0) == (duty[far, 0] < 0.5)).mean() > 0.95
+
+
+def test_offline_panda_from_the_commands_matches_the_generated_robot_side(session, tmp_path):
+    options = {'panda': {'mode': 'planar', 'command_dofs': ['dof1', 'dof2'], 'control_rate': 25.0,
+                         'initial_positions': [float(v) for v in virtual_session(seed=1, trials=2).centre_joints]}}
+    run_offline(session, tmp_path / 'again', ['panda'], options, copy_inputs=False)
+    with SessionBag(tmp_path / 'again', topics=['/panda/end_effector']) as bag:
+        again = np.array([(t, m.pose.position.x, m.pose.position.z) for _, t, m in bag.messages()])
+    original, _ = end_effector_and_targets(session)
+    np.testing.assert_array_equal(again, original)
