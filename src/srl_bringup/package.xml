@@ -11,6 +11,12 @@
   <exec_depend>srl_common</exec_depend>
   <exec_depend>srl_interfaces</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
+  <exec_depend>python3-yaml</exec_depend>
+  <exec_depend>python3-matplotlib</exec_depend>
+  <exec_depend>pinocchio</exec_depend>
+  <exec_depend>rosgraph_msgs</exec_depend>
+  <exec_depend>sim_robots</exec_depend>
+  <exec_depend>vibrotactile_node</exec_depend>
 
   <test_depend>python3-pytest</test_depend>
 

@@ -45,6 +45,13 @@ def message_class(msgtype: str) -> type:
                        '(install/setup.bash) or leave its topic out with --topics') from None
 
 
+def ros_arguments() -> list[str]:
+    """Only the ``--ros-args`` part of the command line: a tool's own ``a:=b`` arguments
+    (remaps, types) must not be read by rcl as deprecated global remap rules."""
+    argv = sys.argv
+    return [argv[0], *argv[argv.index('--ros-args'):]] if '--ros-args' in argv else [argv[0]]
+
+
 def parse_remaps(items: Sequence[str]) -> dict[str, str]:
     """``['/a:=/b', ...]`` -> ``{'/a': '/b'}``."""
     remaps = {}
@@ -155,7 +162,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 def run(args: argparse.Namespace) -> int:
     """Play as the arguments say; 0 when done, 1 with one error line for an unusable bag."""
     context = rclpy.Context()
-    rclpy.init(context=context, signal_handler_options=SignalHandlerOptions.NO)
+    rclpy.init(args=ros_arguments(), context=context, signal_handler_options=SignalHandlerOptions.NO)
     player = None
     previous = signal.getsignal(signal.SIGINT)
     try:

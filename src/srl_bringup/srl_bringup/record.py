@@ -23,7 +23,7 @@ from rclpy.signals import SignalHandlerOptions
 from rclpy.utilities import remove_ros_args
 
 from srl_bringup.bag_io import BagError
-from srl_bringup.play import message_class
+from srl_bringup.play import message_class, ros_arguments
 from srl_common.bag_types import open_bag_writer, srl_typestore
 
 
@@ -102,7 +102,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def run(args: argparse.Namespace) -> int:
     context = rclpy.Context()
-    rclpy.init(context=context, signal_handler_options=SignalHandlerOptions.NO)
+    rclpy.init(args=ros_arguments(), context=context, signal_handler_options=SignalHandlerOptions.NO)
     stop = []
     previous = signal.signal(signal.SIGINT, lambda *_: stop.append(True))
     recorder = None
