@@ -13,12 +13,22 @@ from srl_bringup.graph import load_graph, resolve_params_file
 
 def nodes(context):
     graph = load_graph(LaunchConfiguration('graph').perform(context))
-    return [Node(package=n.package, executable=n.executable, name=n.name or None, arguments=list(n.arguments),
-                 parameters=[str(resolve_params_file(f, graph.path.parent)) for f in n.params_files]
-                 + [n.parameters], remappings=list(n.remappings.items()), output='screen')
-            for n in graph.nodes]
+    return [
+        Node(
+            package=n.package,
+            executable=n.executable,
+            name=n.name or None,
+            arguments=list(n.arguments),
+            parameters=[str(resolve_params_file(f, graph.path.parent)) for f in n.params_files]
+            + [n.parameters],
+            remappings=list(n.remappings.items()),
+            output='screen',
+        )
+        for n in graph.nodes
+    ]
 
 
 def generate_launch_description():
-    return LaunchDescription([DeclareLaunchArgument('graph', description='graph YAML file'),
-                              OpaqueFunction(function=nodes)])
+    return LaunchDescription(
+        [DeclareLaunchArgument('graph', description='graph YAML file'), OpaqueFunction(function=nodes)]
+    )

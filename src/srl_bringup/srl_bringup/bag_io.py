@@ -8,6 +8,7 @@ srl_interfaces typestore.
 
 from __future__ import annotations
 
+import contextlib
 import shutil
 from collections.abc import Iterable, Iterator, Sequence
 from dataclasses import dataclass
@@ -38,8 +39,9 @@ class SessionBag:
     that is absent raises ``BagError``, and so does a message type the typestore does not know.
     """
 
-    def __init__(self, path: Path | str, topics: Sequence[str] = (),
-                 typestore: Typestore | None = None) -> None:
+    def __init__(
+        self, path: Path | str, topics: Sequence[str] = (), typestore: Typestore | None = None
+    ) -> None:
         self.path = Path(path)
         self.typestore = typestore or srl_typestore()
         if not self.path.exists():
@@ -48,21 +50,26 @@ class SessionBag:
             self._reader = Reader(self.path)
             self._reader.open()
         except Exception as error:  # rosbags raises many kinds for damaged files
-            raise BagError(f'{self.path}: not a readable rosbag2 bag ({_describe(error)}); '
-                           'it may be corrupt or truncated: record it again') from None
+            raise BagError(
+                f'{self.path}: not a readable rosbag2 bag ({_describe(error)}); '
+                'it may be corrupt or truncated: record it again'
+            ) from None
         by_topic = {c.topic: c for c in self._reader.connections}
         missing = [t for t in topics if t not in by_topic]
         if missing:
             self.close()
-            raise BagError(f'{self.path}: no topic {", ".join(missing)} in this bag; it has '
-                           f'{", ".join(sorted(by_topic)) or "no topics"}')
+            raise BagError(
+                f'{self.path}: no topic {", ".join(missing)} in this bag; it has '
+                f'{", ".join(sorted(by_topic)) or "no topics"}'
+            )
         self.connections = [by_topic[t] for t in topics] if topics else list(self._reader.connections)
-        unknown = sorted({c.msgtype for c in self.connections
-                          if c.msgtype not in self.typestore.fielddefs})
+        unknown = sorted({c.msgtype for c in self.connections if c.msgtype not in self.typestore.fielddefs})
         if unknown:
             self.close()
-            raise BagError(f'{self.path}: unknown message type {", ".join(unknown)} (a foreign bag?); '
-                           'only ROS 2 Jazzy common interfaces and srl_interfaces are known')
+            raise BagError(
+                f'{self.path}: unknown message type {", ".join(unknown)} (a foreign bag?); '
+                'only ROS 2 Jazzy common interfaces and srl_interfaces are known'
+            )
 
     def __enter__(self) -> SessionBag:
         return self
@@ -71,10 +78,9 @@ class SessionBag:
         self.close()
 
     def close(self) -> None:
-        try:
+        # Closing a damaged bag must not hide the first error.
+        with contextlib.suppress(Exception):
             self._reader.close()
-        except Exception:  # closing a damaged bag must not hide the first error
-            pass
 
     @property
     def topics(self) -> list[BagTopic]:
@@ -98,8 +104,10 @@ class SessionBag:
         except BagError:
             raise
         except Exception as error:
-            raise BagError(f'{self.path}: reading failed part-way ({_describe(error)}); the bag is '
-                           'corrupt or truncated: record it again') from None
+            raise BagError(
+                f'{self.path}: reading failed part-way ({_describe(error)}); the bag is '
+                'corrupt or truncated: record it again'
+            ) from None
 
     def messages(self) -> Iterator[tuple[str, int, Any]]:
         """``(topic, log time ns, message)`` in log-time order, deserialised."""
@@ -107,8 +115,10 @@ class SessionBag:
             try:
                 msg = self.typestore.deserialize_cdr(data, connection.msgtype)
             except Exception as error:
-                raise BagError(f'{self.path}: a {connection.msgtype} message on {connection.topic} '
-                               f'does not decode ({_describe(error)}); the bag is corrupt') from None
+                raise BagError(
+                    f'{self.path}: a {connection.msgtype} message on {connection.topic} '
+                    f'does not decode ({_describe(error)}); the bag is corrupt'
+                ) from None
             yield connection.topic, time_ns, msg
 
 
@@ -117,8 +127,12 @@ def _describe(error: BaseException) -> str:
     return f'{type(error).__name__}: {text[0]}' if text else type(error).__name__
 
 
-def write_bag(path: Path | str, messages: Iterable[tuple[str, str, int, Any]],
-              typestore: Typestore | None = None, overwrite: bool = False) -> dict[str, int]:
+def write_bag(
+    path: Path | str,
+    messages: Iterable[tuple[str, str, int, Any]],
+    typestore: Typestore | None = None,
+    overwrite: bool = False,
+) -> dict[str, int]:
     """Write ``(topic, msgtype, log time ns, message or CDR bytes)`` into a new MCAP bag.
 
     Returns the message count per topic. An existing bag is refused unless ``overwrite``.
@@ -136,8 +150,11 @@ def write_bag(path: Path | str, messages: Iterable[tuple[str, str, int, Any]],
             connection = connections.get(topic)
             if connection is None:
                 connection = connections[topic] = writer.add_connection(topic, msgtype, typestore=typestore)
-            data = msg if isinstance(msg, (bytes, bytearray, memoryview)) else \
-                typestore.serialize_cdr(msg, msgtype)
+            data = (
+                msg
+                if isinstance(msg, (bytes, bytearray, memoryview))
+                else typestore.serialize_cdr(msg, msgtype)
+            )
             writer.write(connection, time_ns, bytes(data))
             counts[topic] = counts.get(topic, 0) + 1
     return counts

@@ -40,21 +40,25 @@ def _after(times_s: np.ndarray, skip_s: float) -> np.ndarray:
     return times_s - times_s[0] >= skip_s
 
 
-def radius_rmse(times_s: np.ndarray, radius: np.ndarray, target_radius: np.ndarray, skip_s: float = 0.0) -> float:
+def radius_rmse(
+    times_s: np.ndarray, radius: np.ndarray, target_radius: np.ndarray, skip_s: float = 0.0
+) -> float:
     """Exp. 1 radius RMSE (units of the radius) of one trial, after ``skip_s`` s."""
     keep = _after(times_s, skip_s)
     return rmse(np.asarray(radius)[keep], np.asarray(target_radius)[keep])
 
 
-def position_rmse(times_s: np.ndarray, position: np.ndarray, target_position: np.ndarray,
-                  skip_s: float = 0.0) -> float:
+def position_rmse(
+    times_s: np.ndarray, position: np.ndarray, target_position: np.ndarray, skip_s: float = 0.0
+) -> float:
     """Exp. 1 position RMSE (m) of one trial: the centre's Euclidean error, after ``skip_s`` s."""
     keep = _after(times_s, skip_s)
     return rmse(np.asarray(position)[keep], np.asarray(target_position)[keep])
 
 
-def normalised_position_error(hand_final: np.ndarray, robot_final: np.ndarray, start: np.ndarray,
-                              target: np.ndarray) -> np.ndarray:
+def normalised_position_error(
+    hand_final: np.ndarray, robot_final: np.ndarray, start: np.ndarray, target: np.ndarray
+) -> np.ndarray:
     """Per trial ||hand_final - robot_final|| / ||target - start`` (rows are trials)."""
     hand_final, robot_final = np.atleast_2d(hand_final), np.atleast_2d(robot_final)
     distance = np.linalg.norm(np.atleast_2d(target) - np.atleast_2d(start), axis=1)
@@ -93,19 +97,35 @@ def evaluate_vipro(bag_path: Path | str, out_dir: Path | str) -> dict:
         # the robot heads back (its farthest point from the start).
         robot_far = int(np.argmax(np.linalg.norm(robot[robot_in] - start, axis=1)))
         end_time = robot_t[robot_in][robot_far]
-        hand_trial = hand[hand_in & (hand_t <= end_time)] if (hand_in & (hand_t <= end_time)).any() else hand[hand_in]
+        hand_trial = (
+            hand[hand_in & (hand_t <= end_time)] if (hand_in & (hand_t <= end_time)).any() else hand[hand_in]
+        )
         error = normalised_position_error(hand_trial[-1], robot[robot_in][robot_far], start, targets[k])[0]
-        trials.append({'trial': k, 'target_m': targets[k].tolist(), 'start_m': start.tolist(),
-                       'robot_final_m': robot[robot_in][robot_far].tolist(),
-                       'hand_final_m': hand_trial[-1].tolist(), 'normalised_position_error': float(error),
-                       'absolute_error_m': float(np.linalg.norm(hand_trial[-1] - robot[robot_in][robot_far]))})
+        trials.append(
+            {
+                'trial': k,
+                'target_m': targets[k].tolist(),
+                'start_m': start.tolist(),
+                'robot_final_m': robot[robot_in][robot_far].tolist(),
+                'hand_final_m': hand_trial[-1].tolist(),
+                'normalised_position_error': float(error),
+                'absolute_error_m': float(np.linalg.norm(hand_trial[-1] - robot[robot_in][robot_far])),
+            }
+        )
     errors = np.array([t['normalised_position_error'] for t in trials])
-    report = {'task': 'vipro', 'bag': str(bag_path), 'trials': trials,
-              'summary': {'trials': len(trials),
-                          'normalised_position_error_mean': float(errors.mean()) if errors.size else None,
-                          'normalised_position_error_sd': float(errors.std(ddof=1)) if errors.size > 1 else None,
-                          'absolute_error_mean_m': float(np.mean([t['absolute_error_m'] for t in trials]))
-                          if trials else None}}
+    report = {
+        'task': 'vipro',
+        'bag': str(bag_path),
+        'trials': trials,
+        'summary': {
+            'trials': len(trials),
+            'normalised_position_error_mean': float(errors.mean()) if errors.size else None,
+            'normalised_position_error_sd': float(errors.std(ddof=1)) if errors.size > 1 else None,
+            'absolute_error_mean_m': float(np.mean([t['absolute_error_m'] for t in trials]))
+            if trials
+            else None,
+        },
+    }
     (out_dir / 'vipro.json').write_text(json.dumps(report, indent=2))
     plot_vipro(out_dir / 'vipro.png', data, errors)
     report['files'] = [str(out_dir / 'vipro.json'), str(out_dir / 'vipro.png')]
@@ -119,8 +139,9 @@ def plot_vipro(path: Path, data: dict, errors: np.ndarray) -> None:
     import matplotlib.pyplot as plt
 
     figure, (plane, time_axes, bars) = plt.subplots(1, 3, figsize=(15, 4.5))
-    (_, targets), (hand_t, hand), (robot_t, robot) = (data[t] for t in ('/vipro/target', '/vipro/hand',
-                                                                         '/panda/end_effector'))
+    (_, targets), (hand_t, hand), (robot_t, robot) = (
+        data[t] for t in ('/vipro/target', '/vipro/hand', '/panda/end_effector')
+    )
     plane.plot(robot[:, 0], robot[:, 1], lw=0.8, label='robot end effector')
     plane.plot(hand[:, 0], hand[:, 1], lw=0.6, alpha=0.7, label='hand')
     plane.scatter(targets[:, 0], targets[:, 1], marker='x', color='k', label='targets')

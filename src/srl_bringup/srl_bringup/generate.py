@@ -34,25 +34,25 @@ from srl_common.bag_types import srl_typestore
 from srl_common.conversions import MODE_POSITION
 from srl_common.robot_models import panda_arm_model
 
-AREA_X = (0.35, 0.65)   # m, 30 cm
-AREA_Z = (0.15, 0.65)   # m, 50 cm
+AREA_X = (0.35, 0.65)  # m, 30 cm
+AREA_Z = (0.15, 0.65)  # m, 50 cm
 CENTRE = np.array([0.5, 0.4])
-MOVE_S = 4.0            # seed 001: minimum-jerk moves of 4 s
+MOVE_S = 4.0  # seed 001: minimum-jerk moves of 4 s
 HAND_DELAY_S = 0.5
-TRIAL_S = 4.5           # outward move and the hand's end
+TRIAL_S = 4.5  # outward move and the hand's end
 RETURN_S = 4.5
-COMMAND_RATE = 10.0     # Hz
+COMMAND_RATE = 10.0  # Hz
 HAND_ERROR_MM = (89.5, 37.2)
 #: Epoch of the session's time base (2026-01-01T00:00:00Z), so bags are byte-identical.
 START_NS = 1_767_225_600_000_000_000
-JOINT_MARGIN = 0.1      # rad, the Panda's joint_limit_margin
+JOINT_MARGIN = 0.1  # rad, the Panda's joint_limit_margin
 
 
 @dataclass(frozen=True)
 class VirtualSession:
-    targets: np.ndarray        # (20, 2) x, z in m
-    hand_finals: np.ndarray    # (20, 2) where the hand ends each trial
-    commands: np.ndarray       # (20, 2) dof1, dof2 in [0, 1]
+    targets: np.ndarray  # (20, 2) x, z in m
+    hand_finals: np.ndarray  # (20, 2) where the hand ends each trial
+    commands: np.ndarray  # (20, 2) dof1, dof2 in [0, 1]
     centre_command: np.ndarray  # (2,)
     centre_joints: np.ndarray  # (7,)
 
@@ -76,10 +76,11 @@ class PlanarIk:
             error = target - self.position(q)
             if np.linalg.norm(error) < 1e-9:
                 return q
-            jacobian = pin.computeFrameJacobian(self.model, self.data, q, self.frame,
-                                                pin.LOCAL_WORLD_ALIGNED)[[0, 2]][:, [1, 3]]
+            jacobian = pin.computeFrameJacobian(
+                self.model, self.data, q, self.frame, pin.LOCAL_WORLD_ALIGNED
+            )[[0, 2]][:, [1, 3]]
             q[[1, 3]] += np.linalg.solve(jacobian.T @ jacobian + 1e-9 * np.eye(2), jacobian.T @ error)
-        raise ValueError(f'target {target} is out of the Panda\'s J2/J4 reach')
+        raise ValueError(f"target {target} is out of the Panda's J2/J4 reach")
 
     def command(self, q: np.ndarray) -> np.ndarray:
         """dof1, dof2 in [0, 1] whose position command sets joints 2 and 4 to ``q``."""
@@ -109,18 +110,27 @@ def session_messages(session: VirtualSession, typestore) -> list[tuple[str, int,
     def point(time_ns: int, xz: np.ndarray):
         return t['geometry_msgs/msg/PointStamped'](
             header=make.header(time_ns, 'panda_link0'),
-            point=t['geometry_msgs/msg/Point'](x=float(xz[0]), y=0.0, z=float(xz[1])))
+            point=t['geometry_msgs/msg/Point'](x=float(xz[0]), y=0.0, z=float(xz[1])),
+        )
 
     def command(time_ns: int, values: np.ndarray):
         return t['srl_interfaces/msg/SrlCommand'](
-            header=make.header(time_ns), source='emg', dof_names=['dof1', 'dof2'],
-            dof_modes=np.array([MODE_POSITION] * 2, dtype=np.uint8), values=np.clip(values, 0.0, 1.0),
-            valid=True, confidence=np.float32(1.0), has_target=False, target_id='',
-            target=t['geometry_msgs/msg/Point'](x=0.0, y=0.0, z=0.0))
+            header=make.header(time_ns),
+            source='emg',
+            dof_names=['dof1', 'dof2'],
+            dof_modes=np.array([MODE_POSITION] * 2, dtype=np.uint8),
+            values=np.clip(values, 0.0, 1.0),
+            valid=True,
+            confidence=np.float32(1.0),
+            has_target=False,
+            target_id='',
+            target=t['geometry_msgs/msg/Point'](x=0.0, y=0.0, z=0.0),
+        )
 
     trial_ns = round((TRIAL_S + RETURN_S) * 1e9)
-    for k, (target, final, values) in enumerate(zip(session.targets, session.hand_finals,
-                                                      session.commands, strict=True)):
+    for k, (target, final, values) in enumerate(
+        zip(session.targets, session.hand_finals, session.commands, strict=True)
+    ):
         begin = START_NS + k * trial_ns
         messages.append(('/vipro/target', begin, point(begin, target)))
         hand = MinimumJerkMove(CENTRE, final, MOVE_S)
@@ -129,20 +139,27 @@ def session_messages(session: VirtualSession, typestore) -> list[tuple[str, int,
             now_s = i / COMMAND_RATE
             now = begin + i * period_ns
             outward = now_s < TRIAL_S
-            messages.append(('/srl/command', now, command(now, values if outward else session.centre_command)))
-            hand_xz = (hand.sample(now_s - HAND_DELAY_S)[0] if outward
-                       else back.sample(now_s - TRIAL_S)[0])
+            messages.append(
+                ('/srl/command', now, command(now, values if outward else session.centre_command))
+            )
+            hand_xz = hand.sample(now_s - HAND_DELAY_S)[0] if outward else back.sample(now_s - TRIAL_S)[0]
             messages.append(('/vipro/hand', now + 1, point(now + 1, hand_xz)))
     return messages
 
 
-def generate_vipro_session(path: Path | str, seed: int = 0, trials: int = 20, control_rate: float = 25.0,
-                           overwrite: bool = False) -> dict[str, int]:
+def generate_vipro_session(
+    path: Path | str, seed: int = 0, trials: int = 20, control_rate: float = 25.0, overwrite: bool = False
+) -> dict[str, int]:
     """Write the session (HMI side + the Panda's response) as an MCAP bag; counts per topic."""
     typestore = srl_typestore()
     session = virtual_session(seed, trials)
     inputs = session_messages(session, typestore)
-    panda = PandaCore(typestore, mode='planar', command_dofs=['dof1', 'dof2'], control_rate=control_rate,
-                      initial_positions=[float(v) for v in session.centre_joints])
+    panda = PandaCore(
+        typestore,
+        mode='planar',
+        command_dofs=['dof1', 'dof2'],
+        control_rate=control_rate,
+        initial_positions=[float(v) for v in session.centre_joints],
+    )
     result = run_cores(inputs, [panda], typestore, copy_inputs=True)
     return write_bag(path, result.messages, typestore, overwrite=overwrite)

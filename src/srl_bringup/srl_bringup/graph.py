@@ -67,11 +67,10 @@ def share_directory(package: str) -> Path:
     return Path(get_package_share_directory(package))
 
 
-def resolve_params_file(entry: str, graph_dir: Path,
-                        share: Callable[[str], Path] = share_directory) -> Path:
+def resolve_params_file(entry: str, graph_dir: Path, share: Callable[[str], Path] = share_directory) -> Path:
     """A params file path: ``pkg://<package>/<path>`` or relative to the graph file."""
     if entry.startswith(PACKAGE_PREFIX):
-        package, _, rest = entry[len(PACKAGE_PREFIX):].partition('/')
+        package, _, rest = entry[len(PACKAGE_PREFIX) :].partition('/')
         return share(package) / rest
     path = Path(entry)
     return path if path.is_absolute() else graph_dir / path
@@ -98,15 +97,25 @@ def load_graph(path: Path | str) -> Graph:
             raise GraphError(f'{where}: unknown keys {sorted(unknown)}; allowed: {sorted(NODE_KEYS)}')
         if not entry.get('package') or not entry.get('executable'):
             raise GraphError(f'{where}: package and executable are required')
-        for key, kind in (('parameters', dict), ('remappings', dict), ('params_files', list),
-                          ('arguments', list)):
+        for key, kind in (
+            ('parameters', dict),
+            ('remappings', dict),
+            ('params_files', list),
+            ('arguments', list),
+        ):
             if not isinstance(entry.get(key, kind()), kind):
                 raise GraphError(f'{where}: {key} must be a {kind.__name__}')
-        nodes.append(GraphNode(
-            str(entry['package']), str(entry['executable']), str(entry.get('name') or ''),
-            tuple(str(p) for p in entry.get('params_files', [])), dict(entry.get('parameters', {})),
-            {str(k): str(v) for k, v in entry.get('remappings', {}).items()},
-            tuple(str(a) for a in entry.get('arguments', []))))
+        nodes.append(
+            GraphNode(
+                str(entry['package']),
+                str(entry['executable']),
+                str(entry.get('name') or ''),
+                tuple(str(p) for p in entry.get('params_files', [])),
+                dict(entry.get('parameters', {})),
+                {str(k): str(v) for k, v in entry.get('remappings', {}).items()},
+                tuple(str(a) for a in entry.get('arguments', [])),
+            )
+        )
     labels = [n.label for n in nodes]
     duplicates = sorted({label for label in labels if labels.count(label) > 1})
     if duplicates:
@@ -114,8 +123,9 @@ def load_graph(path: Path | str) -> Graph:
     return Graph(path, str(document.get('description', '')), tuple(nodes))
 
 
-def node_command(node: GraphNode, graph_dir: Path,
-                 share: Callable[[str], Path] = share_directory) -> list[str]:
+def node_command(
+    node: GraphNode, graph_dir: Path, share: Callable[[str], Path] = share_directory
+) -> list[str]:
     """The command line that starts ``node``: executable, arguments, ``--ros-args``."""
     args = ros_args(node.parameters, node.remappings, None, node.name or None)
     files = []
@@ -136,8 +146,10 @@ class GraphRunner:
             command = node_command(node, self.graph.path.parent)
             if not Path(command[0]).exists():
                 self.stop()
-                raise GraphError(f'{self.graph.path}: node {node.label}: no executable {command[0]} '
-                                 '(build the workspace and source install/setup.bash)')
+                raise GraphError(
+                    f'{self.graph.path}: node {node.label}: no executable {command[0]} '
+                    '(build the workspace and source install/setup.bash)'
+                )
             self.processes.append((node, NodeProcess(command, self.log_dir)))
 
     def exited(self) -> list[tuple[GraphNode, int]]:
@@ -159,8 +171,9 @@ class GraphRunner:
         self.stop()
 
 
-def run_graph(graph: Graph, log_dir: Path, duration: float = 0.0,
-              report: Callable[[str], None] = lambda line: None) -> int:
+def run_graph(
+    graph: Graph, log_dir: Path, duration: float = 0.0, report: Callable[[str], None] = lambda line: None
+) -> int:
     """Run until SIGINT/SIGTERM, ``duration`` s (0: no limit) or a node exits; 0 when every
     node then stops with exit code 0."""
     stop = []
@@ -168,8 +181,10 @@ def run_graph(graph: Graph, log_dir: Path, duration: float = 0.0,
     runner = GraphRunner(graph, log_dir)
     try:
         runner.start()
-        report(f'graph {graph.path.name}: started {len(graph.nodes)} nodes '
-               f'({", ".join(n.label for n in graph.nodes)}); logs in {log_dir}')
+        report(
+            f'graph {graph.path.name}: started {len(graph.nodes)} nodes '
+            f'({", ".join(n.label for n in graph.nodes)}); logs in {log_dir}'
+        )
         end = time.monotonic() + duration if duration > 0 else float('inf')
         while not stop and time.monotonic() < end and not runner.exited():
             time.sleep(0.05)

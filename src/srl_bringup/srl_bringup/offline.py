@@ -34,9 +34,9 @@ class OfflineCore(Protocol):
     """What the engine needs of a core (times in ns on the bag's log-time base)."""
 
     name: str
-    inputs: dict[str, str]    # topic -> message type consumed
-    outputs: dict[str, str]   # topic -> message type produced
-    period_ns: int            # timer period (0: no timer)
+    inputs: dict[str, str]  # topic -> message type consumed
+    outputs: dict[str, str]  # topic -> message type produced
+    period_ns: int  # timer period (0: no timer)
 
     def receive(self, topic: str, time_ns: int, msg: Any) -> list[Output]: ...
 
@@ -68,12 +68,16 @@ def make_core(name: str, typestore: Typestore, **options: Any) -> OfflineCore:
 class OfflineResult:
     output_counts: dict[str, int] = field(default_factory=dict)
     input_messages: int = 0
-    duration_s: float = 0.0      # bag time covered
+    duration_s: float = 0.0  # bag time covered
     messages: list[tuple[str, str, int, Any]] = field(default_factory=list)
 
 
-def run_cores(messages: Iterable[tuple[str, int, Any]], cores: Sequence[OfflineCore],
-              typestore: Typestore, copy_inputs: bool = True) -> OfflineResult:
+def run_cores(
+    messages: Iterable[tuple[str, int, Any]],
+    cores: Sequence[OfflineCore],
+    typestore: Typestore,
+    copy_inputs: bool = True,
+) -> OfflineResult:
     """Run ``cores`` over time-ordered ``(topic, time_ns, msg)``; see the module docstring.
 
     Ticks run at first_time + k * period up to the last input's time; a tick at the same
@@ -86,7 +90,7 @@ def run_cores(messages: Iterable[tuple[str, int, Any]], cores: Sequence[OfflineC
             consumers.setdefault(topic, []).append(core)
     msgtypes = {topic: t for core in cores for topic, t in core.outputs.items()}
     sequence = itertools.count()
-    queue: list[tuple[int, int, str, Any, bool]] = []   # time, order, topic, msg, is_output
+    queue: list[tuple[int, int, str, Any, bool]] = []  # time, order, topic, msg, is_output
     source = iter(messages)
     first_ns = last_ns = None
     next_tick: dict[int, int] = {}
@@ -141,9 +145,14 @@ def run_cores(messages: Iterable[tuple[str, int, Any]], cores: Sequence[OfflineC
     return result
 
 
-def run_offline(bag_path: Path | str, output_path: Path | str, core_names: Sequence[str],
-                options: dict[str, dict[str, Any]] | None = None, copy_inputs: bool = True,
-                overwrite: bool = False) -> OfflineResult:
+def run_offline(
+    bag_path: Path | str,
+    output_path: Path | str,
+    core_names: Sequence[str],
+    options: dict[str, dict[str, Any]] | None = None,
+    copy_inputs: bool = True,
+    overwrite: bool = False,
+) -> OfflineResult:
     """Run the named cores over the bag at ``bag_path`` and write ``output_path`` (MCAP)."""
     typestore = srl_typestore()
     cores = [make_core(name, typestore, **(options or {}).get(name, {})) for name in core_names]
@@ -152,9 +161,12 @@ def run_offline(bag_path: Path | str, output_path: Path | str, core_names: Seque
     with SessionBag(bag_path, typestore=typestore) as bag:
         present = {t.name for t in bag.topics}
         if not set(needed) & present:
-            raise BagError(f'{bag_path}: none of the topics the cores consume ({", ".join(needed)}) '
-                           'is in this bag')
-        wanted = sorted(present & set(needed)) + (sorted(present - set(needed) - produced) if copy_inputs else [])
+            raise BagError(
+                f'{bag_path}: none of the topics the cores consume ({", ".join(needed)}) is in this bag'
+            )
+        wanted = sorted(present & set(needed)) + (
+            sorted(present - set(needed) - produced) if copy_inputs else []
+        )
         with SessionBag(bag_path, topics=wanted, typestore=typestore) as selected:
             result = run_cores(selected.messages(), cores, typestore, copy_inputs=copy_inputs)
     write_bag(output_path, result.messages, typestore, overwrite=overwrite)

@@ -57,22 +57,42 @@ class PandaCore:
 
     name = 'panda'
 
-    def __init__(self, typestore: Typestore, command_topic: str = '/srl/command',
-                 robot_topic: str = '/panda', **overrides: Any) -> None:
+    def __init__(
+        self,
+        typestore: Typestore,
+        command_topic: str = '/srl/command',
+        robot_topic: str = '/panda',
+        **overrides: Any,
+    ) -> None:
         self.make = MessageFactory(typestore)
-        if 'command_dofs' in overrides:   # one scale and sign per axis unless given
+        if 'command_dofs' in overrides:  # one scale and sign per axis unless given
             axes = len(overrides['command_dofs'])
             overrides = {'command_scales': [1.0] * axes, 'command_signs': [1.0] * axes, **overrides}
         p = self.params = package_parameters('sim_robots', 'sim_robots.yaml', 'panda', overrides)
-        self.robot = PandaSimulator(panda_arm_model(), PandaParameters(
-            mode=p.mode, rate=p.internal_rate, single_joint=p.single_joint,
-            single_joint_speed=np.deg2rad(p.single_joint_speed), planar_speed=p.planar_speed,
-            move_duration=p.move_duration, linear_speed=p.linear_speed, angular_speed=p.angular_speed,
-            joint_limit_margin=p.joint_limit_margin, initial_positions=tuple(p.initial_positions),
-            dls=DlsParameters(max_damping=p.damping, damping_threshold=p.damping_threshold,
-                              slow_condition=p.slow_condition, halt_condition=p.halt_condition)))
-        bindings = bindings_from_parameters(p.command_dofs, p.command_scales, p.command_signs,
-                                            len(self.robot.axis_names))
+        self.robot = PandaSimulator(
+            panda_arm_model(),
+            PandaParameters(
+                mode=p.mode,
+                rate=p.internal_rate,
+                single_joint=p.single_joint,
+                single_joint_speed=np.deg2rad(p.single_joint_speed),
+                planar_speed=p.planar_speed,
+                move_duration=p.move_duration,
+                linear_speed=p.linear_speed,
+                angular_speed=p.angular_speed,
+                joint_limit_margin=p.joint_limit_margin,
+                initial_positions=tuple(p.initial_positions),
+                dls=DlsParameters(
+                    max_damping=p.damping,
+                    damping_threshold=p.damping_threshold,
+                    slow_condition=p.slow_condition,
+                    halt_condition=p.halt_condition,
+                ),
+            ),
+        )
+        bindings = bindings_from_parameters(
+            p.command_dofs, p.command_scales, p.command_signs, len(self.robot.axis_names)
+        )
         r = self.robot
         self.command_map = CommandMap(bindings, r.lower, r.upper, r.max_speed)
         self.safety = SafetyLayer(p.watchdog_timeout)
@@ -80,8 +100,10 @@ class PandaCore:
         self.command_topic = command_topic
         self.joint_topic, self.pose_topic = f'{robot_topic}/joint_states', f'{robot_topic}/end_effector'
         self.inputs = {command_topic: 'srl_interfaces/msg/SrlCommand'}
-        self.outputs = {self.joint_topic: 'sensor_msgs/msg/JointState',
-                        self.pose_topic: 'geometry_msgs/msg/PoseStamped'}
+        self.outputs = {
+            self.joint_topic: 'sensor_msgs/msg/JointState',
+            self.pose_topic: 'geometry_msgs/msg/PoseStamped',
+        }
         self.period_ns = round(1e9 / p.control_rate)
         self.rejected: dict[str, int] = {}
         self._last_s: float | None = None
@@ -101,7 +123,7 @@ class PandaCore:
     def tick(self, time_ns: int) -> list[Output]:
         now = time_ns * 1e-9
         if self._last_s is None or now <= self._last_s:
-            self._last_s = now   # first tick: the node only starts its timing
+            self._last_s = now  # first tick: the node only starts its timing
             return []
         dt = min(now - self._last_s, 5.0 / self.params.control_rate)
         self._last_s = now
@@ -116,8 +138,12 @@ class PandaCore:
     def state_messages(self, time_ns: int) -> list[Output]:
         t, r = self.make.types, self.robot
         joints = t['sensor_msgs/msg/JointState'](
-            header=self.make.header(time_ns), name=list(PANDA_ARM_JOINTS), position=r.q.copy(),
-            velocity=r.dq.copy(), effort=r.effort.copy())
+            header=self.make.header(time_ns),
+            name=list(PANDA_ARM_JOINTS),
+            position=r.q.copy(),
+            velocity=r.dq.copy(),
+            effort=r.effort.copy(),
+        )
         placement = r.tool_pose()
         import pinocchio as pin
 
@@ -127,7 +153,9 @@ class PandaCore:
             header=self.make.header(time_ns, self.params.frame_id),
             pose=t['geometry_msgs/msg/Pose'](
                 position=t['geometry_msgs/msg/Point'](x=x, y=y, z=z),
-                orientation=t['geometry_msgs/msg/Quaternion'](x=q.x, y=q.y, z=q.z, w=q.w)))
+                orientation=t['geometry_msgs/msg/Quaternion'](x=q.x, y=q.y, z=q.z, w=q.w),
+            ),
+        )
         return [(self.joint_topic, joints), (self.pose_topic, pose)]
 
 
@@ -136,23 +164,43 @@ class FeedbackCore:
 
     name = 'feedback'
 
-    def __init__(self, typestore: Typestore, robot_topic: str = '/panda',
-                 feedback_topic: str = '/feedback', **overrides: Any) -> None:
+    def __init__(
+        self,
+        typestore: Typestore,
+        robot_topic: str = '/panda',
+        feedback_topic: str = '/feedback',
+        **overrides: Any,
+    ) -> None:
         from vibrotactile_node.session import FeedbackSession, check_settings, ranges_from_settings
 
         self.make = MessageFactory(typestore)
-        s = self.settings = package_parameters('vibrotactile_node', 'vibrotactile.yaml',
-                                               'vibrotactile_node', overrides)
+        s = self.settings = package_parameters(
+            'vibrotactile_node', 'vibrotactile.yaml', 'vibrotactile_node', overrides
+        )
         check_settings(s)
         self.session = FeedbackSession(s, ranges_from_settings(s))
-        self.topics = {f'{robot_topic}/joint_states': 'joint_state', f'{robot_topic}/end_effector': 'end_effector',
-                       f'{robot_topic}/contacts': 'contact'}
-        self.inputs = dict(zip(self.topics, ('sensor_msgs/msg/JointState', 'geometry_msgs/msg/PoseStamped',
-                                             'srl_interfaces/msg/ContactEvent'), strict=True))
+        self.topics = {
+            f'{robot_topic}/joint_states': 'joint_state',
+            f'{robot_topic}/end_effector': 'end_effector',
+            f'{robot_topic}/contacts': 'contact',
+        }
+        self.inputs = dict(
+            zip(
+                self.topics,
+                (
+                    'sensor_msgs/msg/JointState',
+                    'geometry_msgs/msg/PoseStamped',
+                    'srl_interfaces/msg/ContactEvent',
+                ),
+                strict=True,
+            )
+        )
         self.vibrotactile_topic = f'{feedback_topic}/vibrotactile'
         self.display_topic = f'{feedback_topic}/haptic_display'
-        self.outputs = {self.vibrotactile_topic: 'srl_interfaces/msg/VibrotactileCommand',
-                        self.display_topic: 'srl_interfaces/msg/HapticDisplayCommand'}
+        self.outputs = {
+            self.vibrotactile_topic: 'srl_interfaces/msg/VibrotactileCommand',
+            self.display_topic: 'srl_interfaces/msg/HapticDisplayCommand',
+        }
         self.period_ns = round(1e9 / s.publish_rate)
         self.invalid = 0
         self._last_stamp: dict[str, int] = {}
@@ -165,7 +213,7 @@ class FeedbackCore:
                 self.session.contact(msg.kind, stamp_ns * 1e-9, now)
                 return []
             if stamp_ns < self._last_stamp.get(kind, -1):
-                return []   # stamps going backwards: the node drops the message
+                return []  # stamps going backwards: the node drops the message
             self._last_stamp[kind] = stamp_ns
             (self.session.joint_state if kind == 'joint_state' else self.session.end_effector)(msg, now)
         except ValueError:
@@ -176,15 +224,29 @@ class FeedbackCore:
         s, t = self.settings, self.make.types
         out = self.session.tick(time_ns * 1e-9)
         vibrotactile = t['srl_interfaces/msg/VibrotactileCommand'](
-            header=self.make.header(time_ns), motor_ids=list(s.motor_ids),
-            duty_cycles=np.asarray(out.duty_cycles, dtype=float), pwm_period=s.pwm_period,
-            supply_voltage=s.supply_voltage, catch_trial=bool(out.catch_trial))
-        events = [t['srl_interfaces/msg/VibrationEvent'](
-            motor=p.motor, intensity=p.intensity, start=self.make.time(round(p.start_s * 1e9)),
-            duration=p.duration_s) for p in out.pulses]
+            header=self.make.header(time_ns),
+            motor_ids=list(s.motor_ids),
+            duty_cycles=np.asarray(out.duty_cycles, dtype=float),
+            pwm_period=s.pwm_period,
+            supply_voltage=s.supply_voltage,
+            catch_trial=bool(out.catch_trial),
+        )
+        events = [
+            t['srl_interfaces/msg/VibrationEvent'](
+                motor=p.motor,
+                intensity=p.intensity,
+                start=self.make.time(round(p.start_s * 1e9)),
+                duration=p.duration_s,
+            )
+            for p in out.pulses
+        ]
         display = t['srl_interfaces/msg/HapticDisplayCommand'](
-            header=self.make.header(time_ns), tactor_angle=out.tactor_angle,
-            left_intensity=out.left_intensity, right_intensity=out.right_intensity, events=events)
+            header=self.make.header(time_ns),
+            tactor_angle=out.tactor_angle,
+            left_intensity=out.left_intensity,
+            right_intensity=out.right_intensity,
+            events=events,
+        )
         return [(self.vibrotactile_topic, vibrotactile), (self.display_topic, display)]
 
 

@@ -26,13 +26,20 @@ from srl_bringup.bag_io import BagError, SessionBag
 from srl_bringup.progress import Progress
 
 #: Reliable and deep: matches best-effort and reliable subscribers, drops nothing in bursts.
-PLAY_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=100,
-                      reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.VOLATILE)
+PLAY_QOS = QoSProfile(
+    history=HistoryPolicy.KEEP_LAST,
+    depth=100,
+    reliability=ReliabilityPolicy.RELIABLE,
+    durability=DurabilityPolicy.VOLATILE,
+)
 #: Topics played latched (transient local), as their publishers in the graph are.
 LATCHED_TOPICS = ('/srl/estop', '/srl/mux/lock', '/gaze/targets')
-LATCHED_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1,
-                         reliability=ReliabilityPolicy.RELIABLE,
-                         durability=DurabilityPolicy.TRANSIENT_LOCAL)
+LATCHED_QOS = QoSProfile(
+    history=HistoryPolicy.KEEP_LAST,
+    depth=1,
+    reliability=ReliabilityPolicy.RELIABLE,
+    durability=DurabilityPolicy.TRANSIENT_LOCAL,
+)
 
 
 def message_class(msgtype: str) -> type:
@@ -41,15 +48,17 @@ def message_class(msgtype: str) -> type:
     try:
         return getattr(importlib.import_module(f'{package}.msg'), name)
     except (ImportError, AttributeError):
-        raise BagError(f'message type {msgtype} is not installed here: source the workspace '
-                       '(install/setup.bash) or leave its topic out with --topics') from None
+        raise BagError(
+            f'message type {msgtype} is not installed here: source the workspace '
+            '(install/setup.bash) or leave its topic out with --topics'
+        ) from None
 
 
 def ros_arguments() -> list[str]:
     """Only the ``--ros-args`` part of the command line: a tool's own ``a:=b`` arguments
     (remaps, types) must not be read by rcl as deprecated global remap rules."""
     argv = sys.argv
-    return [argv[0], *argv[argv.index('--ros-args'):]] if '--ros-args' in argv else [argv[0]]
+    return [argv[0], *argv[argv.index('--ros-args') :]] if '--ros-args' in argv else [argv[0]]
 
 
 def parse_remaps(items: Sequence[str]) -> dict[str, str]:
@@ -68,15 +77,23 @@ class PlayResult:
     published: dict[str, int] = field(default_factory=dict)
     clock_messages: int = 0
     loops: int = 0
-    max_lateness_s: float = 0.0   # largest delay of a message after its scheduled wall time
+    max_lateness_s: float = 0.0  # largest delay of a message after its scheduled wall time
 
 
 class Player:
     """Publishes one bag on a node; ``play()`` blocks until done (or ``stop()``)."""
 
-    def __init__(self, node, bag: SessionBag, rate: float = 1.0, loop: bool = False,
-                 remaps: dict[str, str] | None = None, clock: bool = False,
-                 clock_rate: float = 100.0, progress: Progress | None = None) -> None:
+    def __init__(
+        self,
+        node,
+        bag: SessionBag,
+        rate: float = 1.0,
+        loop: bool = False,
+        remaps: dict[str, str] | None = None,
+        clock: bool = False,
+        clock_rate: float = 100.0,
+        progress: Progress | None = None,
+    ) -> None:
         if rate <= 0:
             raise BagError(f'rate {rate} must be positive')
         if clock_rate <= 0:
@@ -151,12 +168,19 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument('--rate', type=float, default=1.0, help='playback rate factor (2: twice as fast)')
     parser.add_argument('--loop', action='store_true', help='play again from the start until Ctrl-C')
     parser.add_argument('--topics', nargs='+', default=[], help='play only these topics')
-    parser.add_argument('--remap', nargs='+', default=[], metavar='FROM:=TO', help='publish a topic under another name')
+    parser.add_argument(
+        '--remap', nargs='+', default=[], metavar='FROM:=TO', help='publish a topic under another name'
+    )
     parser.add_argument('--clock', action='store_true', help='publish the bag time on /clock (use_sim_time)')
     parser.add_argument('--clock-rate', type=float, default=100.0, help='/clock rate between messages [Hz]')
     parser.add_argument('--quiet', action='store_true', help='no progress on stderr')
-    parser.add_argument('--wait-subscribers', type=float, default=0.0, metavar='S',
-                        help='wait up to S seconds for a subscriber on every played topic first')
+    parser.add_argument(
+        '--wait-subscribers',
+        type=float,
+        default=0.0,
+        metavar='S',
+        help='wait up to S seconds for a subscriber on every played topic first',
+    )
 
 
 def run(args: argparse.Namespace) -> int:
@@ -169,17 +193,29 @@ def run(args: argparse.Namespace) -> int:
         remaps = parse_remaps(args.remap)
         with SessionBag(args.bag, topics=args.topics) as bag:
             node = rclpy.create_node('srl_play', context=context)
-            player = Player(node, bag, rate=args.rate, loop=args.loop, remaps=remaps, clock=args.clock,
-                            clock_rate=args.clock_rate, progress=None if args.quiet else Progress('play'))
+            player = Player(
+                node,
+                bag,
+                rate=args.rate,
+                loop=args.loop,
+                remaps=remaps,
+                clock=args.clock,
+                clock_rate=args.clock_rate,
+                progress=None if args.quiet else Progress('play'),
+            )
             signal.signal(signal.SIGINT, lambda *_: player.stop())
             deadline = time.monotonic() + args.wait_subscribers
             while time.monotonic() < deadline and not all(
-                    p.get_subscription_count() for p in player.publishers.values()):
+                p.get_subscription_count() for p in player.publishers.values()
+            ):
                 time.sleep(0.02)
             result = player.play()
         total = sum(result.published.values())
-        print(f'play: published {total} messages on {len(result.published)} topics'
-              + (f', {result.clock_messages} /clock' if args.clock else ''), file=sys.stderr)
+        print(
+            f'play: published {total} messages on {len(result.published)} topics'
+            + (f', {result.clock_messages} /clock' if args.clock else ''),
+            file=sys.stderr,
+        )
         return 0
     except BagError as error:
         print(f'play: {error}', file=sys.stderr)

@@ -14,8 +14,9 @@ class Progress:
     every ``period`` s.
     """
 
-    def __init__(self, label: str, stream: TextIO | None = None, period: float = 0.25,
-                 width: int = 30) -> None:
+    def __init__(
+        self, label: str, stream: TextIO | None = None, period: float = 0.25, width: int = 30
+    ) -> None:
         self.label, self.stream, self.period, self.width = label, stream or sys.stderr, period, width
         self._last = -float('inf')
         self._tty = hasattr(self.stream, 'isatty') and self.stream.isatty()
@@ -30,8 +31,10 @@ class Progress:
         self._last = now
         fraction = min(max(done / total, 0.0), 1.0) if total > 0 else 1.0
         filled = round(fraction * self.width)
-        self._line = (f'{self.label} [{"#" * filled}{"." * (self.width - filled)}] '
-                      f'{done:7.1f} / {total:.1f} s {100 * fraction:3.0f} %')
+        self._line = (
+            f'{self.label} [{"#" * filled}{"." * (self.width - filled)}] '
+            f'{done:7.1f} / {total:.1f} s {100 * fraction:3.0f} %'
+        )
         self.stream.write(('\r' + self._line) if self._tty else self._line + '\n')
         self.stream.flush()
 

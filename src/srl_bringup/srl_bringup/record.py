@@ -30,19 +30,25 @@ from srl_common.bag_types import open_bag_writer, srl_typestore
 def subscription_qos(publishers: list) -> QoSProfile:
     """The QoS that matches every publisher of a topic and loses nothing they keep."""
     reliable = bool(publishers) and all(
-        p.qos_profile.reliability == ReliabilityPolicy.RELIABLE for p in publishers)
+        p.qos_profile.reliability == ReliabilityPolicy.RELIABLE for p in publishers
+    )
     latched = bool(publishers) and all(
-        p.qos_profile.durability == DurabilityPolicy.TRANSIENT_LOCAL for p in publishers)
-    return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1000,
-                      reliability=ReliabilityPolicy.RELIABLE if reliable else ReliabilityPolicy.BEST_EFFORT,
-                      durability=DurabilityPolicy.TRANSIENT_LOCAL if latched else DurabilityPolicy.VOLATILE)
+        p.qos_profile.durability == DurabilityPolicy.TRANSIENT_LOCAL for p in publishers
+    )
+    return QoSProfile(
+        history=HistoryPolicy.KEEP_LAST,
+        depth=1000,
+        reliability=ReliabilityPolicy.RELIABLE if reliable else ReliabilityPolicy.BEST_EFFORT,
+        durability=DurabilityPolicy.TRANSIENT_LOCAL if latched else DurabilityPolicy.VOLATILE,
+    )
 
 
 class Recorder:
     """Subscribes topics on ``node`` and writes what arrives into the bag at ``path``."""
 
-    def __init__(self, node, path: Path, topics: list[str], types: dict[str, str],
-                 discovery_timeout: float = 5.0) -> None:
+    def __init__(
+        self, node, path: Path, topics: list[str], types: dict[str, str], discovery_timeout: float = 5.0
+    ) -> None:
         self.node, self.path = node, Path(path)
         if self.path.exists():
             raise BagError(f'{self.path} exists: choose another output or remove it')
@@ -59,9 +65,15 @@ class Recorder:
         for topic, msgtype in resolved.items():
             connection = self.writer.add_connection(topic, msgtype, typestore=self.typestore)
             qos = subscription_qos(node.get_publishers_info_by_topic(topic))
-            self.subscriptions.append(node.create_subscription(
-                message_class(msgtype), topic,
-                lambda data, c=connection, t=topic: self._write(c, t, data), qos, raw=True))
+            self.subscriptions.append(
+                node.create_subscription(
+                    message_class(msgtype),
+                    topic,
+                    lambda data, c=connection, t=topic: self._write(c, t, data),
+                    qos,
+                    raw=True,
+                )
+            )
 
     def _resolve_types(self, topics: list[str], types: dict[str, str], timeout: float) -> dict[str, str]:
         resolved = {t: types[t] for t in topics if t in types}
@@ -76,8 +88,10 @@ class Recorder:
             time.sleep(0.05)
         missing = [t for t in topics if t not in resolved]
         if missing:
-            raise BagError(f'no publisher of {", ".join(missing)} within {timeout:g} s: start it first '
-                           'or name its type with --types TOPIC:=pkg/msg/Type')
+            raise BagError(
+                f'no publisher of {", ".join(missing)} within {timeout:g} s: start it first '
+                'or name its type with --types TOPIC:=pkg/msg/Type'
+            )
         return {t: resolved[t] for t in topics}
 
     def _write(self, connection, topic: str, data: bytes) -> None:
@@ -94,10 +108,17 @@ class Recorder:
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument('output', help='new bag directory (MCAP)')
     parser.add_argument('topics', nargs='+', help='topics to record (absolute names)')
-    parser.add_argument('--types', nargs='+', default=[], metavar='TOPIC:=TYPE',
-                        help='type of a topic not published yet, e.g. /srl/command:=srl_interfaces/msg/SrlCommand')
+    parser.add_argument(
+        '--types',
+        nargs='+',
+        default=[],
+        metavar='TOPIC:=TYPE',
+        help='type of a topic not published yet, e.g. /srl/command:=srl_interfaces/msg/SrlCommand',
+    )
     parser.add_argument('--discovery-timeout', type=float, default=5.0, help='seconds to wait for publishers')
-    parser.add_argument('--duration', type=float, default=0.0, help='stop after this many seconds (0: Ctrl-C)')
+    parser.add_argument(
+        '--duration', type=float, default=0.0, help='stop after this many seconds (0: Ctrl-C)'
+    )
 
 
 def run(args: argparse.Namespace) -> int:
@@ -117,8 +138,11 @@ def run(args: argparse.Namespace) -> int:
         executor = EventsExecutor(context=context)
         executor.add_node(node)
         recorder = Recorder(node, Path(args.output), list(args.topics), types, args.discovery_timeout)
-        print(f'record: recording {", ".join(args.topics)} into {args.output} (Ctrl-C stops)',
-              file=sys.stderr, flush=True)
+        print(
+            f'record: recording {", ".join(args.topics)} into {args.output} (Ctrl-C stops)',
+            file=sys.stderr,
+            flush=True,
+        )
         end = time.monotonic() + args.duration if args.duration > 0 else float('inf')
         while not stop and time.monotonic() < end:
             executor.spin_once(timeout_sec=0.05)

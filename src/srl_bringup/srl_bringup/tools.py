@@ -21,15 +21,22 @@ DEFAULT_SESSION = 'bags/vipro_panda_session'
 def _graph_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument('graph_file', help='graph YAML (see srl_bringup.graph)')
     parser.add_argument('--logs', default='out/graph/logs', help='directory for the node logs')
-    parser.add_argument('--duration', type=float, default=0.0, help='stop after this many seconds (0: Ctrl-C)')
+    parser.add_argument(
+        '--duration', type=float, default=0.0, help='stop after this many seconds (0: Ctrl-C)'
+    )
 
 
 def _offline_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument('bag', help='input bag')
     parser.add_argument('output', help='new output bag (MCAP)')
     parser.add_argument('--cores', nargs='+', default=['panda', 'feedback'], help='registered cores to run')
-    parser.add_argument('--set', nargs='+', default=[], metavar='CORE.PARAM:=YAML',
-                        help="core option, e.g. panda.mode:=planar panda.command_dofs:='[dof1, dof2]'")
+    parser.add_argument(
+        '--set',
+        nargs='+',
+        default=[],
+        metavar='CORE.PARAM:=YAML',
+        help="core option, e.g. panda.mode:=planar panda.command_dofs:='[dof1, dof2]'",
+    )
     parser.add_argument('--no-inputs', action='store_true', help='do not copy the input topics')
     parser.add_argument('--overwrite', action='store_true', help='replace an existing output bag')
 
@@ -86,19 +93,31 @@ def run_subcommand(args: argparse.Namespace) -> int:
         if name == 'graph':
             from srl_bringup.graph import load_graph, run_graph
 
-            return run_graph(load_graph(args.graph_file), Path(args.logs), args.duration,
-                             report=lambda line: print(line, file=sys.stderr, flush=True))
+            return run_graph(
+                load_graph(args.graph_file),
+                Path(args.logs),
+                args.duration,
+                report=lambda line: print(line, file=sys.stderr, flush=True),
+            )
         if name == 'offline':
             from srl_bringup.offline import run_offline
 
             started = time.perf_counter()
-            result = run_offline(args.bag, args.output, args.cores, parse_options(args.set),
-                                 copy_inputs=not args.no_inputs, overwrite=args.overwrite)
+            result = run_offline(
+                args.bag,
+                args.output,
+                args.cores,
+                parse_options(args.set),
+                copy_inputs=not args.no_inputs,
+                overwrite=args.overwrite,
+            )
             elapsed = time.perf_counter() - started
             counts = ', '.join(f'{t} {n}' for t, n in sorted(result.output_counts.items()))
-            print(f'offline: {result.input_messages} input messages over {result.duration_s:.1f} s of bag time '
-                  f'in {elapsed:.2f} s ({result.duration_s / max(elapsed, 1e-9):.0f}x real time); '
-                  f'wrote {args.output}: {counts}')
+            print(
+                f'offline: {result.input_messages} input messages over {result.duration_s:.1f} s of bag time '
+                f'in {elapsed:.2f} s ({result.duration_s / max(elapsed, 1e-9):.0f}x real time); '
+                f'wrote {args.output}: {counts}'
+            )
             return 0
         if name == 'evaluate':
             from srl_bringup.evaluate import evaluate_vipro
@@ -110,8 +129,9 @@ def run_subcommand(args: argparse.Namespace) -> int:
         if name == 'generate':
             from srl_bringup.generate import generate_vipro_session
 
-            counts = generate_vipro_session(args.output, seed=args.seed, trials=args.trials,
-                                            overwrite=args.overwrite)
+            counts = generate_vipro_session(
+                args.output, seed=args.seed, trials=args.trials, overwrite=args.overwrite
+            )
             print(f'generate: wrote {args.output}: ' + ', '.join(f'{t} {n}' for t, n in counts.items()))
             return 0
     except (BagError, GraphError) as error:

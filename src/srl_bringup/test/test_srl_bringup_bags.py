@@ -17,18 +17,28 @@ COMMAND = 'srl_interfaces/msg/SrlCommand'
 def command(typestore, index):
     t = typestore.types
     return t[COMMAND](
-        header=t['std_msgs/msg/Header'](stamp=t['builtin_interfaces/msg/Time'](sec=index, nanosec=7),
-                                        frame_id='f'),
-        source='emg', dof_names=['dof1', 'dof2'], dof_modes=np.array([0, 1], dtype=np.uint8),
-        values=np.array([0.25 * (index % 4), -0.5]), valid=True, confidence=np.float32(0.5), has_target=False,
-        target_id='', target=t['geometry_msgs/msg/Point'](x=0.0, y=0.0, z=0.0))
+        header=t['std_msgs/msg/Header'](
+            stamp=t['builtin_interfaces/msg/Time'](sec=index, nanosec=7), frame_id='f'
+        ),
+        source='emg',
+        dof_names=['dof1', 'dof2'],
+        dof_modes=np.array([0, 1], dtype=np.uint8),
+        values=np.array([0.25 * (index % 4), -0.5]),
+        valid=True,
+        confidence=np.float32(0.5),
+        has_target=False,
+        target_id='',
+        target=t['geometry_msgs/msg/Point'](x=0.0, y=0.0, z=0.0),
+    )
 
 
 @pytest.fixture
 def bag(tmp_path):
     typestore = srl_typestore()
     path = tmp_path / 'session'
-    write_bag(path, [('/srl/command', COMMAND, 1_000 + i, command(typestore, i)) for i in range(5)], typestore)
+    write_bag(
+        path, [('/srl/command', COMMAND, 1_000 + i, command(typestore, i)) for i in range(5)], typestore
+    )
     return path
 
 
@@ -55,8 +65,15 @@ def test_our_bag_reads_back_with_rosbags_and_mcap_ros2(bag):
 def test_session_bag_gives_messages_in_log_time_order(tmp_path):
     typestore = srl_typestore()
     path = tmp_path / 'two'
-    write_bag(path, [('/a', COMMAND, 30, command(typestore, 3)), ('/b', COMMAND, 10, command(typestore, 1)),
-                     ('/a', COMMAND, 20, command(typestore, 2))], typestore)
+    write_bag(
+        path,
+        [
+            ('/a', COMMAND, 30, command(typestore, 3)),
+            ('/b', COMMAND, 10, command(typestore, 1)),
+            ('/a', COMMAND, 20, command(typestore, 2)),
+        ],
+        typestore,
+    )
     with SessionBag(path) as session:
         assert [(topic, t) for topic, t, _ in session.messages()] == [('/b', 10), ('/a', 20), ('/a', 30)]
 
@@ -79,34 +96,48 @@ def make_foreign(path):
     typestore.register(get_types_from_msg('float64 level', 'foreign_pkg/msg/Level'))
     with open_bag_writer(path) as writer:
         connection = writer.add_connection('/level', 'foreign_pkg/msg/Level', typestore=typestore)
-        writer.write(connection, 5, typestore.serialize_cdr(typestore.types['foreign_pkg/msg/Level'](level=1.0),
-                                                            'foreign_pkg/msg/Level'))
+        writer.write(
+            connection,
+            5,
+            typestore.serialize_cdr(
+                typestore.types['foreign_pkg/msg/Level'](level=1.0), 'foreign_pkg/msg/Level'
+            ),
+        )
 
 
-@pytest.mark.parametrize(('damage', 'topics', 'words'), [
-    (corrupt, (), 'corrupt or truncated'),
-    (truncate, (), 'corrupt or truncated'),
-    (make_foreign, (), 'unknown message type foreign_pkg/msg/Level'),
-    (None, ('/not/there',), 'no topic /not/there'),
-])
+@pytest.mark.parametrize(
+    ('damage', 'topics', 'words'),
+    [
+        (corrupt, (), 'corrupt or truncated'),
+        (truncate, (), 'corrupt or truncated'),
+        (make_foreign, (), 'unknown message type foreign_pkg/msg/Level'),
+        (None, ('/not/there',), 'no topic /not/there'),
+    ],
+)
 def test_unusable_bags_raise_one_clear_error(bag, damage, topics, words):
     if damage:
         damage(bag)
-    with pytest.raises(BagError, match=words):
-        with SessionBag(bag, topics=topics) as session:
-            list(session.messages())
+    with pytest.raises(BagError, match=words), SessionBag(bag, topics=topics) as session:
+        list(session.messages())
 
 
 @pytest.mark.parametrize('tool', ['play', 'offline', 'evaluate'])
 @pytest.mark.parametrize('damage', ['truncate', 'foreign', 'missing'])
 def test_tools_report_unusable_bags_without_a_traceback(bag, tmp_path, tool, damage):
     {'truncate': truncate, 'foreign': make_foreign, 'missing': lambda p: None}[damage](bag)
-    extra = {'play': ['--topics', '/not/there'] if damage == 'missing' else ['--quiet'],
-             'offline': [str(tmp_path / 'out')], 'evaluate': ['--out', str(tmp_path / 'ev')]}[tool]
+    extra = {
+        'play': ['--topics', '/not/there'] if damage == 'missing' else ['--quiet'],
+        'offline': [str(tmp_path / 'out')],
+        'evaluate': ['--out', str(tmp_path / 'ev')],
+    }[tool]
     if damage == 'missing' and tool == 'offline':
         extra += ['--cores', 'feedback']  # its /panda/* inputs are not in the bag
-    result = subprocess.run([sys.executable, '-m', 'srl_bringup', tool, str(bag), *extra],
-                            capture_output=True, text=True, timeout=20)
+    result = subprocess.run(
+        [sys.executable, '-m', 'srl_bringup', tool, str(bag), *extra],
+        capture_output=True,
+        text=True,
+        timeout=20,
+    )
     assert result.returncode == 1, result.stdout + result.stderr
     assert 'Traceback' not in result.stderr
     lines = result.stderr.strip().splitlines()

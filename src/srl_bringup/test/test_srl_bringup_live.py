@@ -33,27 +33,59 @@ def command_bag(path, count, period_ns, start_ns=5_000_000_000):
     messages = []
     for i in range(count):
         stamp = start_ns + i * period_ns
-        messages.append(('/bag/command', COMMAND, stamp, t[COMMAND](
-            header=make.header(stamp), source='ikns', dof_names=['closure'],
-            dof_modes=np.array([MODE_POSITION], dtype=np.uint8), values=np.array([i / count]), valid=True,
-            confidence=np.float32(1.0), has_target=False, target_id='',
-            target=t['geometry_msgs/msg/Point'](x=0.0, y=0.0, z=0.0))))
+        messages.append(
+            (
+                '/bag/command',
+                COMMAND,
+                stamp,
+                t[COMMAND](
+                    header=make.header(stamp),
+                    source='ikns',
+                    dof_names=['closure'],
+                    dof_modes=np.array([MODE_POSITION], dtype=np.uint8),
+                    values=np.array([i / count]),
+                    valid=True,
+                    confidence=np.float32(1.0),
+                    has_target=False,
+                    target_id='',
+                    target=t['geometry_msgs/msg/Point'](x=0.0, y=0.0, z=0.0),
+                ),
+            )
+        )
     write_bag(path, messages, typestore)
 
 
 @pytest.mark.graph
 def test_play_keeps_the_original_timing_at_a_rate_factor_and_publishes_clock(ros_node, tmp_path):
-    command_bag(tmp_path / 'bag', count=40, period_ns=50_000_000)   # 20 Hz over 1.95 s
+    command_bag(tmp_path / 'bag', count=40, period_ns=50_000_000)  # 20 Hz over 1.95 s
     received, clocks = [], []
     node = ros_node.node
-    node.create_subscription(SrlCommand, '/played', lambda m: received.append((time.monotonic(), m)), qos.COMMAND)
+    node.create_subscription(
+        SrlCommand, '/played', lambda m: received.append((time.monotonic(), m)), qos.COMMAND
+    )
     node.create_subscription(Clock, '/clock', clocks.append, qos.SENSOR_SUBSCRIPTION)
-    player = subprocess.Popen([sys.executable, '-m', 'srl_bringup', 'play', str(tmp_path / 'bag'), '--rate', '2',
-                               '--remap', '/bag/command:=/played', '--clock', '--wait-subscribers', '10'],
-                              stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    player = subprocess.Popen(
+        [
+            sys.executable,
+            '-m',
+            'srl_bringup',
+            'play',
+            str(tmp_path / 'bag'),
+            '--rate',
+            '2',
+            '--remap',
+            '/bag/command:=/played',
+            '--clock',
+            '--wait-subscribers',
+            '10',
+        ],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
     assert ros_node.spin_until(lambda: len(received) == 40 or player.poll() is not None, timeout=15)
     ros_node.spin_for(0.1)
-    out, err = player.communicate(timeout=10)
+    _, err = player.communicate(timeout=10)
     assert player.returncode == 0, err
     assert len(received) == 40
     wall = np.array([t for t, _ in received]) - received[0][0]
@@ -63,19 +95,34 @@ def test_play_keeps_the_original_timing_at_a_rate_factor_and_publishes_clock(ros
     clock_ns = np.array([c.clock.sec * 1_000_000_000 + c.clock.nanosec for c in clocks])
     assert clock_ns.size >= 40 and (np.diff(clock_ns) >= 0).all()
     assert clock_ns[0] >= 5_000_000_000 and clock_ns[-1] == 5_000_000_000 + 39 * 50_000_000
-    assert 'play [' in err   # the progress indicator
+    assert 'play [' in err  # the progress indicator
 
 
 @pytest.mark.graph
 def test_record_closes_the_bag_on_sigint_with_every_message(ros_node, tmp_path):
     output = tmp_path / 'recorded'
-    recorder = subprocess.Popen([sys.executable, '-m', 'srl_bringup', 'record', str(output), '/to_record',
-                                 '--types', f'/to_record:={COMMAND}'],
-                                stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    recorder = subprocess.Popen(
+        [
+            sys.executable,
+            '-m',
+            'srl_bringup',
+            'record',
+            str(output),
+            '/to_record',
+            '--types',
+            f'/to_record:={COMMAND}',
+        ],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
     node = ros_node.node
     # Reliable and deep enough to keep the burst until the recorder has acknowledged it.
-    publisher = node.create_publisher(SrlCommand, '/to_record', QoSProfile(
-        depth=500, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.VOLATILE))
+    publisher = node.create_publisher(
+        SrlCommand,
+        '/to_record',
+        QoSProfile(depth=500, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.VOLATILE),
+    )
     assert ros_node.wait_for_subscriber('/to_record', timeout=15)
     ros_node.spin_for(0.3)
     for i in range(200):
@@ -94,10 +141,23 @@ def test_record_closes_the_bag_on_sigint_with_every_message(ros_node, tmp_path):
 
 def write_graph(path, robot_command_topic):
     share = 'pkg://sim_robots/config/sim_robots.yaml'
-    path.write_text(yaml.safe_dump({'description': 'finger driven by one of two sources', 'nodes': [{
-        'package': 'sim_robots', 'executable': 'extra_finger', 'name': 'finger', 'params_files': [share],
-        'parameters': {'watchdog_timeout': 1.0},
-        'remappings': {'srl/command': robot_command_topic}}]}))
+    path.write_text(
+        yaml.safe_dump(
+            {
+                'description': 'finger driven by one of two sources',
+                'nodes': [
+                    {
+                        'package': 'sim_robots',
+                        'executable': 'extra_finger',
+                        'name': 'finger',
+                        'params_files': [share],
+                        'parameters': {'watchdog_timeout': 1.0},
+                        'remappings': {'srl/command': robot_command_topic},
+                    }
+                ],
+            }
+        )
+    )
     return load_graph(path)
 
 
@@ -118,7 +178,9 @@ def test_a_remap_in_the_graph_file_swaps_the_source_driving_the_robot(ros_node, 
         while time.monotonic() < deadline and not (states and abs(states[-1].position[0] - closure) < 0.01):
             for topic, value in sources.items():
                 msg = SrlCommand()
-                fill_command(msg, source='ikns', dof_names=['closure'], dof_modes=[MODE_POSITION], values=[value])
+                fill_command(
+                    msg, source='ikns', dof_names=['closure'], dof_modes=[MODE_POSITION], values=[value]
+                )
                 set_stamp(msg.header.stamp, node.get_clock().now().nanoseconds)
                 publishers[topic].publish(msg)
             ros_node.spin_for(0.05)
@@ -137,13 +199,16 @@ def test_graph_files_load_and_resolve_their_params_files():
             assert files and all(Path(f).exists() for f in files)
 
 
-@pytest.mark.parametrize(('text', 'words'), [
-    ('nodes: []', 'non-empty list'),
-    ('nodes: [{package: sim_robots}]', 'package and executable are required'),
-    ('nodes: [{package: a, executable: b, remap: {}}]', 'unknown keys'),
-    ('nodes: [{package: a, executable: b}, {package: c, executable: b}]', 'appear twice'),
-    ('nodes: [', 'not valid YAML'),
-])
+@pytest.mark.parametrize(
+    ('text', 'words'),
+    [
+        ('nodes: []', 'non-empty list'),
+        ('nodes: [{package: sim_robots}]', 'package and executable are required'),
+        ('nodes: [{package: a, executable: b, remap: {}}]', 'unknown keys'),
+        ('nodes: [{package: a, executable: b}, {package: c, executable: b}]', 'appear twice'),
+        ('nodes: [', 'not valid YAML'),
+    ],
+)
 def test_bad_graph_files_are_refused_with_a_clear_error(tmp_path, text, words):
     (tmp_path / 'g.yaml').write_text(text)
     with pytest.raises(GraphError, match=words):

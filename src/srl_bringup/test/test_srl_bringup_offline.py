@@ -53,8 +53,14 @@ def test_the_panda_core_reaches_each_target_in_its_minimum_jerk_move(session):
 
 def test_offline_feedback_over_the_session_encodes_the_task_plane(session, tmp_path):
     assert {'panda', 'feedback'} <= set(registered_cores())
-    options = {'feedback': {'kinematic.axes': ['x', 'z'], 'kinematic.minimum': [0.35, 0.15],
-                            'kinematic.centre': [0.5, 0.4], 'kinematic.maximum': [0.65, 0.65]}}
+    options = {
+        'feedback': {
+            'kinematic.axes': ['x', 'z'],
+            'kinematic.minimum': [0.35, 0.15],
+            'kinematic.centre': [0.5, 0.4],
+            'kinematic.maximum': [0.65, 0.65],
+        }
+    }
     result = run_offline(session, tmp_path / 'out', ['feedback'], options)
     assert result.output_counts['/feedback/vibrotactile'] >= 0.99 * result.duration_s * 100
     duty = []
@@ -73,8 +79,14 @@ def test_offline_feedback_over_the_session_encodes_the_task_plane(session, tmp_p
 
 
 def test_offline_panda_from_the_commands_matches_the_generated_robot_side(session, tmp_path):
-    options = {'panda': {'mode': 'planar', 'command_dofs': ['dof1', 'dof2'], 'control_rate': 25.0,
-                         'initial_positions': [float(v) for v in virtual_session(seed=1, trials=2).centre_joints]}}
+    options = {
+        'panda': {
+            'mode': 'planar',
+            'command_dofs': ['dof1', 'dof2'],
+            'control_rate': 25.0,
+            'initial_positions': [float(v) for v in virtual_session(seed=1, trials=2).centre_joints],
+        }
+    }
     run_offline(session, tmp_path / 'again', ['panda'], options, copy_inputs=False)
     with SessionBag(tmp_path / 'again', topics=['/panda/end_effector']) as bag:
         again = np.array([(t, m.pose.position.x, m.pose.position.z) for _, t, m in bag.messages()])
