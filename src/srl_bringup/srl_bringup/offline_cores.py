@@ -15,11 +15,13 @@ from types import SimpleNamespace
 from typing import Any
 
 import numpy as np
+import pinocchio as pin
 import yaml
 from rosbags.typesys.store import Typestore
 
 from sim_robots.command_checks import checked_command
 from sim_robots.core.command_map import AxisCommand, CommandMap, bindings_from_parameters
+from sim_robots.core.extra_finger import ExtraFinger, FingerParameters
 from sim_robots.core.panda import PandaParameters, PandaSimulator
 from sim_robots.core.safety import SafetyLayer, SafetyState
 from sim_robots.core.singularity import DlsParameters
@@ -52,63 +54,65 @@ class MessageFactory:
         return self.types['std_msgs/msg/Header'](stamp=self.time(time_ns), frame_id=frame_id)
 
 
-class PandaCore:
-    """``panda`` offline: ``<robot>/joint_states`` and ``<robot>/end_effector`` at control_rate."""
+class RobotCore:
+    """What ``RobotNode`` does around a simulator: command checks (incl. ``stale``), the safety
+    layer, the command map, a control step at ``control_rate``; ``<robot>/joint_states`` and
+    ``<robot>/end_effector`` out. Subclasses build the simulator and read its state."""
 
-    name = 'panda'
+    name = ''
+    node = ''
+    joint_names: tuple[str, ...] = ()
 
     def __init__(
         self,
         typestore: Typestore,
         command_topic: str = '/srl/command',
-        robot_topic: str = '/panda',
+        robot_topic: str = '',
         **overrides: Any,
     ) -> None:
         self.make = MessageFactory(typestore)
         if 'command_dofs' in overrides:  # one scale and sign per axis unless given
             axes = len(overrides['command_dofs'])
             overrides = {'command_scales': [1.0] * axes, 'command_signs': [1.0] * axes, **overrides}
-        p = self.params = package_parameters('sim_robots', 'sim_robots.yaml', 'panda', overrides)
-        self.robot = PandaSimulator(
-            panda_arm_model(),
-            PandaParameters(
-                mode=p.mode,
-                rate=p.internal_rate,
-                single_joint=p.single_joint,
-                single_joint_speed=np.deg2rad(p.single_joint_speed),
-                planar_speed=p.planar_speed,
-                move_duration=p.move_duration,
-                linear_speed=p.linear_speed,
-                angular_speed=p.angular_speed,
-                joint_limit_margin=p.joint_limit_margin,
-                initial_positions=tuple(p.initial_positions),
-                dls=DlsParameters(
-                    max_damping=p.damping,
-                    damping_threshold=p.damping_threshold,
-                    slow_condition=p.slow_condition,
-                    halt_condition=p.halt_condition,
-                ),
-            ),
-        )
+        p = self.params = package_parameters('sim_robots', 'sim_robots.yaml', self.node, overrides)
+        self.robot = r = self.make_robot(p)
         bindings = bindings_from_parameters(
             p.command_dofs, p.command_scales, p.command_signs, len(self.robot.axis_names)
         )
-        r = self.robot
         self.command_map = CommandMap(bindings, r.lower, r.upper, r.max_speed)
         self.safety = SafetyLayer(p.watchdog_timeout)
         self.axis_command = AxisCommand.empty(len(r.axis_names))
-        self.command_topic = command_topic
+        robot_topic = robot_topic or f'/{self.node}'
         self.joint_topic, self.pose_topic = f'{robot_topic}/joint_states', f'{robot_topic}/end_effector'
+        self.contact_topic = f'{robot_topic}/contacts'
         self.inputs = {command_topic: 'srl_interfaces/msg/SrlCommand'}
         self.outputs = {
             self.joint_topic: 'sensor_msgs/msg/JointState',
             self.pose_topic: 'geometry_msgs/msg/PoseStamped',
+            self.contact_topic: 'srl_interfaces/msg/ContactEvent',
         }
         self.period_ns = round(1e9 / p.control_rate)
         self.rejected: dict[str, int] = {}
         self._last_s: float | None = None
-        self._carry = 0.0
 
+    # Hooks ---------------------------------------------------------------------------
+    def make_robot(self, p: SimpleNamespace) -> Any:
+        raise NotImplementedError
+
+    def advance(self, dt: float) -> None:
+        self.robot.step(dt)
+
+    def joint_arrays(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        raise NotImplementedError
+
+    def tool(self) -> tuple[np.ndarray, np.ndarray]:
+        """End-effector position (m) and orientation quaternion (x, y, z, w)."""
+        raise NotImplementedError
+
+    def contacts(self, time_ns: int) -> list[Output]:
+        return []
+
+    # Engine interface ------------------------------------------------------------------
     def receive(self, topic: str, time_ns: int, msg: Any) -> list[Output]:
         try:
             modes, values = checked_command(msg, time_ns, self.params.max_command_age)
@@ -131,32 +135,122 @@ class PandaCore:
             self.robot.command(self.axis_command, dt)
         else:
             self.robot.hold()
-        self._carry += dt
-        self._carry -= self.robot.advance(self._carry) * self.robot.dt
-        return self.state_messages(time_ns)
+        self.advance(dt)
+        return self.state_messages(time_ns) + self.contacts(time_ns)
 
     def state_messages(self, time_ns: int) -> list[Output]:
-        t, r = self.make.types, self.robot
+        t = self.make.types
+        position, velocity, effort = (np.array(a, dtype=float) for a in self.joint_arrays())
         joints = t['sensor_msgs/msg/JointState'](
             header=self.make.header(time_ns),
-            name=list(PANDA_ARM_JOINTS),
-            position=r.q.copy(),
-            velocity=r.dq.copy(),
-            effort=r.effort.copy(),
+            name=list(self.joint_names),
+            position=position,
+            velocity=velocity,
+            effort=effort,
         )
-        placement = r.tool_pose()
-        import pinocchio as pin
-
-        q = pin.Quaternion(placement.rotation)
-        x, y, z = (float(v) for v in placement.translation)
+        (x, y, z), (qx, qy, qz, qw) = (tuple(float(v) for v in a) for a in self.tool())
         pose = t['geometry_msgs/msg/PoseStamped'](
             header=self.make.header(time_ns, self.params.frame_id),
             pose=t['geometry_msgs/msg/Pose'](
                 position=t['geometry_msgs/msg/Point'](x=x, y=y, z=z),
-                orientation=t['geometry_msgs/msg/Quaternion'](x=q.x, y=q.y, z=q.z, w=q.w),
+                orientation=t['geometry_msgs/msg/Quaternion'](x=qx, y=qy, z=qz, w=qw),
             ),
         )
         return [(self.joint_topic, joints), (self.pose_topic, pose)]
+
+    def contact_message(
+        self, time_ns: int, make: bool, object_type: int, object_id: str, position: np.ndarray
+    ) -> Output:
+        t = self.make.types
+        x, y, z = (float(v) for v in position)
+        return (
+            self.contact_topic,
+            t['srl_interfaces/msg/ContactEvent'](
+                header=self.make.header(time_ns, self.params.frame_id),
+                kind=0 if make else 1,
+                object_type=object_type,
+                object_id=object_id,
+                position=t['geometry_msgs/msg/Point'](x=x, y=y, z=z),
+            ),
+        )
+
+
+class PandaCore(RobotCore):
+    """``panda`` offline (``PandaNode``: whole internal steps, the remainder carried over)."""
+
+    name = node = 'panda'
+    joint_names = PANDA_ARM_JOINTS
+
+    def make_robot(self, p: SimpleNamespace) -> PandaSimulator:
+        self._carry = 0.0
+        return PandaSimulator(
+            panda_arm_model(),
+            PandaParameters(
+                mode=p.mode,
+                rate=p.internal_rate,
+                single_joint=p.single_joint,
+                single_joint_speed=np.deg2rad(p.single_joint_speed),
+                planar_speed=p.planar_speed,
+                move_duration=p.move_duration,
+                linear_speed=p.linear_speed,
+                angular_speed=p.angular_speed,
+                joint_limit_margin=p.joint_limit_margin,
+                initial_positions=tuple(p.initial_positions),
+                dls=DlsParameters(
+                    max_damping=p.damping,
+                    damping_threshold=p.damping_threshold,
+                    slow_condition=p.slow_condition,
+                    halt_condition=p.halt_condition,
+                ),
+            ),
+        )
+
+    def advance(self, dt: float) -> None:
+        self._carry += dt
+        self._carry -= self.robot.advance(self._carry) * self.robot.dt
+
+    def joint_arrays(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        return self.robot.q, self.robot.dq, self.robot.effort
+
+    def tool(self) -> tuple[np.ndarray, np.ndarray]:
+        placement = self.robot.tool_pose()
+        q = pin.Quaternion(placement.rotation)
+        return placement.translation, np.array([q.x, q.y, q.z, q.w])
+
+
+class ExtraFingerCore(RobotCore):
+    """``extra_finger`` offline (``ExtraFingerNode``: grasp make/break on ``contacts``)."""
+
+    name = node = 'extra_finger'
+    joint_names = ('extra_finger_closure',)
+
+    def make_robot(self, p: SimpleNamespace) -> ExtraFinger:
+        self._grasping = False
+        return ExtraFinger(
+            FingerParameters(
+                max_speed=p.max_speed,
+                time_constant=p.time_constant,
+                max_aperture=p.max_aperture,
+                object_width=p.object_width,
+                grasp_tolerance=p.grasp_tolerance,
+                finger_length=p.finger_length,
+            )
+        )
+
+    def joint_arrays(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        f = self.robot
+        return np.array([f.closure]), np.array([f.velocity]), np.array([f.grip_force])
+
+    def tool(self) -> tuple[np.ndarray, np.ndarray]:
+        tip, angle = self.robot.fingertip()
+        return tip, np.array([0.0, np.sin(angle / 2), 0.0, np.cos(angle / 2)])
+
+    def contacts(self, time_ns: int) -> list[Output]:
+        grasping = self.robot.grasping
+        if grasping == self._grasping:
+            return []
+        self._grasping = grasping
+        return [self.contact_message(time_ns, grasping, 2, 'object', self.robot.fingertip()[0])]
 
 
 class FeedbackCore:
@@ -251,4 +345,5 @@ class FeedbackCore:
 
 
 register_core('panda', PandaCore)
+register_core('extra_finger', ExtraFingerCore)
 register_core('feedback', FeedbackCore)

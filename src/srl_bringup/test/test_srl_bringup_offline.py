@@ -92,3 +92,48 @@ def test_offline_panda_from_the_commands_matches_the_generated_robot_side(sessio
         again = np.array([(t, m.pose.position.x, m.pose.position.z) for _, t, m in bag.messages()])
     original, _ = end_effector_and_targets(session)
     np.testing.assert_array_equal(again, original)
+
+
+def test_offline_extra_finger_closes_on_an_object_and_reports_the_grasp():
+    from srl_bringup.offline import run_cores
+    from srl_bringup.offline_cores import ExtraFingerCore, MessageFactory
+    from srl_common.bag_types import srl_typestore
+
+    typestore = srl_typestore()
+    make, t = MessageFactory(typestore), typestore.types
+    commands = []
+    for i in range(100):  # 2 s at 50 Hz: close fully (position 1.0) for 1 s, then open (0.0)
+        stamp = 10**9 + i * 20_000_000
+        commands.append(
+            (
+                '/srl/command',
+                stamp,
+                t['srl_interfaces/msg/SrlCommand'](
+                    header=make.header(stamp),
+                    source='ikns',
+                    dof_names=['closure'],
+                    dof_modes=np.array([0], dtype=np.uint8),
+                    values=np.array([1.0 if i < 50 else 0.0]),
+                    valid=True,
+                    confidence=np.float32(1.0),
+                    has_target=False,
+                    target_id='',
+                    target=t['geometry_msgs/msg/Point'](x=0.0, y=0.0, z=0.0),
+                ),
+            )
+        )
+    finger = ExtraFingerCore(typestore, object_width=0.05)
+    result = run_cores(commands, [finger], typestore, copy_inputs=False)
+    states = [
+        (time_ns, msg.position[0])
+        for topic, _, time_ns, msg in result.messages
+        if topic == '/extra_finger/joint_states'
+    ]
+    contacts = [
+        (time_ns, msg.kind) for topic, _, time_ns, msg in result.messages if topic == '/extra_finger/contacts'
+    ]
+    closed = [c for time_ns, c in states if 0.8e9 < time_ns - 10**9 < 1.0e9]
+    # The 5 cm object in the 10 cm aperture stops the closure at 0.5.
+    np.testing.assert_allclose(closed, 0.5, atol=1e-6)
+    assert [kind for _, kind in contacts] == [0, 1]  # grasp made, then broken on opening
+    assert contacts[0][0] < 10**9 + 0.5e9 and contacts[1][0] >= 10**9 + 1.0e9  # after the open command
