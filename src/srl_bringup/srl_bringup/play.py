@@ -11,7 +11,6 @@ from __future__ import annotations
 
 import argparse
 import importlib
-import signal
 import sys
 import time
 from collections.abc import Sequence
@@ -19,10 +18,9 @@ from dataclasses import dataclass, field
 
 import rclpy
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
-from rclpy.signals import SignalHandlerOptions
-from rclpy.utilities import remove_ros_args
 
 from srl_bringup.bag_io import BagError, SessionBag
+from srl_bringup.cli import run_ros_tool, tool_main
 from srl_bringup.progress import Progress
 
 #: Reliable and deep: matches best-effort and reliable subscribers, drops nothing in bursts.
@@ -52,13 +50,6 @@ def message_class(msgtype: str) -> type:
             f'message type {msgtype} is not installed here: source the workspace '
             '(install/setup.bash) or leave its topic out with --topics'
         ) from None
-
-
-def ros_arguments() -> list[str]:
-    """Only the ``--ros-args`` part of the command line: a tool's own ``a:=b`` arguments
-    (remaps, types) must not be read by rcl as deprecated global remap rules."""
-    argv = sys.argv
-    return [argv[0], *argv[argv.index('--ros-args') :]] if '--ros-args' in argv else [argv[0]]
 
 
 def parse_remaps(items: Sequence[str]) -> dict[str, str]:
@@ -103,7 +94,7 @@ class Player:
         self.clock_period = 1.0 / clock_rate
         self.progress = progress
         self.result = PlayResult()
-        self._stop = False
+        self.stop_requests: list = []  # stop when non-empty (shared with the SIGINT handler)
         self.publishers = {}
         for topic in bag.topics:
             out = self.remaps.get(topic.name, topic.name)
@@ -117,7 +108,7 @@ class Player:
             self.clock_publisher = node.create_publisher(Clock, '/clock', PLAY_QOS)
 
     def stop(self) -> None:
-        self._stop = True
+        self.stop_requests.append(True)
 
     def publish_clock(self, bag_ns: int) -> None:
         if self.clock_publisher is None:
@@ -127,7 +118,7 @@ class Player:
         self.result.clock_messages += 1
 
     def play(self) -> PlayResult:
-        while not self._stop:
+        while not self.stop_requests:
             self._play_once()
             self.result.loops += 1
             if not self.loop:
@@ -144,7 +135,7 @@ class Player:
             due = wall0 + (time_ns - start_ns) * 1e-9 / self.rate
             while True:
                 now = time.monotonic()
-                if self._stop:
+                if self.stop_requests:
                     return
                 if now >= due:
                     break
@@ -185,50 +176,40 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def run(args: argparse.Namespace) -> int:
     """Play as the arguments say; 0 when done, 1 with one error line for an unusable bag."""
-    context = rclpy.Context()
-    rclpy.init(args=ros_arguments(), context=context, signal_handler_options=SignalHandlerOptions.NO)
-    player = None
-    previous = signal.getsignal(signal.SIGINT)
-    try:
-        remaps = parse_remaps(args.remap)
-        with SessionBag(args.bag, topics=args.topics) as bag:
-            node = rclpy.create_node('srl_play', context=context)
-            player = Player(
-                node,
-                bag,
-                rate=args.rate,
-                loop=args.loop,
-                remaps=remaps,
-                clock=args.clock,
-                clock_rate=args.clock_rate,
-                progress=None if args.quiet else Progress('play'),
-            )
-            signal.signal(signal.SIGINT, lambda *_: player.stop())
-            deadline = time.monotonic() + args.wait_subscribers
-            while time.monotonic() < deadline and not all(
-                p.get_subscription_count() for p in player.publishers.values()
-            ):
-                time.sleep(0.02)
-            result = player.play()
-        total = sum(result.published.values())
-        print(
-            f'play: published {total} messages on {len(result.published)} topics'
-            + (f', {result.clock_messages} /clock' if args.clock else ''),
-            file=sys.stderr,
+    return run_ros_tool('play', lambda context, stop: _play(args, context, stop))
+
+
+def _play(args: argparse.Namespace, context, stop: list) -> int:
+    remaps = parse_remaps(args.remap)
+    with SessionBag(args.bag, topics=args.topics) as bag:
+        node = rclpy.create_node('srl_play', context=context)
+        player = Player(
+            node,
+            bag,
+            rate=args.rate,
+            loop=args.loop,
+            remaps=remaps,
+            clock=args.clock,
+            clock_rate=args.clock_rate,
+            progress=None if args.quiet else Progress('play'),
         )
-        return 0
-    except BagError as error:
-        print(f'play: {error}', file=sys.stderr)
-        return 1
-    finally:
-        signal.signal(signal.SIGINT, previous)
-        rclpy.try_shutdown(context=context)
+        player.stop_requests = stop
+        deadline = time.monotonic() + args.wait_subscribers
+        while (
+            time.monotonic() < deadline
+            and not stop
+            and not all(p.get_subscription_count() for p in player.publishers.values())
+        ):
+            time.sleep(0.02)
+        result = player.play()
+    total = sum(result.published.values())
+    clock = f', {result.clock_messages} /clock' if args.clock else ''
+    print(f'play: published {total} messages on {len(result.published)} topics{clock}', file=sys.stderr)
+    return 0
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog='play', description=__doc__)
-    add_arguments(parser)
-    return run(parser.parse_args(argv if argv is not None else remove_ros_args(sys.argv)[1:]))
+    return tool_main('play', __doc__, add_arguments, run, argv)
 
 
 if __name__ == '__main__':

@@ -11,7 +11,6 @@ message already delivered, then closes the bag, so the file is complete and inde
 from __future__ import annotations
 
 import argparse
-import signal
 import sys
 import time
 from pathlib import Path
@@ -19,11 +18,10 @@ from pathlib import Path
 import rclpy
 from rclpy.experimental import EventsExecutor
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
-from rclpy.signals import SignalHandlerOptions
-from rclpy.utilities import remove_ros_args
 
 from srl_bringup.bag_io import BagError
-from srl_bringup.play import message_class, ros_arguments
+from srl_bringup.cli import run_ros_tool, tool_main
+from srl_bringup.play import message_class
 from srl_common.bag_types import open_bag_writer, srl_typestore
 
 
@@ -122,50 +120,40 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    context = rclpy.Context()
-    rclpy.init(args=ros_arguments(), context=context, signal_handler_options=SignalHandlerOptions.NO)
-    stop = []
-    previous = signal.signal(signal.SIGINT, lambda *_: stop.append(True))
-    recorder = None
-    try:
-        types = {}
-        for item in args.types:
-            topic, sep, msgtype = item.partition(':=')
-            if not sep:
-                raise BagError(f'--types {item!r}: write it as /topic:=pkg/msg/Type')
-            types[topic] = msgtype
-        node = rclpy.create_node('srl_record', context=context)
-        executor = EventsExecutor(context=context)
-        executor.add_node(node)
-        recorder = Recorder(node, Path(args.output), list(args.topics), types, args.discovery_timeout)
-        print(
-            f'record: recording {", ".join(args.topics)} into {args.output} (Ctrl-C stops)',
-            file=sys.stderr,
-            flush=True,
-        )
-        end = time.monotonic() + args.duration if args.duration > 0 else float('inf')
-        while not stop and time.monotonic() < end:
-            executor.spin_once(timeout_sec=0.05)
-        # Take what DDS has already delivered before closing: nothing received is lost.
-        drain_until = time.monotonic() + 0.2
-        while time.monotonic() < drain_until:
-            executor.spin_once(timeout_sec=0.02)
-        recorder.close()
-        counts = ', '.join(f'{t} {n}' for t, n in recorder.counts.items())
-        print(f'record: closed {args.output}: {counts}', file=sys.stderr)
-        return 0
-    except BagError as error:
-        print(f'record: {error}', file=sys.stderr)
-        return 1
-    finally:
-        signal.signal(signal.SIGINT, previous)
-        rclpy.try_shutdown(context=context)
+    return run_ros_tool('record', lambda context, stop: _record(args, context, stop))
+
+
+def _record(args: argparse.Namespace, context, stop: list) -> int:
+    types = {}
+    for item in args.types:
+        topic, sep, msgtype = item.partition(':=')
+        if not sep:
+            raise BagError(f'--types {item!r}: write it as /topic:=pkg/msg/Type')
+        types[topic] = msgtype
+    node = rclpy.create_node('srl_record', context=context)
+    executor = EventsExecutor(context=context)
+    executor.add_node(node)
+    recorder = Recorder(node, Path(args.output), list(args.topics), types, args.discovery_timeout)
+    print(
+        f'record: recording {", ".join(args.topics)} into {args.output} (Ctrl-C stops)',
+        file=sys.stderr,
+        flush=True,
+    )
+    end = time.monotonic() + args.duration if args.duration > 0 else float('inf')
+    while not stop and time.monotonic() < end:
+        executor.spin_once(timeout_sec=0.05)
+    # Take what DDS has already delivered before closing: nothing received is lost.
+    drain_until = time.monotonic() + 0.2
+    while time.monotonic() < drain_until:
+        executor.spin_once(timeout_sec=0.02)
+    recorder.close()
+    counts = ', '.join(f'{t} {n}' for t, n in recorder.counts.items())
+    print(f'record: closed {args.output}: {counts}', file=sys.stderr)
+    return 0
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog='record', description=__doc__)
-    add_arguments(parser)
-    return run(parser.parse_args(argv if argv is not None else remove_ros_args(sys.argv)[1:]))
+    return tool_main('record', __doc__, add_arguments, run, argv)
 
 
 if __name__ == '__main__':

@@ -141,13 +141,9 @@ def run_subcommand(args: argparse.Namespace) -> int:
 
 
 def _main(command: str, add, argv: list[str] | None) -> int:
-    from rclpy.utilities import remove_ros_args
+    from srl_bringup.cli import tool_main
 
-    parser = argparse.ArgumentParser(prog=command)
-    add(parser)
-    args = parser.parse_args(argv if argv is not None else remove_ros_args(sys.argv)[1:])
-    args.command = command
-    return run_subcommand(args)
+    return tool_main(command, None, add, run_subcommand, argv)
 
 
 def graph_main(argv: list[str] | None = None) -> int:

@@ -137,3 +137,10 @@ def test_offline_extra_finger_closes_on_an_object_and_reports_the_grasp():
     np.testing.assert_allclose(closed, 0.5, atol=1e-6)
     assert [kind for _, kind in contacts] == [0, 1]  # grasp made, then broken on opening
     assert contacts[0][0] < 10**9 + 0.5e9 and contacts[1][0] >= 10**9 + 1.0e9  # after the open command
+
+
+def test_the_generator_writes_byte_identical_bags_for_the_same_seed(tmp_path):
+    for folder in ('a', 'b'):
+        generate_vipro_session(tmp_path / folder / 'session', seed=5, trials=1)
+    first, second = (next((tmp_path / f / 'session').glob('*.mcap')).read_bytes() for f in ('a', 'b'))
+    assert first == second
