@@ -217,3 +217,61 @@ def test_bad_graph_files_are_refused_with_a_clear_error(tmp_path, text, words):
 
 def test_launch_file_is_valid_python():
     ast.parse((PACKAGE / 'launch' / 'graph.launch.py').read_text())
+
+
+@pytest.mark.graph
+def test_graph_command_runs_until_its_duration_and_stops_every_node_cleanly(tmp_path):
+    (tmp_path / 'echo.yaml').write_text(
+        yaml.safe_dump(
+            {
+                'nodes': [
+                    {'package': 'srl_bringup', 'executable': 'command_echo', 'name': 'echo_a'},
+                    {
+                        'package': 'srl_bringup',
+                        'executable': 'command_echo',
+                        'name': 'echo_b',
+                        'remappings': {'command_in': '/b/in'},
+                    },
+                ]
+            }
+        )
+    )
+    result = subprocess.run(
+        [
+            sys.executable,
+            '-m',
+            'srl_bringup',
+            'graph',
+            str(tmp_path / 'echo.yaml'),
+            '--duration',
+            '1.5',
+            '--logs',
+            str(tmp_path / 'logs'),
+        ],
+        capture_output=True,
+        text=True,
+        timeout=30,
+    )
+    assert result.returncode == 0, result.stderr
+    assert 'started 2 nodes (echo_a, echo_b)' in result.stderr
+    assert 'every node exited with 0' in result.stderr
+
+
+def test_graph_with_an_unknown_executable_is_refused(tmp_path):
+    (tmp_path / 'bad.yaml').write_text('nodes: [{package: srl_bringup, executable: no_such_tool}]')
+    result = subprocess.run(
+        [
+            sys.executable,
+            '-m',
+            'srl_bringup',
+            'graph',
+            str(tmp_path / 'bad.yaml'),
+            '--logs',
+            str(tmp_path / 'logs'),
+        ],
+        capture_output=True,
+        text=True,
+        timeout=30,
+    )
+    assert result.returncode == 1
+    assert 'Traceback' not in result.stderr and 'no executable' in result.stderr
