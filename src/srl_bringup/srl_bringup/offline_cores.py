@@ -21,8 +21,10 @@ from rosbags.typesys.store import Typestore
 
 from sim_robots.command_checks import checked_command
 from sim_robots.core.command_map import AxisCommand, CommandMap, bindings_from_parameters
+from sim_robots.core.contacts import KIND_MAKE, ContactTracker, SphereTarget, targets_from_parameters
 from sim_robots.core.extra_finger import ExtraFinger, FingerParameters
 from sim_robots.core.panda import PandaParameters, PandaSimulator
+from sim_robots.core.planar_xra import PlanarXra, XraParameters
 from sim_robots.core.safety import SafetyLayer, SafetyState
 from sim_robots.core.singularity import DlsParameters
 from srl_bringup.offline import Output, register_core
@@ -109,6 +111,9 @@ class RobotCore:
         """End-effector position (m) and orientation quaternion (x, y, z, w)."""
         raise NotImplementedError
 
+    def after_command(self, msg: Any) -> None:
+        """Robot-specific use of a valid command (e.g. its target)."""
+
     def contacts(self, time_ns: int) -> list[Output]:
         return []
 
@@ -122,6 +127,7 @@ class RobotCore:
         self.safety.command_received(time_ns * 1e-9, msg.valid)
         if msg.valid:
             self.axis_command = self.command_map.map(list(msg.dof_names), modes, values)
+            self.after_command(msg)
         return []
 
     def tick(self, time_ns: int) -> list[Output]:
@@ -344,6 +350,66 @@ class FeedbackCore:
         return [(self.vibrotactile_topic, vibrotactile), (self.display_topic, display)]
 
 
+class PlanarXraCore(RobotCore):
+    """``planar_xra`` offline (``PlanarXraNode``: fixed and command targets, contacts, aiming)."""
+
+    name = node = 'planar_xra'
+    joint_names = ('xra_rotation', 'xra_extension')
+
+    def make_robot(self, p: SimpleNamespace) -> PlanarXra:
+        ids = [i for i in p.target_ids if i]
+        self.fixed_targets = targets_from_parameters(
+            ids, p.target_positions if ids else [], p.target_radii if ids else []
+        )
+        self.tracker = ContactTracker()
+        self.command_target: SphereTarget | None = None
+        return PlanarXra(
+            XraParameters(
+                rotation_span=np.deg2rad(p.rotation_span),
+                rotation_speed=np.deg2rad(p.rotation_speed),
+                extension_range=p.extension_range,
+                extension_speed=p.extension_speed,
+                extension_resolution=p.extension_resolution,
+                base_position=tuple(p.base_position),
+                reach_offset=p.reach_offset,
+            )
+        )
+
+    def after_command(self, msg: Any) -> None:
+        if not msg.has_target:
+            return
+        point = (msg.target.x, msg.target.y, msg.target.z)
+        if self.params.command_target_radius > 0:
+            self.command_target = SphereTarget(
+                msg.target_id or 'command_target', point, self.params.command_target_radius
+            )
+        rotation_commanded = np.isfinite(self.axis_command.position[0]) or np.isfinite(
+            self.axis_command.velocity[0]
+        )
+        if self.params.aim_at_command_target and not rotation_commanded:
+            self.robot.aim_at(np.array(point))
+
+    def joint_arrays(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        return self.robot.position, self.robot.velocity, np.zeros(2)
+
+    def tool(self) -> tuple[np.ndarray, np.ndarray]:
+        position, heading = self.robot.end_effector()
+        return position, np.array([0.0, 0.0, np.sin(heading / 2), np.cos(heading / 2)])
+
+    def contacts(self, time_ns: int) -> list[Output]:
+        targets = list(self.fixed_targets)
+        if self.command_target is not None and all(
+            t.target_id != self.command_target.target_id for t in targets
+        ):
+            targets.append(self.command_target)
+        position, _ = self.robot.end_effector()
+        return [
+            self.contact_message(time_ns, kind == KIND_MAKE, 0, target_id, position)
+            for kind, target_id in self.tracker.update(position, targets)
+        ]
+
+
 register_core('panda', PandaCore)
 register_core('extra_finger', ExtraFingerCore)
+register_core('planar_xra', PlanarXraCore)
 register_core('feedback', FeedbackCore)

@@ -144,3 +144,47 @@ def test_the_generator_writes_byte_identical_bags_for_the_same_seed(tmp_path):
         generate_vipro_session(tmp_path / folder / 'session', seed=5, trials=1)
     first, second = (next((tmp_path / f / 'session').glob('*.mcap')).read_bytes() for f in ('a', 'b'))
     assert first == second
+
+
+def test_offline_planar_xra_extends_to_the_command_and_touches_its_target():
+    from srl_bringup.offline import run_cores
+    from srl_bringup.offline_cores import MessageFactory, PlanarXraCore
+    from srl_common.bag_types import srl_typestore
+
+    typestore = srl_typestore()
+    make, t = MessageFactory(typestore), typestore.types
+    commands = []
+    for i in range(60):  # 3 s at 20 Hz: centre rotation, extension 0.375 of 0.40 m = 0.15 m
+        stamp = 10**9 + i * 50_000_000
+        commands.append(
+            (
+                '/srl/command',
+                stamp,
+                t['srl_interfaces/msg/SrlCommand'](
+                    header=make.header(stamp),
+                    source='gaze_breath',
+                    dof_names=['rotation', 'extension'],
+                    dof_modes=np.array([0, 0], dtype=np.uint8),
+                    values=np.array([0.5, 0.375]),
+                    valid=True,
+                    confidence=np.float32(1.0),
+                    has_target=True,
+                    target_id='cup',
+                    target=t['geometry_msgs/msg/Point'](x=0.30, y=0.0, z=0.0),
+                ),
+            )
+        )
+    result = run_cores(commands, [PlanarXraCore(typestore)], typestore, copy_inputs=False)
+    extension = [m.position[1] for topic, _, _, m in result.messages if topic == '/planar_xra/joint_states']
+    # 0.15 m at <= 8.5 cm/s settles within 2.5 s, on the 4 mm grid.
+    assert abs(extension[-1] - 0.15) <= 0.002 + 1e-9
+    assert max(np.diff(extension)) <= 0.085 * 0.01 + 0.004 + 1e-9
+    contacts = [
+        (time_ns, m.kind, m.object_id)
+        for topic, _, time_ns, m in result.messages
+        if topic == '/planar_xra/contacts'
+    ]
+    # The end effector (base 0.10 + offset 0.05 + extension) enters the 5 cm sphere at 0.30 m
+    # when the extension passes 0.10 m, after about 0.10 / 0.085 = 1.2 s.
+    assert [(kind, name) for _, kind, name in contacts] == [(0, 'cup')]
+    assert 1.0 < (contacts[0][0] - 10**9) * 1e-9 < 1.5
