@@ -142,3 +142,15 @@ def test_tools_report_unusable_bags_without_a_traceback(bag, tmp_path, tool, dam
     assert 'Traceback' not in result.stderr
     lines = result.stderr.strip().splitlines()
     assert len(lines) == 1 and lines[0].startswith(f'{tool}: {bag}'), result.stderr
+
+
+def test_sqlite3_bags_are_read_too(tmp_path):
+    from rosbags.rosbag2 import StoragePlugin, Writer
+
+    typestore = srl_typestore()
+    with Writer(tmp_path / 'sqlite', version=9, storage_plugin=StoragePlugin.SQLITE3) as writer:
+        connection = writer.add_connection('/srl/command', COMMAND, typestore=typestore)
+        for i in range(3):
+            writer.write(connection, 100 + i, typestore.serialize_cdr(command(typestore, i), COMMAND))
+    with SessionBag(tmp_path / 'sqlite', topics=['/srl/command']) as session:
+        assert [(t, m.header.stamp.sec) for _, t, m in session.messages()] == [(100, 0), (101, 1), (102, 2)]

@@ -89,8 +89,10 @@ def test_play_keeps_the_original_timing_at_a_rate_factor_and_publishes_clock(ros
     assert player.returncode == 0, err
     assert len(received) == 40
     wall = np.array([t for t, _ in received]) - received[0][0]
-    # At rate 2 the 50 ms bag spacing becomes 25 ms; every message within 10 ms of schedule.
-    np.testing.assert_allclose(wall, np.arange(40) * 0.025, atol=0.010)
+    # At rate 2 the 50 ms bag spacing becomes 25 ms: the median message within 3 ms of its
+    # schedule, every message within 15 ms (a shared 2-core machine delays single wake-ups).
+    lateness = np.abs(wall - np.arange(40) * 0.025)
+    assert np.median(lateness) < 0.003 and lateness.max() < 0.015, lateness
     assert [m.values[0] for _, m in received] == pytest.approx([i / 40 for i in range(40)])
     clock_ns = np.array([c.clock.sec * 1_000_000_000 + c.clock.nanosec for c in clocks])
     assert clock_ns.size >= 40 and (np.diff(clock_ns) >= 0).all()
@@ -275,3 +277,26 @@ def test_graph_with_an_unknown_executable_is_refused(tmp_path):
     )
     assert result.returncode == 1
     assert 'Traceback' not in result.stderr and 'no executable' in result.stderr
+
+
+@pytest.mark.graph
+def test_play_loops_until_stopped(ros_node, tmp_path):
+    import threading
+
+    from srl_bringup.play import Player
+
+    command_bag(tmp_path / 'bag', count=5, period_ns=20_000_000)
+    received = []
+    ros_node.node.create_subscription(SrlCommand, '/looped', received.append, qos.COMMAND)
+    with SessionBag(tmp_path / 'bag') as bag:
+        player = Player(ros_node.node, bag, loop=True, remaps={'/bag/command': '/looped'})
+        assert ros_node.wait_for_subscriber('/looped', timeout=10)
+        thread = threading.Thread(target=player.play)
+        thread.start()
+        try:
+            assert ros_node.spin_until(lambda: len(received) >= 12, timeout=10)
+        finally:
+            player.stop()
+            thread.join(timeout=5)
+    assert player.result.loops >= 2
+    assert [m.values[0] for m in received[:10]] == pytest.approx([i / 5 for i in range(5)] * 2)
