@@ -276,7 +276,7 @@ def test_executable_decodes_with_a_calibration_file(ros_node, node_process, worl
         msg = fill_sample_block(SampleBlock(), raw[start:start + BLOCK], FS, sequence)
         set_stamp(msg.header.stamp, BASE_NS + round(start * 1e9 / FS))
         publisher.publish(msg)
-        ros_node.spin_for(0.004)
+        ros_node.spin_for(BLOCK / FS)  # real time: a loaded machine must not drop blocks
     assert ros_node.spin_until(lambda: any(c.valid for c in commands), timeout=10)
     assert all(c.source == 'emg' and len(c.values) == 2 for c in commands)
 
