@@ -240,8 +240,12 @@ class IknsNode(LifecycleNode):
         if self.collecting and self.params_value('auto_compute'):
             self._maybe_auto_compute(stamp_ns)
 
+    def _clock_seconds(self) -> float:
+        # The node clock, so a paused bag replay with use_sim_time is not stale input.
+        return self.get_clock().now().nanoseconds * 1e-9
+
     def _track_rate(self, stamp_ns: int) -> None:
-        now = time.monotonic()
+        now = self._clock_seconds()
         if self._stale:
             self.diagnostics.resolve('stale_input')
             self._stale = False
@@ -293,7 +297,7 @@ class IknsNode(LifecycleNode):
         if not self._active or self._last_receive is None or self._stale:
             return
         timeout = self.params_value('input_timeout')
-        if time.monotonic() - self._last_receive > timeout:
+        if self._clock_seconds() - self._last_receive > timeout:
             self._stale = True
             self.diagnostics.problem('stale_input', f'no human input for more than {timeout} s: '
                                      'the command is invalid', WARN)
