@@ -8,6 +8,7 @@ safety layer on the node clock and steps the core at ``control_rate``.
 
 from __future__ import annotations
 
+import abc
 from typing import Any
 
 import numpy as np
@@ -45,7 +46,7 @@ def common_specs(axis_names: tuple[str, ...], default_dofs: tuple[str, ...]) -> 
     ]
 
 
-class RobotNode(ManagedNode):
+class RobotNode(ManagedNode, abc.ABC):
     """Base of the robot nodes; subclasses set ``joint_names`` and implement the hooks."""
 
     joint_names: tuple[str, ...] = ()
@@ -59,20 +60,24 @@ class RobotNode(ManagedNode):
         declare_autostart(self)
 
     # Hooks ------------------------------------------------------------------------------
+    @abc.abstractmethod
     def robot_specs(self) -> list[ParameterSpec]:
-        raise NotImplementedError
+        ...
 
+    @abc.abstractmethod
     def make_robot(self, params: Any) -> Any:
-        raise NotImplementedError
+        ...
 
     def advance(self, dt: float) -> None:
         self.robot.step(dt)
 
+    @abc.abstractmethod
     def joint_arrays(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        raise NotImplementedError
+        ...
 
+    @abc.abstractmethod
     def end_effector(self, pose: PoseStamped) -> None:
-        raise NotImplementedError
+        ...
 
     def after_command(self, msg: SrlCommand) -> None:
         """Robot-specific use of a valid command (e.g. its target)."""

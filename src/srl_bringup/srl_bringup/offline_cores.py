@@ -10,6 +10,7 @@ from the packages' installed parameter files, with overrides as options.
 
 from __future__ import annotations
 
+import abc
 from pathlib import Path
 from types import SimpleNamespace
 from typing import Any
@@ -56,7 +57,7 @@ class MessageFactory:
         return self.types['std_msgs/msg/Header'](stamp=self.time(time_ns), frame_id=frame_id)
 
 
-class RobotCore:
+class RobotCore(abc.ABC):
     """What ``RobotNode`` does around a simulator: command checks (incl. ``stale``), the safety
     layer, the command map, a control step at ``control_rate``; ``<robot>/joint_states`` and
     ``<robot>/end_effector`` out. Subclasses build the simulator and read its state."""
@@ -98,18 +99,20 @@ class RobotCore:
         self._last_s: float | None = None
 
     # Hooks ---------------------------------------------------------------------------
+    @abc.abstractmethod
     def make_robot(self, p: SimpleNamespace) -> Any:
-        raise NotImplementedError
+        ...
 
     def advance(self, dt: float) -> None:
         self.robot.step(dt)
 
+    @abc.abstractmethod
     def joint_arrays(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        raise NotImplementedError
+        ...
 
+    @abc.abstractmethod
     def tool(self) -> tuple[np.ndarray, np.ndarray]:
         """End-effector position (m) and orientation quaternion (x, y, z, w)."""
-        raise NotImplementedError
 
     def after_command(self, msg: Any) -> None:
         """Robot-specific use of a valid command (e.g. its target)."""
