@@ -23,7 +23,7 @@ setup(
     entry_points={
         'console_scripts': [
             'command_echo = srl_bringup.command_echo:main',
-            'demo = srl_bringup.__main__:main',
+            'demo = srl_bringup.__main__:demo_main',
             'play = srl_bringup.play:main',
             'record = srl_bringup.record:main',
             'run_graph = srl_bringup.tools:graph_main',

@@ -63,5 +63,10 @@ def main(argv: list[str] | None = None) -> int:
     return tools.run_subcommand(args)
 
 
+def demo_main() -> int:
+    """``ros2 run srl_bringup demo [--count N ...]``: the demo subcommand alone."""
+    return main(['demo', *sys.argv[1:]])
+
+
 if __name__ == '__main__':
     sys.exit(main())
