@@ -43,10 +43,20 @@ def run_node(node_factory: Callable[[], Node], args: Sequence[str] | None = None
         code = EXIT_BAD_CONFIGURATION
     except ExternalShutdownException:
         code = 1
+    except RuntimeError:
+        if rclpy.ok():
+            raise
+        # Ctrl-C while the node was being built: the context vanished under it; a clean stop.
     finally:
         if node is not None:
             node.destroy_node()
-        rclpy.try_shutdown()
+        try:
+            rclpy.try_shutdown()
+        except RuntimeError:
+            # rclpy's SIGINT handler shuts the context down from its own thread, without the
+            # lock try_shutdown takes: losing that race raises 'rcl_shutdown already called'.
+            if rclpy.ok():
+                raise
     return code
 
 
@@ -58,7 +68,12 @@ def spin(executor: EventsExecutor, period: float = 0.1) -> None:
     """
     context = executor.context
     while context.ok():
-        executor.spin_once(timeout_sec=period)
+        try:
+            executor.spin_once(timeout_sec=period)
+        except RuntimeError:
+            if context.ok():
+                raise
+            return  # the context was shut down (Ctrl-C) while this slice was waiting
 
 
 def main_for(node_factory: Callable[[], Node]) -> Callable[[], None]:
