@@ -7,7 +7,7 @@ from pathlib import Path
 import numpy as np
 import pinocchio as pin
 import pytest
-from hypothesis import given, settings
+from hypothesis import example, given, settings
 from hypothesis import strategies as st
 
 from srl_common.bag_types import open_bag_writer, srl_typestore
@@ -322,6 +322,7 @@ def test_stale_input_ramps_to_zero_within_the_ramp_time():
 
 @settings(max_examples=40)
 @given(st.floats(0.02, 1.0), st.floats(0.02, 2.0), st.floats(0.001, 0.05), st.floats(0.0, 1.0))
+@example(0.03125, 0.037434376249955804, 0.037434376249955804, 0.0)  # float rounding at the end
 def test_stale_ramp_reaches_zero_by_timeout_plus_ramp_time(timeout, ramp, period, level):
     stage = OutputStage(2, 0.0, 1.0, rate_limit=1e4, stale_timeout_s=timeout, ramp_time_s=ramp)
     stage.input_received(0.0)

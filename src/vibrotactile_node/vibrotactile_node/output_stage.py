@@ -61,7 +61,11 @@ class OutputStage:
         if self.is_stale(time_s):
             if self._stale_since_s is None:
                 self._begin_ramp(min(time_s, self._last_input_s + self.stale_timeout_s))
-            fraction = min(max((time_s - self._stale_since_s) / self.ramp_time_s, 0.0), 1.0)
+            # Compare times, not the ratio, so the ramp ends exactly at stale + ramp time.
+            if time_s >= self._stale_since_s + self.ramp_time_s:
+                fraction = 1.0
+            else:
+                fraction = max((time_s - self._stale_since_s) / self.ramp_time_s, 0.0)
             np.copyto(self.output, self._ramp_from + (self.lower - self._ramp_from) * fraction)
             return self.output.copy()
         self._stale_since_s = None
