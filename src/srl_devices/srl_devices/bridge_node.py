@@ -1,0 +1,177 @@
+"""The lifecycle node shared by the serial bridges: link, safety layer, keep-alive, diagnostics.
+
+Each bridge polls its ``SerialLink`` every ``1 / poll_rate`` s, publishes each state frame
+the device returns and sends a command frame whenever its input changes and at least every
+``1 / command_rate`` s (the keep-alive the firmware's own watchdog expects). The command is
+computed by the subclass, or a hold frame when the shared ``SafetyLayer`` of sim_robots says
+hold (no input, ``valid = false``, watchdog, e-stop). A device that sends no state for
+``device_timeout`` is reported as ERROR on /diagnostics; when it answers again the bridge
+keeps holding until an input received after the reconnection.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+from rclpy.lifecycle import LifecycleState, TransitionCallbackReturn
+
+from sim_robots.core.safety import SafetyLayer, SafetyState
+from sim_robots.managed_node import ManagedNode
+from srl_common.diagnostics import ERROR, OK, WARN, DiagnosticsReporter
+from srl_common.lifecycle import declare_autostart
+from srl_common.node_main import ConfigurationError
+from srl_common.parameters import ParameterSpec, declare_parameters
+from srl_devices.messages import STATUS_WATCHDOG, Message
+from srl_devices.serial_link import LinkSettings, LinkState, SerialLink
+
+
+def link_specs(default_port: str) -> list[ParameterSpec]:
+    return [
+        ParameterSpec('port', default_port, 'serial device (e.g. /dev/ttyUSB0 or a udev symlink)'),
+        ParameterSpec('baud', 115200, 'baud rate', 'bit/s', 1200, 4000000),
+        ParameterSpec('write_timeout', 0.05, 'a frame write blocking longer fails the link', 's', 0.001, 5.0),
+        ParameterSpec('device_timeout', 0.5, 'no state frame for this long: device dead (ERROR)',
+                      's', 0.01, 60.0),
+        ParameterSpec('reconnect_period', 0.5, 'time between attempts to reopen the port', 's', 0.01, 60.0),
+        ParameterSpec('poll_rate', 200.0, 'rate at which the port is read', 'Hz', 1.0, 2000.0),
+        ParameterSpec('command_rate', 50.0, 'minimum rate of command frames (device keep-alive)',
+                      'Hz', 1.0, 1000.0),
+        ParameterSpec('watchdog_timeout', 0.2, 'hold when no valid input arrived for this long '
+                      '(node clock)', 's', 0.001, 60.0),
+    ]
+
+
+class BridgeNode(ManagedNode):
+    """Base of the bridges; a subclass sets ``STATE`` and implements the hooks."""
+
+    STATE: type[Message]
+    DEFAULT_PORT = '/dev/ttyUSB0'
+
+    def __init__(self, name: str, **kwargs: Any) -> None:
+        super().__init__(name, **kwargs)
+        self.params = declare_parameters(self, link_specs(self.DEFAULT_PORT) + self.bridge_specs())
+        if self.params.command_rate > self.params.poll_rate:
+            raise ConfigurationError(f'{name}: command_rate {self.params.command_rate} Hz must not exceed '
+                                     f'poll_rate {self.params.poll_rate} Hz')
+        declare_autostart(self)
+
+    # Hooks ------------------------------------------------------------------------------
+    def bridge_specs(self) -> list[ParameterSpec]:
+        return []
+
+    def configure_io(self) -> None:
+        """Create the subscriptions and publishers of this bridge."""
+        raise NotImplementedError
+
+    def command_frame(self, hold: bool, now: float) -> Message:
+        """The command to send now (``hold``: the hold frame)."""
+        raise NotImplementedError
+
+    def publish_state(self, msg: Message) -> None:
+        raise NotImplementedError
+
+    # Lifecycle --------------------------------------------------------------------------
+    def on_configure(self, state: LifecycleState) -> TransitionCallbackReturn:
+        p = self.params
+        self.link = SerialLink(LinkSettings(p.port, p.baud, p.write_timeout, p.device_timeout,
+                                            p.reconnect_period))
+        self.safety = SafetyLayer(p.watchdog_timeout)
+        self.diagnostics = self.own(DiagnosticsReporter(self, hardware_id=p.port))
+        self.diagnostics.set_summary(WARN, f'connecting to {p.port}')
+        self.configure_io()
+        self._dirty = False
+        self._last_sent: float | None = None
+        self._last_alive: float | None = None
+        self._started = self.now_seconds()
+        self._connections = 0
+        self._dead = False
+        self.states_received = 0
+        self.timer = self.own(self.create_timer(1.0 / p.poll_rate, self._on_timer))
+        self.timer.cancel()
+        return TransitionCallbackReturn.SUCCESS
+
+    def on_activate(self, state: LifecycleState) -> TransitionCallbackReturn:
+        self.timer.reset()
+        return super().on_activate(state)
+
+    def on_deactivate(self, state: LifecycleState) -> TransitionCallbackReturn:
+        self.timer.cancel()
+        self.link.send(self.command_frame(True, self.now_seconds()), self.now_seconds())
+        return super().on_deactivate(state)
+
+    def release(self) -> None:
+        link = getattr(self, 'link', None)
+        if link is not None:
+            link.close()
+        super().release()
+
+    # Inputs -----------------------------------------------------------------------------
+    def now_seconds(self) -> float:
+        return self.get_clock().now().nanoseconds * 1e-9
+
+    def input_received(self, valid: bool) -> None:
+        """A subclass got a well-formed input; send it at the next poll."""
+        self.safety.command_received(self.now_seconds(), valid)
+        self._dirty = True
+
+    def holding(self, now: float) -> bool:
+        return self.safety.state(now) is not SafetyState.ACTIVE
+
+    # The loop ---------------------------------------------------------------------------
+    def _on_timer(self) -> None:
+        now = self.now_seconds()
+        for msg in self.link.poll(now):
+            if isinstance(msg, self.STATE):
+                self.states_received += 1
+                self._last_alive = now
+                if msg.status & STATUS_WATCHDOG and self.link.connections > 1:
+                    self.diagnostics.problem('device_watchdog', 'the device held on its own watchdog '
+                                             '(frames arrived too late)', WARN)
+                self.publish_state(msg)
+            else:
+                self.diagnostics.problem('unexpected_type', f'{self.get_name()} got a {type(msg).__name__} '
+                                         f'frame, expected {self.STATE.__name__}: check the port', WARN)
+        if self.link.connections != self._connections:
+            self._connections = self.link.connections
+            self._reconnected(now)
+        self._report(now)
+        period = 1.0 / self.params.command_rate
+        if self.link.port is not None and (self._dirty or self._last_sent is None
+                                           or now - self._last_sent >= period):
+            if self.link.send(self.command_frame(self.holding(now), now), now):
+                self._last_sent = now
+            self._dirty = False
+
+    def _reconnected(self, now: float) -> None:
+        if self._connections > 1:
+            # What was commanded before the device went away is not fresh: hold until new input.
+            estop = self.safety.estop_active
+            self.safety = SafetyLayer(self.params.watchdog_timeout)
+            if estop:
+                self.safety.estop(now, True)
+            self.get_logger().info(f'{self.params.port}: device answers again; holding until new input')
+
+    def _report(self, now: float) -> None:
+        d = self.diagnostics
+        counters = self.link.decoder.counters
+        d.set_value('link_state', self.link.state.value)
+        d.set_value('frames_received', counters.frames)
+        d.set_value('crc_errors', counters.crc_errors)
+        d.set_value('malformed_frames', counters.malformed + self.link.errors.get('bad_payload', 0))
+        d.set_value('garbage_bytes', counters.garbage_bytes)
+        d.set_value('reconnections', max(self.link.connections - 1, 0))
+        d.set_value('safety_state', self.safety.state(now).value)
+        since = self._started if self._last_alive is None else self._last_alive
+        dead = self.link.state is not LinkState.CONNECTED and now - since > self.params.device_timeout
+        if dead:
+            d.set_summary(ERROR, f'device on {self.params.port} not answering for {now - since:.1f} s '
+                          f'({self.link.state.value}: {self.link.last_error or "no state frames"}); holding')
+            if not self._dead:
+                self.get_logger().error(f'device on {self.params.port} is dead: {self.link.last_error}')
+        elif self.link.state is LinkState.CONNECTED:
+            d.set_summary(OK, f'connected to {self.params.port}')
+        self._dead = dead
+
+    @property
+    def device_dead(self) -> bool:
+        return self._dead
