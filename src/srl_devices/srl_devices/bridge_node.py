@@ -85,6 +85,7 @@ class BridgeNode(ManagedNode):
         self._started = self.now_seconds()
         self._connections = 0
         self._dead = False
+        self._lost = False
         self.states_received = 0
         self.timer = self.own(self.create_timer(1.0 / p.poll_rate, self._on_timer))
         self.timer.cancel()
@@ -131,10 +132,16 @@ class BridgeNode(ManagedNode):
             else:
                 self.diagnostics.problem('unexpected_type', f'{self.get_name()} got a {type(msg).__name__} '
                                          f'frame, expected {self.STATE.__name__}: check the port', WARN)
+        if self.link.port is None:
+            self._lost = True  # whatever was commanded is not fresh once the device comes back
         if self.link.connections != self._connections:
             self._connections = self.link.connections
-            self._reconnected(now)
+            if self._connections > 1:
+                self.get_logger().info(f'{self.params.port}: device answers again; holding until new input')
         self._report(now)
+        if self._lost and self.link.port is not None:
+            self._lost = False
+            self._forget_input(now)
         period = 1.0 / self.params.command_rate
         if self.link.port is not None and (self._dirty or self._last_sent is None
                                            or now - self._last_sent >= period):
@@ -142,14 +149,12 @@ class BridgeNode(ManagedNode):
                 self._last_sent = now
             self._dirty = False
 
-    def _reconnected(self, now: float) -> None:
-        if self._connections > 1:
-            # What was commanded before the device went away is not fresh: hold until new input.
-            estop = self.safety.estop_active
-            self.safety = SafetyLayer(self.params.watchdog_timeout)
-            if estop:
-                self.safety.estop(now, True)
-            self.get_logger().info(f'{self.params.port}: device answers again; holding until new input')
+    def _forget_input(self, now: float) -> None:
+        """Hold until an input received after now (the e-stop state is kept)."""
+        estop = self.safety.estop_active
+        self.safety = SafetyLayer(self.params.watchdog_timeout)
+        if estop:
+            self.safety.estop(now, True)
 
     def _report(self, now: float) -> None:
         d = self.diagnostics
@@ -168,6 +173,7 @@ class BridgeNode(ManagedNode):
                           f'({self.link.state.value}: {self.link.last_error or "no state frames"}); holding')
             if not self._dead:
                 self.get_logger().error(f'device on {self.params.port} is dead: {self.link.last_error}')
+                self._forget_input(now)
         elif self.link.state is LinkState.CONNECTED:
             d.set_summary(OK, f'connected to {self.params.port}')
         self._dead = dead
