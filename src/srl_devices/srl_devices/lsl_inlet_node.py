@@ -22,7 +22,7 @@ from srl_common.diagnostics import ERROR, OK, WARN, DiagnosticsReporter
 from srl_common.lifecycle import declare_autostart
 from srl_common.node_main import ConfigurationError, main_for
 from srl_common.parameters import ParameterSpec, declare_parameters
-from srl_devices.chunking import Chunker
+from srl_devices.chunking import Block, Chunker
 from srl_devices.lsl_config import ensure_lsl_config
 from srl_interfaces.msg import GazeRay, SampleBlock
 
@@ -100,11 +100,9 @@ class LslInletNode(ManagedNode):
         if chunk is None:
             return
         if self.params.kind in ('belt', 'emg'):
-            for block in self.chunker.add(chunk.samples, chunk.stamps_ns, self.source.gap_before(chunk.stamps_ns)):
-                msg = fill_sample_block(SampleBlock(), block.samples, self.params.nominal_rate, block.sequence)
-                set_stamp(msg.header.stamp, block.stamp_ns)
-                msg.header.frame_id = self.params.frame_id
-                self.publisher.publish(msg)
+            gaps = self.source.gap_before(chunk.stamps_ns)
+            for block in self.chunker.add(chunk.samples, chunk.stamps_ns, gaps):
+                self._publish_block(block)
         elif self.params.kind == 'gaze':
             for sample, stamp in zip(chunk.samples, chunk.stamps_ns.tolist(), strict=False):
                 self.publisher.publish(self._gaze(sample, stamp))
@@ -114,6 +112,14 @@ class LslInletNode(ManagedNode):
                 set_stamp(joints.header.stamp, stamp)
                 joints.header.frame_id = self.params.frame_id
                 self.publisher.publish(joints)
+
+    def _publish_block(self, block: Block) -> None:
+        if self.params.kind not in ('belt', 'emg'):
+            return
+        msg = fill_sample_block(SampleBlock(), block.samples, self.params.nominal_rate, block.sequence)
+        set_stamp(msg.header.stamp, block.stamp_ns)
+        msg.header.frame_id = self.params.frame_id
+        self.publisher.publish(msg)
 
     def _gaze(self, sample: np.ndarray, stamp: int) -> GazeRay:
         ray = GazeRay()
@@ -132,15 +138,19 @@ class LslInletNode(ManagedNode):
             elif event == 'connected':
                 d.resolve('stream_lost')
                 self.get_logger().info(f'LSL stream {self.source.spec.predicate()} connected')
-            else:
-                d.problem('stream_lost', f'LSL stream {self.source.spec.predicate()} {event}: resolving again',
-                          WARN)
+            elif event == 'stalled':
+                d.problem('no_samples', f'LSL stream {self.source.spec.predicate()} sent nothing for '
+                          f'{self.params.stream_timeout} s', WARN)
+            elif event == 'resumed':
+                d.resolve('no_samples')
                 for block in self.chunker.gap():
-                    msg = fill_sample_block(SampleBlock(), block.samples, self.params.nominal_rate,
-                                            block.sequence) if self.params.kind in ('belt', 'emg') else None
-                    if msg is not None:
-                        set_stamp(msg.header.stamp, block.stamp_ns)
-                        self.publisher.publish(msg)
+                    self._publish_block(block)
+            else:
+                d.problem('stream_lost', f'LSL stream {self.source.spec.predicate()} {event}: '
+                          'resolving again', WARN)
+                d.resolve('no_samples')
+                for block in self.chunker.gap():
+                    self._publish_block(block)
         s.events.clear()
         if s.dropouts > getattr(self, '_dropouts', 0):
             d.problem('dropout', f'{s.dropouts} dropouts, {s.samples_lost} samples lost', WARN)

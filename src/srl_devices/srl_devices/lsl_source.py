@@ -5,8 +5,9 @@ it against the expected channel count and nominal rate, pulls what arrived and r
 Timestamps: liblsl's clock-sync post-processing maps the outlet's timestamps into this
 machine's LSL clock (``local_clock()``, monotonic seconds); ROS time is then
 t_ros = t_lsl + (ros_now - local_clock()) with the offset measured at each pull.
-A stream that stops for ``stream_timeout`` is dropped and resolved again, so an outlet that
-restarts (a new uid) is picked up.
+A stream that sends nothing for ``stream_timeout`` is reported; a lost outlet (LostError)
+or a quiet one for which a newer outlet appeared is dropped and the stream resolved again,
+so an outlet that restarts (a new uid) is picked up.
 """
 
 from __future__ import annotations
@@ -16,6 +17,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 import pylsl
+from pylsl.util import LostError
 
 
 class StreamMismatch(ValueError):
@@ -58,6 +60,7 @@ class Chunk:
 @dataclass
 class SourceStatus:
     connected: bool = False
+    stalled: bool = False           # connected, but no samples for stream_timeout
     connections: int = 0
     samples: int = 0
     dropouts: int = 0
@@ -75,9 +78,11 @@ class LslSource:
         self.spec = spec
         self.status = SourceStatus()
         self.drift_window = drift_window
-        self._resolver = pylsl.ContinuousResolver(pred=spec.predicate(), forget_after=max(spec.stream_timeout, 0.5))
+        self._resolver = pylsl.ContinuousResolver(pred=spec.predicate(), 
+                                                 forget_after=max(spec.stream_timeout, 0.5))
         self._inlet: pylsl.StreamInlet | None = None
         self._uid = ''
+        self._created_at = 0.0
         self._refused: set[str] = set()
         self._dropped: set[str] = set()
         self._last_sample_local: float | None = None
@@ -102,7 +107,7 @@ class LslSource:
         self._inlet = pylsl.StreamInlet(info, max_buflen=max(int(self.spec.stream_timeout * 4) + 1, 2),
                                         recover=False, as_numpy=True,
                                         processing_flags=pylsl.proc_clocksync | pylsl.proc_monotonize)
-        self._uid = info.uid()
+        self._uid, self._created_at = info.uid(), info.created_at()
         self._last_data_at = pylsl.local_clock()
         self._last_ts = None
         self._window.clear()
@@ -110,12 +115,25 @@ class LslSource:
         self.status.connections += 1
         self.status.events.append('connected')
 
+    def _stalled(self) -> None:
+        """No samples for stream_timeout: reported once; the inlet is kept unless a newer
+        outlet of the same stream appeared."""
+        if not self.status.stalled:
+            self.status.stalled = True
+            self.status.events.append('stalled')
+        # A gone outlet raises LostError on pull; a quiet one is replaced only by a newer outlet
+        # (the resolver's list flickers between its waves, so absence from it proves nothing).
+        if any(i.uid() != self._uid and i.uid() not in self._refused and i.created_at() > self._created_at
+               for i in self._resolver.results()):
+            self._drop('replaced')
+
     def _drop(self, reason: str) -> None:
         if self._inlet is not None:
             self._inlet.close_stream()
         self._inlet = None
         self._dropped.add(self._uid)
         self.status.connected = False
+        self.status.stalled = False
         self.status.events.append(reason)
 
     def poll(self, ros_now_ns: int) -> Chunk | None:
@@ -126,14 +144,17 @@ class LslSource:
                 return None
         try:
             samples, timestamps = self._inlet.pull_chunk(timeout=0.0, max_samples=self.spec.max_chunk)
-        except pylsl.LostError:
+        except LostError:
             self._drop('lost')
             return None
         local_now = pylsl.local_clock()
         if len(timestamps) == 0:
             if local_now - self._last_data_at > self.spec.stream_timeout:
-                self._drop('timeout')
+                self._stalled()
             return None
+        if self.status.stalled:
+            self.status.stalled = False
+            self.status.events.append('resumed')
         self._last_data_at = local_now
         timestamps = np.asarray(timestamps, dtype=np.float64)
         self._account(timestamps)

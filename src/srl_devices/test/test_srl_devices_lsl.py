@@ -1,0 +1,126 @@
+"""LSL inlet: a local outlet with known samples -> inlet node -> ROS messages with the same
+samples and monotonic stamps; channel-count mismatch refused clearly; outlet restart
+recovered; dropouts counted. Discovery stays on this machine (config/lsl_api.cfg)."""
+
+import uuid
+
+import numpy as np
+import pytest
+
+from srl_devices.lsl_config import default_config, ensure_lsl_config
+
+ensure_lsl_config(str(default_config()))
+import pylsl  # noqa: E402  (after LSLAPICFG)
+
+from rclpy.qos import QoSProfile, ReliabilityPolicy  # noqa: E402
+
+from srl_common.conversions import sample_block_to_array, stamp_to_nanoseconds  # noqa: E402
+from srl_common.diagnostics import ERROR, OK  # noqa: E402
+from srl_devices.chunking import Chunker  # noqa: E402
+from srl_devices.lsl_inlet_node import LslInletNode  # noqa: E402
+from srl_interfaces.msg import GazeRay, SampleBlock  # noqa: E402
+
+
+RELIABLE_DEEP = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
+
+
+def outlet(name, channels, rate, kind='EMG', source_id=None):
+    info = pylsl.StreamInfo(name, kind, channels, rate, 'float32', source_id or name)
+    return pylsl.StreamOutlet(info)
+
+
+def unique(prefix):
+    return f'{prefix}_{uuid.uuid4().hex[:8]}'
+
+
+def start_inlet(graph, topic, msg_type=SampleBlock, **params):
+    node = graph.add(LslInletNode, poll_rate=100.0, stream_timeout=0.3, **params)
+    received = []
+    # Reliable and deep: a pushed chunk arrives as a burst of messages the test must all see.
+    graph.probe.create_subscription(msg_type, topic, received.append, RELIABLE_DEEP)
+    assert graph.spin_until(lambda: hasattr(node, 'diagnostics'))  # configured by autostart
+    return node, received
+
+
+def push_until(graph, out, data, predicate, timeout=5.0):
+    """Push ``data`` once the inlet is connected (an outlet keeps no history for late inlets)."""
+    assert graph.spin_until(lambda: out.have_consumers(), timeout=timeout)
+    out.push_chunk(data)
+    return graph.spin_until(predicate, timeout=timeout)
+
+
+def test_the_config_keeps_discovery_on_this_machine():
+    text = default_config().read_text()
+    assert 'ResolveScope = machine' in text and 'KnownPeers = {127.0.0.1}' in text
+
+
+def test_known_samples_arrive_in_blocks_with_monotonic_stamps(graph):
+    name = unique('emg')
+    out = outlet(name, 4, 200.0)
+    node, blocks = start_inlet(graph, 'emg/raw', stream_name=name, kind='emg', channel_count=4,
+                               nominal_rate=200.0, chunk_size=10)
+    data = np.arange(100 * 4, dtype=np.float32).reshape(100, 4)
+    assert push_until(graph, out, data, lambda: sum(b.sample_count for b in blocks) >= 100)
+    samples = np.concatenate([sample_block_to_array(b) for b in blocks])
+    np.testing.assert_array_equal(samples, data.astype(np.float64))
+    assert all(b.sample_count == 10 and b.channel_count == 4 and b.sample_rate == 200.0 for b in blocks)
+    assert [b.sequence for b in blocks] == list(range(len(blocks)))
+    stamps = np.array([stamp_to_nanoseconds(b.header.stamp) for b in blocks])
+    assert np.all(np.diff(stamps) > 0)
+    # Blocks of one pushed chunk are 10 samples apart at 200 Hz (LSL back-dates the chunk).
+    np.testing.assert_allclose(np.diff(stamps), 0.05e9, rtol=0.05)
+    now = graph.probe.get_clock().now().nanoseconds
+    assert 0 < now - stamps[-1] < 2e9  # ROS time, not the LSL clock
+    assert node.diagnostics.status().level[0] == OK
+
+
+def test_channel_count_mismatch_is_refused_clearly(graph):
+    name = unique('belt')
+    out = outlet(name, 3, 25.0, kind='Respiration')
+    node, blocks = start_inlet(graph, 'breath/belt', stream_name=name, kind='belt', channel_count=1,
+                               nominal_rate=25.0, chunk_size=5)
+    assert graph.spin_until(lambda: node.diagnostics.status().level[0] == ERROR)
+    message = node.diagnostics.status().message
+    assert f"'{name}'" in message and 'has 3 channels but channel_count is 1' in message
+    out.push_chunk(np.zeros((10, 3), dtype=np.float32))
+    graph.spin_until(lambda: blocks, timeout=0.3)
+    assert not blocks
+
+
+def test_nominal_rate_mismatch_is_refused(graph):
+    name = unique('emg')
+    out = outlet(name, 2, 1000.0)  # noqa: F841  (kept alive while resolving)
+    node, _ = start_inlet(graph, 'emg/raw', stream_name=name, kind='emg', channel_count=2, nominal_rate=2048.0)
+    assert graph.spin_until(lambda: 'nominal rate 1000.0 Hz but nominal_rate is 2048.0' in
+                            node.diagnostics.status().message)
+
+
+def test_outlet_restart_is_picked_up_again(graph):
+    name = unique('gaze')
+    out = outlet(name, 7, 100.0, kind='Gaze')
+    node, rays = start_inlet(graph, 'gaze/ray', GazeRay, stream_name=name, kind='gaze', channel_count=7,
+                             nominal_rate=100.0)
+    sample = np.array([[0.0, 0.1, 0.2, 1.0, 0.0, 0.0, 0.9]], dtype=np.float32)
+    assert push_until(graph, out, sample, lambda: rays)
+    assert rays[0].origin.y == pytest.approx(0.1, abs=1e-6) and rays[0].direction.x == 1.0
+    assert rays[0].confidence == pytest.approx(0.9, abs=1e-6)
+    del out
+    assert graph.spin_until(lambda: not node.source.status.connected, timeout=5.0)
+    assert 'stream_lost' in node.diagnostics.tracker.problems
+    out = outlet(name, 7, 100.0, kind='Gaze')
+    count = len(rays)
+    sample[0, 0] = 5.0
+    assert push_until(graph, out, sample, lambda: len(rays) > count, timeout=8.0)
+    assert rays[-1].origin.x == 5.0
+    assert node.source.status.connections == 2
+    stamps = [stamp_to_nanoseconds(r.header.stamp) for r in rays]
+    assert stamps == sorted(stamps)
+
+
+def test_dropout_is_counted_and_splits_the_block_sequence():
+    chunker = Chunker(chunk_size=4, channel_count=1)
+    stamps = np.array([0, 10, 20, 30, 40, 50, 100, 110, 120, 130], dtype=np.int64) * 1_000_000
+    samples = np.arange(10.0).reshape(10, 1)
+    blocks = chunker.add(samples, stamps, np.array([6]))
+    assert [(len(b.samples), b.sequence) for b in blocks] == [(4, 0), (2, 1), (4, 3)]
+    assert blocks[2].stamp_ns == 100_000_000
