@@ -57,6 +57,11 @@ class PtyDevice:
         with self._lock:
             self._close_fds()
 
+    def inject(self, data: bytes) -> None:
+        """Write raw bytes towards the bridge (line noise, damaged frames)."""
+        with self._lock:
+            os.write(self._master, data)
+
     def _close_fds(self) -> None:
         for fd in (self._master, self._slave):
             if fd >= 0:

@@ -145,7 +145,8 @@ class HapticDisplayBridge(BridgeNode):
                              int(min(max(e.duration, 0.0) * 1e3, 65535)))
                        for e in self.pending)
         self.pending = []
-        return HapticCommand(0, self.tactor_angle, to_u8(self.intensities[0]), to_u8(self.intensities[1]), pulses)
+        left, right = (to_u8(i) for i in self.intensities)
+        return HapticCommand(0, self.tactor_angle, left, right, pulses)
 
     def publish_state(self, msg: HapticState) -> None:
         self.measured_angle = msg.tactor_angle

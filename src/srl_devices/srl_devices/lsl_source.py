@@ -78,7 +78,7 @@ class LslSource:
         self.spec = spec
         self.status = SourceStatus()
         self.drift_window = drift_window
-        self._resolver = pylsl.ContinuousResolver(pred=spec.predicate(), 
+        self._resolver = pylsl.ContinuousResolver(pred=spec.predicate(),
                                                  forget_after=max(spec.stream_timeout, 0.5))
         self._inlet: pylsl.StreamInlet | None = None
         self._uid = ''

@@ -47,7 +47,8 @@ class RobotBridge(BridgeNode):
         now = self.get_clock().now().nanoseconds
         try:
             modes, values = checked_command(msg, now, self.params.max_command_age)
-            dofs = {name: (int(mode), float(value)) for name, mode, value in zip(msg.dof_names, modes, values, strict=False)}
+            dofs = {name: (int(mode), float(value))
+                    for name, mode, value in zip(msg.dof_names, modes, values, strict=True)}
             if msg.valid:
                 self.take_command(dofs)
         except InvalidMessage as error:
@@ -95,7 +96,8 @@ class ExtraFingerBridge(RobotBridge):
         super().__init__('extra_finger_bridge', **kwargs)
 
     def robot_specs(self) -> list[ParameterSpec]:
-        return [ParameterSpec('command_dof', 'closure', 'command DoF that carries the closure (MODE_POSITION)')]
+        return [ParameterSpec('command_dof', 'closure',
+                              'command DoF that carries the closure (MODE_POSITION)')]
 
     def configure_io(self) -> None:
         super().configure_io()
@@ -106,7 +108,8 @@ class ExtraFingerBridge(RobotBridge):
     def take_command(self, dofs: dict[str, tuple[int, float]]) -> None:
         value = bound_dof(dofs, self.params.command_dof, (MODE_POSITION,))
         if value is None:
-            raise InvalidMessage('no_bound_dof', f'no DoF {self.params.command_dof!r} in {list(dofs)}: holding')
+            raise InvalidMessage('no_bound_dof',
+                                 f'no DoF {self.params.command_dof!r} in {list(dofs)}: holding')
         self.closure_target = value
 
     def command_frame(self, hold: bool, now: float) -> FingerCommand:

@@ -10,7 +10,6 @@ import pytest
 import rclpy
 from rclpy.experimental import EventsExecutor
 from rclpy.parameter import Parameter
-
 from srl_devices.device_models import MODELS
 from srl_devices.emulator import PtyDevice
 

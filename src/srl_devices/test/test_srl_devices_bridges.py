@@ -5,21 +5,22 @@ import math
 
 import pytest
 from sensor_msgs.msg import JointState
+from srl_devices.feedback_bridges import HapticDisplayBridge, ViproBridge
+from srl_devices.messages import FLAG_HOLD
+from srl_devices.robot_bridges import ExtraFingerBridge, PlanarXraBridge
 from std_msgs.msg import Bool
 
 from srl_common import qos
 from srl_common.conversions import MODE_POSITION, MODE_VELOCITY, fill_command, set_stamp
 from srl_common.diagnostics import ERROR, OK
-from srl_devices.feedback_bridges import HapticDisplayBridge, ViproBridge
-from srl_devices.messages import FLAG_HOLD
-from srl_devices.robot_bridges import ExtraFingerBridge, PlanarXraBridge
 from srl_interfaces.msg import HapticDisplayCommand, SrlCommand, VibrationEvent, VibrotactileCommand
 
-LINK = dict(device_timeout=0.2, reconnect_period=0.05, watchdog_timeout=1.0)
+LINK = {'device_timeout': 0.2, 'reconnect_period': 0.05, 'watchdog_timeout': 1.0}
 
 
 def command(graph, names, modes, values, valid=True):
-    msg = fill_command(SrlCommand(), source='ikns', dof_names=names, dof_modes=modes, values=values, valid=valid)
+    msg = fill_command(SrlCommand(), source='ikns', dof_names=names, dof_modes=modes, values=values,
+                       valid=valid)
     set_stamp(msg.header.stamp, graph.probe.get_clock().now().nanoseconds)
     return msg
 
@@ -51,7 +52,7 @@ def test_finger_command_reaches_the_device_and_state_comes_back(graph, emulated)
 
 
 def test_finger_holds_on_invalid_command_and_estop(graph, emulated):
-    device, bridge, states, pub = start_finger(graph, emulated)
+    device, _, _, pub = start_finger(graph, emulated)
     pub.publish(command(graph, ['closure'], [MODE_POSITION], [1.0]))
     assert graph.spin_until(lambda: device.model.target == 1.0)
     estop = graph.probe.create_publisher(Bool, 'srl/estop', qos.ESTOP)
@@ -85,7 +86,7 @@ def test_finger_unplug_is_reported_and_replug_recovers_holding_until_fresh_comma
 
 
 def test_silent_device_is_dead_and_recovers_when_it_answers(graph, emulated):
-    device, bridge, states, pub = start_finger(graph, emulated)
+    device, bridge, _, _ = start_finger(graph, emulated)
     device.responsive = False
     assert graph.spin_until(lambda: level(bridge) == ERROR)
     device.responsive = True
@@ -93,11 +94,10 @@ def test_silent_device_is_dead_and_recovers_when_it_answers(graph, emulated):
 
 
 def test_corrupted_state_frames_are_counted_and_dropped(graph, emulated):
-    device, bridge, states, pub = start_finger(graph, emulated)
+    device, bridge, _, _ = start_finger(graph, emulated)
     frame = bytearray(device.model.state(0.0).frame())
     frame[5] ^= 0xFF
-    import os
-    os.write(device._master, b'\x00garbage' + bytes(frame))
+    device.inject(b'\x00garbage' + bytes(frame))
     assert graph.spin_until(lambda: bridge.link.decoder.counters.crc_errors >= 1)
     assert bridge.link.decoder.counters.garbage_bytes >= 8
     assert level(bridge) == OK

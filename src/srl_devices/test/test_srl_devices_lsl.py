@@ -6,20 +6,17 @@ import uuid
 
 import numpy as np
 import pytest
-
 from srl_devices.lsl_config import default_config, ensure_lsl_config
 
 ensure_lsl_config(str(default_config()))
 import pylsl  # noqa: E402  (after LSLAPICFG)
-
 from rclpy.qos import QoSProfile, ReliabilityPolicy  # noqa: E402
+from srl_devices.chunking import Chunker  # noqa: E402
+from srl_devices.lsl_inlet_node import LslInletNode  # noqa: E402
 
 from srl_common.conversions import sample_block_to_array, stamp_to_nanoseconds  # noqa: E402
 from srl_common.diagnostics import ERROR, OK  # noqa: E402
-from srl_devices.chunking import Chunker  # noqa: E402
-from srl_devices.lsl_inlet_node import LslInletNode  # noqa: E402
 from srl_interfaces.msg import GazeRay, SampleBlock  # noqa: E402
-
 
 RELIABLE_DEEP = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
 
@@ -90,7 +87,8 @@ def test_channel_count_mismatch_is_refused_clearly(graph):
 def test_nominal_rate_mismatch_is_refused(graph):
     name = unique('emg')
     out = outlet(name, 2, 1000.0)  # noqa: F841  (kept alive while resolving)
-    node, _ = start_inlet(graph, 'emg/raw', stream_name=name, kind='emg', channel_count=2, nominal_rate=2048.0)
+    node, _ = start_inlet(graph, 'emg/raw', stream_name=name, kind='emg', channel_count=2,
+                          nominal_rate=2048.0)
     assert graph.spin_until(lambda: 'nominal rate 1000.0 Hz but nominal_rate is 2048.0' in
                             node.diagnostics.status().message)
 

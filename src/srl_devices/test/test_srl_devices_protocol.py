@@ -7,7 +7,6 @@ import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
-
 from srl_devices.messages import (
     MAX_EVENTS,
     MAX_PAIRS,
@@ -80,7 +79,7 @@ def test_partial_frames_split_anywhere(sent, data):
     stream = b''.join(encode_frame(f.type, f.payload) for f in sent)
     cuts = sorted(data.draw(st.lists(st.integers(0, len(stream)), max_size=10)))
     decoder, received = FrameDecoder(), []
-    for start, end in zip([0, *cuts], [*cuts, len(stream)]):
+    for start, end in zip([0, *cuts], [*cuts, len(stream)], strict=True):
         received += decoder.feed(stream[start:end])
     assert received == sent
 
@@ -90,7 +89,7 @@ def test_partial_frames_split_anywhere(sent, data):
 def test_garbage_between_frames_is_skipped(pieces, tail):
     """Garbage without a start byte never hides a frame; the decoder finds every frame after it."""
     clean = [g.replace(bytes([START]), b'') for g, _ in pieces]
-    stream = b''.join(g + encode_frame(f.type, f.payload) for g, (_, f) in zip(clean, pieces))
+    stream = b''.join(g + encode_frame(f.type, f.payload) for g, (_, f) in zip(clean, pieces, strict=True))
     decoder = FrameDecoder()
     assert decoder.feed(stream + tail.replace(bytes([START]), b'')) == [f for _, f in pieces]
     assert decoder.counters.garbage_bytes == sum(map(len, clean)) + len(tail.replace(bytes([START]), b''))
