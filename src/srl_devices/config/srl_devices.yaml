@@ -58,5 +58,6 @@ lsl_inlet:
     chunk_size: 64
     poll_rate: 200.0
     stream_timeout: 1.0
+    dropout_tolerance: 0.01
     frame_id: emg_grids
     lsl_config: ''

@@ -43,6 +43,8 @@ SPECS = [
     ParameterSpec('poll_rate', 200.0, 'rate at which the inlet is read', 'Hz', 1.0, 2000.0),
     ParameterSpec('stream_timeout', 1.0, 'no samples for this long: stream lost, resolve again',
                   's', 0.05, 60.0),
+    ParameterSpec('dropout_tolerance', 0.01, 'a step between sample timestamps longer than 1 / nominal_rate '
+                  'plus this is a dropout (outlets stamp chunks at push time, with jitter)', 's', 0.0, 10.0),
     ParameterSpec('frame_id', '', 'header.frame_id of the messages (the sensor or gaze frame)'),
     ParameterSpec('joint_names', [], 'joint per channel (mocap)', type=Parameter.Type.STRING_ARRAY),
     ParameterSpec('lsl_config', '', 'liblsl configuration file (empty: LSLAPICFG if set, else the '
@@ -70,7 +72,8 @@ class LslInletNode(ManagedNode):
 
         p = self.params
         self.source = LslSource(StreamSpec(p.stream_name, p.stream_type, p.channel_count, p.nominal_rate,
-                                           p.rate_tolerance, p.stream_timeout))
+                                           p.rate_tolerance, p.stream_timeout,
+                                           dropout_tolerance=p.dropout_tolerance))
         self.chunker = Chunker(p.chunk_size, p.channel_count)
         topic, msg_type = TOPICS[p.kind]
         self.publisher = self.own(self.create_lifecycle_publisher(msg_type, topic, qos.SENSOR_PUBLICATION))

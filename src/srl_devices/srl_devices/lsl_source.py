@@ -33,6 +33,7 @@ class StreamSpec:
     rate_tolerance: float = 0.02  # relative
     stream_timeout: float = 1.0   # s without samples -> lost, resolve again
     max_chunk: int = 4096         # samples per pull
+    dropout_tolerance: float = 0.01  # s a sample step may exceed 1 / nominal_rate (push jitter)
 
     def predicate(self) -> str:
         terms = [f"{key}='{value}'" for key, value in (('name', self.name), ('type', self.type)) if value]
@@ -104,7 +105,7 @@ class LslSource:
             self.status.events.append('mismatch')
             return
         self.status.mismatch = ''
-        self._inlet = pylsl.StreamInlet(info, max_buflen=max(int(self.spec.stream_timeout * 4) + 1, 2),
+        self._inlet = pylsl.StreamInlet(info, max_buflen=10,  # s of samples liblsl keeps if we fall behind
                                         recover=False, as_numpy=True,
                                         processing_flags=pylsl.proc_clocksync | pylsl.proc_monotonize)
         self._uid, self._created_at = info.uid(), info.created_at()
@@ -163,18 +164,22 @@ class LslSource:
         return Chunk(np.asarray(samples, dtype=np.float64).reshape(len(timestamps), -1), stamps)
 
     def _account(self, timestamps: np.ndarray) -> None:
-        """Dropouts: a step between samples above 1.5 / nominal_rate. Drift: rate over the window."""
+        """Dropouts: a step between samples above 1 / nominal_rate + dropout_tolerance.
+        Drift: measured rate (samples over timestamp span of the last drift_window s) / nominal - 1."""
         period = 1.0 / self.spec.nominal_rate
         steps = np.diff(timestamps) if self._last_ts is None else np.diff(timestamps, prepend=self._last_ts)
-        gaps = steps[steps > 1.5 * period]
-        if gaps.size:
-            self.status.dropouts += int(gaps.size)
-            self.status.samples_lost += int(np.sum(np.round(gaps / period) - 1))
+        gaps = steps[steps > period + self.spec.dropout_tolerance]
+        lost = int(np.sum(np.round(gaps / period) - 1))
+        # Sample index counting the samples lost, so a dropout is not mistaken for a slow rate.
+        first = self.status.samples + self.status.samples_lost
+        self.status.dropouts += int(gaps.size)
+        self.status.samples_lost += lost
         self._last_ts = float(timestamps[-1])
         self.status.samples += len(timestamps)
         window = self._window
-        window.append((float(timestamps[-1]), self.status.samples))
-        while len(window) > 2 and window[-1][0] - window[1][0] >= self.drift_window:
+        window.append((float(timestamps[0]), first))
+        window.append((float(timestamps[-1]), first + len(timestamps) - 1 + lost))
+        while len(window) > 2 and window[-1][0] - window[2][0] >= self.drift_window:
             window.popleft()
         span = window[-1][0] - window[0][0]
         if span >= 0.5 * self.drift_window:
@@ -183,8 +188,8 @@ class LslSource:
 
     def gap_before(self, stamps_ns: np.ndarray) -> np.ndarray:
         """Indices i where sample i follows a dropout (used to split blocks)."""
-        period_ns = 1e9 / self.spec.nominal_rate
-        return np.flatnonzero(np.diff(stamps_ns) > 1.5 * period_ns) + 1
+        limit_ns = (1.0 / self.spec.nominal_rate + self.spec.dropout_tolerance) * 1e9
+        return np.flatnonzero(np.diff(stamps_ns) > limit_ns) + 1
 
     def close(self) -> None:
         if self._inlet is not None:

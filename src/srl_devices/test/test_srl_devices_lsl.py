@@ -122,3 +122,26 @@ def test_dropout_is_counted_and_splits_the_block_sequence():
     blocks = chunker.add(samples, stamps, np.array([6]))
     assert [(len(b.samples), b.sequence) for b in blocks] == [(4, 0), (2, 1), (4, 3)]
     assert blocks[2].stamp_ns == 100_000_000
+
+
+def test_dropout_and_rate_drift_are_reported(graph):
+    name = unique('belt')
+    out = outlet(name, 1, 100.0, kind='Respiration')
+    node, blocks = start_inlet(graph, 'breath/belt', stream_name=name, kind='belt', channel_count=1,
+                               nominal_rate=100.0, chunk_size=50, rate_tolerance=0.05)
+    assert graph.spin_until(lambda: out.have_consumers())
+    # 3 s of samples stamped 10% too fast (110 Hz), with 20 samples missing in the middle.
+    start = pylsl.local_clock() - 3.0
+    stamps = start + np.arange(330) / 110.0
+    keep = np.r_[0:150, 170:330]
+    out.push_chunk(np.arange(330, dtype=np.float32)[keep].reshape(-1, 1), stamps[keep].tolist())
+    # 150 samples, the gap, 160 samples: 6 full blocks of 50 (10 samples wait for the next block).
+    assert graph.spin_until(lambda: sum(b.sample_count for b in blocks) >= 300)
+    status = node.source.status
+    # A step of 21 / 110 s read at the nominal 100 Hz: round(19.1) - 1 = 18 samples lost.
+    assert status.dropouts == 1 and status.samples_lost == 18
+    assert status.drift == pytest.approx(0.1, abs=0.02)
+    problems = node.diagnostics.tracker.problems
+    assert 'dropout' in problems and 'rate_drift' in problems
+    sequences = [b.sequence for b in blocks]
+    assert len(set(np.diff(sequences))) == 2  # the block sequence skips one number at the dropout

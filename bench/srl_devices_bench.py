@@ -1,0 +1,113 @@
+"""srl_devices: bridge round trip over a pty, frame decoding, LSL -> ROS latency.
+
+* Bridge round trip: ``SerialLink`` writes a FINGER_COMMAND to the pty emulator, which
+  answers with a FINGER_STATE; time until the host has decoded it (target 2 ms, a fifth of
+  a 100 Hz control period; the issue sets none).
+* Decoding: ``FrameDecoder.feed`` of one 70-byte frame.
+* LSL -> ROS: an outlet pushes 2048 Hz x 192 channel EMG in 64-sample chunks at real rate;
+  the ``lsl_inlet`` node (poll 500 Hz) publishes SampleBlocks; latency = ROS time at receipt
+  minus the newest sample's time (target 10 ms, a third of one 31 ms block).
+"""
+
+from __future__ import annotations
+
+import select
+import tempfile
+import threading
+import time
+from pathlib import Path
+
+import numpy as np
+from srl_devices.device_models import FingerModel
+from srl_devices.emulator import PtyDevice
+from srl_devices.lsl_config import default_config, ensure_lsl_config
+from srl_devices.messages import FingerCommand, ViproCommand
+from srl_devices.protocol import FrameDecoder
+from srl_devices.serial_link import LinkSettings, SerialLink
+from stats import summary, time_calls
+
+
+def bridge_round_trip(repeats: int = 500) -> np.ndarray:
+    with tempfile.TemporaryDirectory() as tmp:
+        device = PtyDevice(FingerModel(), Path(tmp) / 'finger').start()
+        link = SerialLink(LinkSettings(str(device.link)))
+        link.poll(time.monotonic())
+        times = np.empty(repeats)
+        try:
+            for i in range(repeats + 10):
+                start = time.perf_counter()
+                link.send(FingerCommand(0, (i % 100) / 100.0), time.monotonic())
+                while not link.poll(time.monotonic()):
+                    select.select([link.port.fileno()], [], [], 0.01)
+                if i >= 10:
+                    times[i - 10] = time.perf_counter() - start
+        finally:
+            link.close()
+            device.stop()
+    return times
+
+
+def lsl_latency(seconds: float = 3.0) -> np.ndarray:
+    ensure_lsl_config(str(default_config()))
+    import pylsl
+    import rclpy
+    from rclpy.experimental import EventsExecutor
+    from rclpy.parameter import Parameter
+    from rclpy.qos import QoSProfile, ReliabilityPolicy
+    from srl_devices.lsl_inlet_node import LslInletNode
+
+    from srl_interfaces.msg import SampleBlock
+
+    rate, channels, chunk = 2048.0, 192, 64
+    name = f'bench_emg_{time.monotonic_ns()}'
+    outlet = pylsl.StreamOutlet(pylsl.StreamInfo(name, 'EMG', channels, rate, 'float32', name), chunk)
+    context = rclpy.Context()
+    rclpy.init(context=context)
+    node = LslInletNode(context=context, parameter_overrides=[
+        Parameter('stream_name', value=name), Parameter('chunk_size', value=chunk),
+        Parameter('channel_count', value=channels), Parameter('nominal_rate', value=rate),
+        Parameter('poll_rate', value=500.0)])
+    probe = rclpy.create_node('bench_probe', context=context)
+    latencies: list[float] = []
+
+    def received(msg: SampleBlock) -> None:
+        newest = msg.header.stamp.sec * 10**9 + msg.header.stamp.nanosec + (msg.sample_count - 1) / rate * 1e9
+        latencies.append((probe.get_clock().now().nanoseconds - newest) * 1e-9)
+
+    probe.create_subscription(SampleBlock, 'emg/raw', received,
+                              QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE))
+    executor = EventsExecutor(context=context)
+    executor.add_node(node)
+    executor.add_node(probe)
+    stop = threading.Event()
+
+    def produce() -> None:
+        data = np.random.default_rng(0).normal(size=(chunk, channels)).astype(np.float32)
+        next_push = time.monotonic()
+        while not stop.is_set():
+            next_push += chunk / rate
+            time.sleep(max(next_push - time.monotonic(), 0.0))
+            if outlet.have_consumers():
+                outlet.push_chunk(data)
+
+    producer = threading.Thread(target=produce, daemon=True)
+    producer.start()
+    deadline = time.monotonic() + seconds + 2.0
+    while time.monotonic() < deadline:
+        executor.spin_once(timeout_sec=0.01)
+    stop.set()
+    producer.join()
+    executor.shutdown()
+    node.destroy_node()
+    probe.destroy_node()
+    rclpy.try_shutdown(context=context)
+    return np.asarray(latencies[len(latencies) // 4:])  # without the connection start
+
+
+def main() -> None:
+    print(summary('bridge round trip over pty (command -> state)', bridge_round_trip(), 2e-3))
+    frame = ViproCommand(0, 1000, tuple(range(16))).frame() + b'\x00' * 34
+    decoder = FrameDecoder()
+    print(summary('FrameDecoder.feed, one ViPro frame', time_calls(lambda: decoder.feed(frame), 5000)))
+    latency = lsl_latency()
+    print(summary(f'LSL -> ROS 2048 Hz x 192 ch, 64-sample blocks (n={len(latency)})', latency, 10e-3))
