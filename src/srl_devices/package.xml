@@ -8,6 +8,7 @@
   <license>Apache-2.0</license>
 
   <exec_depend>rclpy</exec_depend>
+  <exec_depend>ament_index_python</exec_depend>
   <exec_depend>srl_common</exec_depend>
   <exec_depend>srl_interfaces</exec_depend>
   <exec_depend>sim_robots</exec_depend>

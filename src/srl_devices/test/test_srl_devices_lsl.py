@@ -11,6 +11,7 @@ from srl_devices.lsl_config import default_config, ensure_lsl_config
 ensure_lsl_config(str(default_config()))
 import pylsl  # noqa: E402  (after LSLAPICFG)
 from rclpy.qos import QoSProfile, ReliabilityPolicy  # noqa: E402
+from sensor_msgs.msg import JointState  # noqa: E402
 from srl_devices.chunking import Chunker  # noqa: E402
 from srl_devices.lsl_inlet_node import LslInletNode  # noqa: E402
 
@@ -145,3 +146,16 @@ def test_dropout_and_rate_drift_are_reported(graph):
     assert 'dropout' in problems and 'rate_drift' in problems
     sequences = [b.sequence for b in blocks]
     assert len(set(np.diff(sequences))) == 2  # the block sequence skips one number at the dropout
+
+
+def test_motion_capture_joint_states(graph):
+    name = unique('mocap')
+    out = outlet(name, 3, 120.0, kind='MoCap')
+    names = ['shoulder_flexion', 'shoulder_abduction', 'elbow_flexion']
+    _, states = start_inlet(graph, 'human/joint_states', JointState, stream_name=name, kind='mocap',
+                            channel_count=3, nominal_rate=120.0, joint_names=names)
+    data = np.array([[0.1, 0.2, 0.3], [0.4, 0.5, 0.6]], dtype=np.float32)
+    assert push_until(graph, out, data, lambda: len(states) >= 2)
+    assert [list(s.name) for s in states] == [names, names]
+    np.testing.assert_allclose([list(s.position) for s in states], data, rtol=1e-6)
+    assert stamp_to_nanoseconds(states[1].header.stamp) > stamp_to_nanoseconds(states[0].header.stamp)
