@@ -16,12 +16,12 @@ from typing import Any
 from rclpy.lifecycle import LifecycleState, TransitionCallbackReturn
 
 from sim_robots.core.safety import SafetyLayer, SafetyState
-from sim_robots.managed_node import ManagedNode
 from srl_common.diagnostics import ERROR, OK, WARN, DiagnosticsReporter
 from srl_common.lifecycle import declare_autostart
 from srl_common.node_main import ConfigurationError
 from srl_common.parameters import ParameterSpec, declare_parameters
 from srl_devices.messages import STATUS_WATCHDOG, Message
+from srl_devices.polled_node import PolledNode
 from srl_devices.serial_link import LinkSettings, LinkState, SerialLink
 
 
@@ -41,7 +41,7 @@ def link_specs(default_port: str) -> list[ParameterSpec]:
     ]
 
 
-class BridgeNode(ManagedNode):
+class BridgeNode(PolledNode):
     """Base of the bridges; a subclass sets ``STATE`` and implements the hooks."""
 
     STATE: type[Message]
@@ -87,16 +87,10 @@ class BridgeNode(ManagedNode):
         self._dead = False
         self._lost = False
         self.states_received = 0
-        self.timer = self.own(self.create_timer(1.0 / p.poll_rate, self._on_timer))
-        self.timer.cancel()
+        self.create_poll_timer(p.poll_rate, self._on_timer)
         return TransitionCallbackReturn.SUCCESS
 
-    def on_activate(self, state: LifecycleState) -> TransitionCallbackReturn:
-        self.timer.reset()
-        return super().on_activate(state)
-
     def on_deactivate(self, state: LifecycleState) -> TransitionCallbackReturn:
-        self.timer.cancel()
         self.link.send(self.command_frame(True, self.now_seconds()), self.now_seconds())
         return super().on_deactivate(state)
 

@@ -15,7 +15,6 @@ from rclpy.lifecycle import LifecycleState, TransitionCallbackReturn
 from rclpy.parameter import Parameter
 from sensor_msgs.msg import JointState
 
-from sim_robots.managed_node import ManagedNode
 from srl_common import qos
 from srl_common.conversions import fill_sample_block, set_stamp, to_float64_sequence
 from srl_common.diagnostics import ERROR, OK, WARN, DiagnosticsReporter
@@ -24,6 +23,7 @@ from srl_common.node_main import ConfigurationError, main_for
 from srl_common.parameters import ParameterSpec, declare_parameters
 from srl_devices.chunking import Block, Chunker
 from srl_devices.lsl_config import ensure_lsl_config
+from srl_devices.polled_node import PolledNode
 from srl_interfaces.msg import GazeRay, SampleBlock
 
 TOPICS = {'belt': ('breath/belt', SampleBlock), 'emg': ('emg/raw', SampleBlock),
@@ -52,7 +52,7 @@ SPECS = [
 ]
 
 
-class LslInletNode(ManagedNode):
+class LslInletNode(PolledNode):
     def __init__(self, **kwargs: Any) -> None:
         super().__init__('lsl_inlet', **kwargs)
         p = self.params = declare_parameters(self, SPECS)
@@ -79,17 +79,8 @@ class LslInletNode(ManagedNode):
         self.publisher = self.own(self.create_lifecycle_publisher(msg_type, topic, qos.SENSOR_PUBLICATION))
         self.diagnostics = self.own(DiagnosticsReporter(self, hardware_id=p.stream_name or p.stream_type))
         self.diagnostics.set_summary(WARN, f'resolving LSL stream {self.source.spec.predicate()}')
-        self.timer = self.own(self.create_timer(1.0 / p.poll_rate, self._on_timer))
-        self.timer.cancel()
+        self.create_poll_timer(p.poll_rate, self._on_timer)
         return TransitionCallbackReturn.SUCCESS
-
-    def on_activate(self, state: LifecycleState) -> TransitionCallbackReturn:
-        self.timer.reset()
-        return super().on_activate(state)
-
-    def on_deactivate(self, state: LifecycleState) -> TransitionCallbackReturn:
-        self.timer.cancel()
-        return super().on_deactivate(state)
 
     def release(self) -> None:
         source = getattr(self, 'source', None)

@@ -29,15 +29,21 @@ def level(node):
     return node.diagnostics.status().level[0]
 
 
-def start_finger(graph, emulated, **params):
-    device = emulated('extra_finger')
-    bridge = graph.add(ExtraFingerBridge, port=str(device.link), **{**LINK, **params})
+def start_bridge(graph, emulated, kind, factory, state_topic, state_type, input_type, input_topic, **params):
+    """Emulator + bridge; returns once the bridge publishes states and hears ``input_topic``."""
+    device = emulated(kind)
+    bridge = graph.add(factory, port=str(device.link), **{**LINK, **params})
     states = []
-    graph.probe.create_subscription(JointState, '/extra_finger_bridge/joint_states', states.append,
-                                    qos.SENSOR_SUBSCRIPTION)
-    pub = graph.probe.create_publisher(SrlCommand, 'srl/command', qos.COMMAND)
+    graph.probe.create_subscription(state_type, state_topic, states.append, qos.SENSOR_SUBSCRIPTION
+                                    if state_type is JointState else qos.COMMAND)
+    pub = graph.probe.create_publisher(input_type, input_topic, qos.COMMAND)
     assert graph.spin_until(lambda: states and pub.get_subscription_count() > 0)
     return device, bridge, states, pub
+
+
+def start_finger(graph, emulated, **params):
+    return start_bridge(graph, emulated, 'extra_finger', ExtraFingerBridge,
+                        '/extra_finger_bridge/joint_states', JointState, SrlCommand, 'srl/command', **params)
 
 
 def test_finger_command_reaches_the_device_and_state_comes_back(graph, emulated):
@@ -104,13 +110,9 @@ def test_corrupted_state_frames_are_counted_and_dropped(graph, emulated):
 
 
 def test_xra_rotation_position_and_extension_velocity(graph, emulated):
-    device = emulated('planar_xra')
-    bridge = graph.add(PlanarXraBridge, port=str(device.link), **LINK)
-    states = []
-    graph.probe.create_subscription(JointState, '/planar_xra_bridge/joint_states', states.append,
-                                    qos.SENSOR_SUBSCRIPTION)
-    pub = graph.probe.create_publisher(SrlCommand, 'srl/command', qos.COMMAND)
-    assert graph.spin_until(lambda: states and pub.get_subscription_count() > 0)
+    device, bridge, states, pub = start_bridge(graph, emulated, 'planar_xra', PlanarXraBridge,
+                                               '/planar_xra_bridge/joint_states', JointState, SrlCommand,
+                                               'srl/command')
     pub.publish(command(graph, ['rotation', 'extension'], [MODE_POSITION, MODE_VELOCITY], [1.0, 1.0]))
     assert graph.spin_until(lambda: device.model.rotation_target == pytest.approx(math.radians(18), abs=1e-6)
                             and device.model.extension_target > 0.005)
@@ -125,12 +127,9 @@ def test_xra_rotation_position_and_extension_velocity(graph, emulated):
 
 
 def test_vipro_duty_cycles_reach_the_board_and_watchdog_switches_off(graph, emulated):
-    device = emulated('vipro')
-    bridge = graph.add(ViproBridge, port=str(device.link), **{**LINK, 'watchdog_timeout': 0.3})
-    applied = []
-    graph.probe.create_subscription(VibrotactileCommand, '/vipro_bridge/applied', applied.append, qos.COMMAND)
-    pub = graph.probe.create_publisher(VibrotactileCommand, 'feedback/vibrotactile', qos.COMMAND)
-    assert graph.spin_until(lambda: applied and pub.get_subscription_count() > 0)
+    device, bridge, applied, pub = start_bridge(
+        graph, emulated, 'vipro', ViproBridge, '/vipro_bridge/applied', VibrotactileCommand,
+        VibrotactileCommand, 'feedback/vibrotactile', watchdog_timeout=0.3)
     msg = VibrotactileCommand(motor_ids=['1A', '2B'], duty_cycles=[0.5, 0.25], pwm_period=1e-3,
                               supply_voltage=3.6)
     pub.publish(msg)
@@ -145,13 +144,9 @@ def test_vipro_duty_cycles_reach_the_board_and_watchdog_switches_off(graph, emul
 
 
 def test_haptic_display_angle_and_pulses(graph, emulated):
-    device = emulated('haptic_display')
-    bridge = graph.add(HapticDisplayBridge, port=str(device.link), **LINK)
-    states = []
-    graph.probe.create_subscription(JointState, '/haptic_display_bridge/joint_states', states.append,
-                                    qos.SENSOR_SUBSCRIPTION)
-    pub = graph.probe.create_publisher(HapticDisplayCommand, 'feedback/haptic_display', qos.COMMAND)
-    assert graph.spin_until(lambda: states and pub.get_subscription_count() > 0)
+    device, bridge, states, pub = start_bridge(graph, emulated, 'haptic_display', HapticDisplayBridge,
+                                               '/haptic_display_bridge/joint_states', JointState,
+                                               HapticDisplayCommand, 'feedback/haptic_display')
     event = VibrationEvent(motor=VibrationEvent.MOTOR_RIGHT, intensity=1.0, duration=0.25)
     event.start = graph.probe.get_clock().now().to_msg()
     pub.publish(HapticDisplayCommand(tactor_angle=math.radians(45), left_intensity=0.0, right_intensity=0.0,
