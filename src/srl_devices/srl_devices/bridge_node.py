@@ -20,7 +20,7 @@ from srl_common.diagnostics import ERROR, OK, WARN, DiagnosticsReporter
 from srl_common.lifecycle import declare_autostart
 from srl_common.node_main import ConfigurationError
 from srl_common.parameters import ParameterSpec, declare_parameters
-from srl_devices.messages import STATUS_WATCHDOG, Message
+from srl_devices.messages import STATUS_HOLDING, STATUS_WATCHDOG, Message
 from srl_devices.polled_node import PolledNode
 from srl_devices.serial_link import LinkSettings, LinkState, SerialLink
 
@@ -119,9 +119,8 @@ class BridgeNode(PolledNode):
             if isinstance(msg, self.STATE):
                 self.states_received += 1
                 self._last_alive = now
-                if msg.status & STATUS_WATCHDOG and self.link.connections > 1:
-                    self.diagnostics.problem('device_watchdog', 'the device held on its own watchdog '
-                                             '(frames arrived too late)', WARN)
+                self.diagnostics.set_value('device_holding', bool(msg.status & STATUS_HOLDING))
+                self.diagnostics.set_value('device_watchdog', bool(msg.status & STATUS_WATCHDOG))
                 self.publish_state(msg)
             else:
                 self.diagnostics.problem('unexpected_type', f'{self.get_name()} got a {type(msg).__name__} '

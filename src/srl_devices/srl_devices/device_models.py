@@ -178,7 +178,6 @@ class HapticModel(DeviceModel):
         self.drive = [0, 0]
         self.pulses: list[tuple[int, float, float]] = []  # motor, start, end (device time, s)
         self.holding = True
-        self.now = 0.0
 
     def apply(self, msg: HapticCommand) -> None:
         self.holding = bool(msg.flags & FLAG_HOLD)

@@ -75,6 +75,7 @@ class LslInletNode(PolledNode):
                                            p.rate_tolerance, p.stream_timeout,
                                            dropout_tolerance=p.dropout_tolerance))
         self.chunker = Chunker(p.chunk_size, p.channel_count)
+        self._dropouts = 0
         topic, msg_type = TOPICS[p.kind]
         self.publisher = self.own(self.create_lifecycle_publisher(msg_type, topic, qos.SENSOR_PUBLICATION))
         self.diagnostics = self.own(DiagnosticsReporter(self, hardware_id=p.stream_name or p.stream_type))
@@ -146,7 +147,7 @@ class LslInletNode(PolledNode):
                 for block in self.chunker.gap():
                     self._publish_block(block)
         s.events.clear()
-        if s.dropouts > getattr(self, '_dropouts', 0):
+        if s.dropouts > self._dropouts:
             d.problem('dropout', f'{s.dropouts} dropouts, {s.samples_lost} samples lost', WARN)
         self._dropouts = s.dropouts
         if np.isfinite(s.measured_rate) and abs(s.drift) > self.params.rate_tolerance:
