@@ -3,6 +3,9 @@
 * Bridge round trip: ``SerialLink`` writes a FINGER_COMMAND to the pty emulator, which
   answers with a FINGER_STATE; time until the host has decoded it (target 2 ms, a fifth of
   a 100 Hz control period; the issue sets none).
+* ROS round trip through the bridge node: SrlCommand published -> the frame with its target
+  reaches the emulated finger -> the state it answers is published as JointState (default
+  poll_rate 200 Hz; target 10 ms, one 100 Hz control period).
 * Decoding: ``FrameDecoder.feed`` of one 70-byte frame.
 * LSL -> ROS: an outlet pushes 2048 Hz x 192 channel EMG in 64-sample chunks at real rate;
   the ``lsl_inlet`` node (poll 500 Hz) publishes SampleBlocks; latency = ROS time at receipt
@@ -44,6 +47,47 @@ def bridge_round_trip(repeats: int = 500) -> np.ndarray:
         finally:
             link.close()
             device.stop()
+    return times
+
+
+def bridge_node_round_trip(repeats: int = 200) -> np.ndarray:
+    import rclpy
+    from sensor_msgs.msg import JointState
+    from srl_devices.robot_bridges import ExtraFingerBridge
+
+    from srl_common import qos
+    from srl_common.conversions import MODE_POSITION, fill_command, set_stamp
+    from srl_common.node_graph import NodeGraph
+    from srl_interfaces.msg import SrlCommand
+
+    context = rclpy.Context()
+    rclpy.init(context=context)
+    graph = NodeGraph(context)
+    times = np.empty(repeats)
+    with tempfile.TemporaryDirectory() as tmp:
+        device = PtyDevice(FingerModel(), Path(tmp) / 'finger').start()
+        try:
+            graph.add(ExtraFingerBridge, port=str(device.link))
+            states: list[JointState] = []
+            graph.probe.create_subscription(JointState, '/extra_finger_bridge/joint_states', states.append,
+                                            qos.SENSOR_SUBSCRIPTION)
+            pub = graph.probe.create_publisher(SrlCommand, 'srl/command', qos.COMMAND)
+            graph.spin_until(lambda: states and pub.get_subscription_count() > 0, timeout=10.0)
+            for i in range(repeats):
+                target = 0.2 + 0.6 * (i % 2)
+                msg = fill_command(SrlCommand(), source='bench', dof_names=['closure'],
+                                   dof_modes=[MODE_POSITION], values=[target])
+                set_stamp(msg.header.stamp, graph.probe.get_clock().now().nanoseconds)
+                start = time.perf_counter()
+                pub.publish(msg)
+                graph.spin_until(lambda t=target: abs(device.model.target - t) < 1e-6, timeout=1.0)
+                count = len(states)
+                graph.spin_until(lambda c=count: len(states) > c, timeout=1.0)
+                times[i] = time.perf_counter() - start
+        finally:
+            graph.close()
+            device.stop()
+            rclpy.try_shutdown(context=context)
     return times
 
 
@@ -106,6 +150,8 @@ def lsl_latency(seconds: float = 3.0) -> np.ndarray:
 
 def main() -> None:
     print(summary('bridge round trip over pty (command -> state)', bridge_round_trip(), 2e-3))
+    print(summary('ROS round trip via extra_finger_bridge (command -> state)', bridge_node_round_trip(),
+                  10e-3))
     frame = ViproCommand(0, 1000, tuple(range(16))).frame() + b'\x00' * 34
     decoder = FrameDecoder()
     print(summary('FrameDecoder.feed, one ViPro frame', time_calls(lambda: decoder.feed(frame), 5000)))

@@ -79,7 +79,6 @@ class BridgeNode(PolledNode):
         self.diagnostics = self.own(DiagnosticsReporter(self, hardware_id=p.port))
         self.diagnostics.set_summary(WARN, f'connecting to {p.port}')
         self.configure_io()
-        self._dirty = False
         self._last_sent: float | None = None
         self._last_alive: float | None = None
         self._started = self.now_seconds()
@@ -105,9 +104,15 @@ class BridgeNode(PolledNode):
         return self.get_clock().now().nanoseconds * 1e-9
 
     def input_received(self, valid: bool) -> None:
-        """A subclass got a well-formed input; send it at the next poll."""
-        self.safety.command_received(self.now_seconds(), valid)
-        self._dirty = True
+        """A subclass got a well-formed input: send it now (not at the next poll, which would
+        add up to one poll period to the latency)."""
+        now = self.now_seconds()
+        self.safety.command_received(now, valid)
+        self._send(now)
+
+    def _send(self, now: float) -> None:
+        if self.link.port is not None and self.link.send(self.command_frame(self.holding(now), now), now):
+            self._last_sent = now
 
     def holding(self, now: float) -> bool:
         return self.safety.state(now) is not SafetyState.ACTIVE
@@ -135,12 +140,8 @@ class BridgeNode(PolledNode):
         if self._lost and self.link.port is not None:
             self._lost = False
             self._forget_input(now)
-        period = 1.0 / self.params.command_rate
-        if self.link.port is not None and (self._dirty or self._last_sent is None
-                                           or now - self._last_sent >= period):
-            if self.link.send(self.command_frame(self.holding(now), now), now):
-                self._last_sent = now
-            self._dirty = False
+        if self._last_sent is None or now - self._last_sent >= 1.0 / self.params.command_rate:
+            self._send(now)  # keep-alive, and the hold frames once the safety layer says hold
 
     def _forget_input(self, now: float) -> None:
         """Hold until an input received after now (the e-stop state is kept)."""
