@@ -4,6 +4,7 @@ back, unplug/replug recovers (holding until a fresh command), a dead device is r
 import math
 
 import pytest
+from diagnostic_msgs.msg import DiagnosticArray
 from sensor_msgs.msg import JointState
 from srl_devices.feedback_bridges import HapticDisplayBridge, ViproBridge
 from srl_devices.messages import FLAG_HOLD
@@ -157,3 +158,27 @@ def test_haptic_display_angle_and_pulses(graph, emulated):
     assert graph.spin_until(lambda: states[-1].position[0] == pytest.approx(math.radians(45), abs=1e-5))
     assert sum(len(c.pulses) for c in device.model.commands) == 1  # each pulse is sent once
     assert level(bridge) == OK
+
+
+def test_dead_device_is_an_error_on_the_diagnostics_topic(graph, emulated):
+    device, _, _, _ = start_finger(graph, emulated)
+    statuses = []
+    graph.probe.create_subscription(DiagnosticArray, '/diagnostics', lambda m: statuses.extend(m.status),
+                                    qos.DIAGNOSTICS)
+    device.unplug()
+    assert graph.spin_until(lambda: any(s.name == '/extra_finger_bridge' and s.level[0] == ERROR
+                                        for s in statuses), timeout=5.0)
+    error = next(s for s in statuses if s.level[0] == ERROR)
+    assert error.hardware_id == str(device.link)
+    assert {v.key: v.value for v in error.values}['link_state'] == 'closed'
+
+
+def test_deactivate_tells_the_device_to_hold(graph, emulated):
+    device, bridge, _, pub = start_finger(graph, emulated)
+    pub.publish(command(graph, ['closure'], [MODE_POSITION], [0.7]))
+    assert graph.spin_until(lambda: not device.model.holding)
+    bridge.trigger_deactivate()
+    assert graph.spin_until(lambda: device.model.holding)
+    count = len(device.model.commands)
+    graph.spin_for(0.1)
+    assert len(device.model.commands) == count  # inactive: no more frames
