@@ -89,6 +89,10 @@ class BridgeNode(PolledNode):
         self.create_poll_timer(p.poll_rate, self._on_timer)
         return TransitionCallbackReturn.SUCCESS
 
+    def on_activate(self, state: LifecycleState) -> TransitionCallbackReturn:
+        self._forget_input(self.now_seconds())  # act only on input received while active
+        return super().on_activate(state)
+
     def on_deactivate(self, state: LifecycleState) -> TransitionCallbackReturn:
         self.link.send(self.command_frame(True, self.now_seconds()), self.now_seconds())
         return super().on_deactivate(state)
@@ -111,7 +115,9 @@ class BridgeNode(PolledNode):
         self._send(now)
 
     def _send(self, now: float) -> None:
-        if self.link.port is not None and self.link.send(self.command_frame(self.holding(now), now), now):
+        if not self.active or self.link.port is None:
+            return
+        if self.link.send(self.command_frame(self.holding(now), now), now):
             self._last_sent = now
 
     def holding(self, now: float) -> bool:

@@ -180,5 +180,9 @@ def test_deactivate_tells_the_device_to_hold(graph, emulated):
     bridge.trigger_deactivate()
     assert graph.spin_until(lambda: device.model.holding)
     count = len(device.model.commands)
+    pub.publish(command(graph, ['closure'], [MODE_POSITION], [0.1]))
     graph.spin_for(0.1)
-    assert len(device.model.commands) == count  # inactive: no more frames
+    assert len(device.model.commands) == count  # inactive: no more frames, not even for new commands
+    bridge.trigger_activate()
+    pub.publish(command(graph, ['closure'], [MODE_POSITION], [0.1]))
+    assert graph.spin_until(lambda: device.model.target == pytest.approx(0.1, abs=1e-6))
