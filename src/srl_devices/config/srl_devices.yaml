@@ -11,6 +11,7 @@ extra_finger_bridge:
     command_rate: 50.0
     watchdog_timeout: 0.2
     max_command_age: 0.5
+    input: command
     command_dof: closure
 planar_xra_bridge:
   ros__parameters:
@@ -23,6 +24,7 @@ planar_xra_bridge:
     command_rate: 50.0
     watchdog_timeout: 0.2
     max_command_age: 0.5
+    input: command
     rotation_dof: rotation
     extension_dof: extension
     extension_speed: 0.085

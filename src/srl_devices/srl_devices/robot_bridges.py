@@ -2,21 +2,30 @@
 ``extra_finger_bridge`` and ``planar_xra_bridge``).
 
 Both subscribe ``srl/command`` (validated as the simulators do, ``sim_robots.command_checks``)
-and ``srl/estop`` (latched, holds at once) and publish the device's state on
-``~/joint_states`` with the simulators' joint names, so the rest of the graph cannot tell a
-real robot from a simulated one.
+or, with ``input:=joint_target``, ``joint_target`` (JointState with the simulator's joint
+names: remap it to ``/extra_finger/joint_states`` and the device mirrors the simulator, whose
+safety layer and mux then decide), and ``srl/estop`` (latched, holds at once); they publish the
+device's state on ``~/joint_states`` with the simulators' joint names, so the rest of the
+graph cannot tell a real robot from a simulated one.
 """
 
 from __future__ import annotations
 
 from typing import Any
 
+import numpy as np
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Bool
 
 from sim_robots.command_checks import checked_command
 from srl_common import qos
-from srl_common.conversions import MODE_POSITION, MODE_VELOCITY, InvalidMessage, to_float64_sequence
+from srl_common.conversions import (
+    MODE_POSITION,
+    MODE_VELOCITY,
+    InvalidMessage,
+    JointNameMap,
+    to_float64_sequence,
+)
 from srl_common.node_main import main_for
 from srl_common.parameters import ParameterSpec
 from srl_devices.bridge_node import BridgeNode
@@ -35,12 +44,21 @@ class RobotBridge(BridgeNode):
 
     def bridge_specs(self) -> list[ParameterSpec]:
         return [ParameterSpec('max_command_age', 0.5, 'reject commands whose stamp is further than this '
-                              'from the node clock (0: no check)', 's', 0.0, 60.0), *self.robot_specs()]
+                              'from the node clock (0: no check)', 's', 0.0, 60.0),
+                ParameterSpec('input', 'command', 'what drives the device: the shared command, or the '
+                              "joint positions on 'joint_target' (e.g. a simulator's joint states)",
+                              choices=('command', 'joint_target'), read_only=True),
+                *self.robot_specs()]
 
     def configure_io(self) -> None:
         self.joint_publisher = self.own(self.create_lifecycle_publisher(
             JointState, '~/joint_states', qos.SENSOR_PUBLICATION))
-        self.own(self.create_subscription(SrlCommand, 'srl/command', self._on_command, qos.COMMAND))
+        if self.params.input == 'command':
+            self.own(self.create_subscription(SrlCommand, 'srl/command', self._on_command, qos.COMMAND))
+        else:
+            self.joint_map = JointNameMap(self.joint_names)
+            self.own(self.create_subscription(JointState, 'joint_target', self._on_joint_target,
+                                              qos.SENSOR_SUBSCRIPTION))
         self.own(self.create_subscription(Bool, 'srl/estop', self._on_estop, qos.ESTOP))
 
     def _on_command(self, msg: SrlCommand) -> None:
@@ -56,7 +74,20 @@ class RobotBridge(BridgeNode):
             return
         self.input_received(msg.valid)
 
+    def _on_joint_target(self, msg: JointState) -> None:
+        try:
+            positions = self.joint_map.read(msg)
+        except InvalidMessage as error:
+            self.diagnostics.problem(error.cause, f'rejected joint target: {error}')
+            return
+        self.take_joint_target(positions)
+        self.input_received(True)
+
     def take_command(self, dofs: dict[str, tuple[int, float]]) -> None:
+        raise NotImplementedError
+
+    def take_joint_target(self, positions: np.ndarray) -> None:
+        """Joint positions in ``joint_names`` order (the simulator's units)."""
         raise NotImplementedError
 
     def _on_estop(self, msg: Bool) -> None:
@@ -112,6 +143,9 @@ class ExtraFingerBridge(RobotBridge):
                                  f'no DoF {self.params.command_dof!r} in {list(dofs)}: holding')
         self.closure_target = value
 
+    def take_joint_target(self, positions: np.ndarray) -> None:
+        self.closure_target = float(np.clip(positions[0], 0.0, 1.0))
+
     def command_frame(self, hold: bool, now: float) -> FingerCommand:
         if hold or self.closure_target is None:
             return FingerCommand(FLAG_HOLD, self.closure)
@@ -166,6 +200,11 @@ class PlanarXraBridge(RobotBridge):
                 if self.extension_velocity == 0.0 or self.extension_target is None:
                     self.extension_target = self.extension
                 self.extension_velocity = extension * self.params.extension_speed
+
+    def take_joint_target(self, positions: np.ndarray) -> None:
+        self.rotation_target = float(np.clip(positions[0], -XRA_HALF_RANGE, XRA_HALF_RANGE))
+        self.extension_target = float(np.clip(positions[1], 0.0, XRA_MAX_EXTENSION))
+        self.extension_velocity = 0.0
 
     def command_frame(self, hold: bool, now: float) -> XraCommand:
         dt = 0.0 if self._last_frame_time is None else now - self._last_frame_time

@@ -186,3 +186,22 @@ def test_deactivate_tells_the_device_to_hold(graph, emulated):
     bridge.trigger_activate()
     pub.publish(command(graph, ['closure'], [MODE_POSITION], [0.1]))
     assert graph.spin_until(lambda: device.model.target == pytest.approx(0.1, abs=1e-6))
+
+
+def test_devices_mirror_a_simulators_joint_states(graph, emulated):
+    finger, _, _, finger_target = start_bridge(
+        graph, emulated, 'extra_finger', ExtraFingerBridge, '/extra_finger_bridge/joint_states', JointState,
+        JointState, 'joint_target', input='joint_target')
+    finger_target.publish(JointState(name=['other', 'extra_finger_closure'], position=[9.0, 0.4]))
+    assert graph.spin_until(lambda: finger.model.target == pytest.approx(0.4, abs=1e-6))
+    finger_target.publish(JointState(name=['other'], position=[0.1]))
+    assert graph.spin_until(lambda: 'missing_joint' in graph.nodes[0].diagnostics.tracker.problems)
+
+
+def test_xra_mirrors_joint_positions(graph, emulated):
+    device, _, _, target = start_bridge(
+        graph, emulated, 'planar_xra', PlanarXraBridge, '/planar_xra_bridge/joint_states', JointState,
+        JointState, 'joint_target', input='joint_target')
+    target.publish(JointState(name=['xra_rotation', 'xra_extension'], position=[-0.1, 0.25]))
+    assert graph.spin_until(lambda: device.model.rotation_target == pytest.approx(-0.1, abs=1e-6)
+                            and device.model.extension_target == pytest.approx(0.25, abs=1e-6))
