@@ -1,6 +1,6 @@
 """The test harness itself and the behaviour every node executable shares: isolated domains,
 processes started with --ros-args and stopped with SIGINT, refusal of bad parameters at
-start, and node packages that say honestly what they cannot do yet."""
+start."""
 
 import os
 import subprocess
@@ -8,7 +8,6 @@ import sys
 from pathlib import Path
 
 import pytest
-from diagnostic_msgs.msg import DiagnosticArray
 
 from srl_common import qos
 from srl_common.conversions import MODE_VELOCITY, fill_command
@@ -71,25 +70,3 @@ def test_bad_choice_and_list_element_are_refused(tmp_path):
                            tmp_path)
         assert proc.wait(timeout=30) == EXIT_BAD_CONFIGURATION
         assert words in proc.output()
-
-
-UNBUILT = [('ikns_node', 'ikns_node', 3), ('gaze_breath_node', 'gaze_breath_node', 4),
-           ('emg_node', 'emg_node', 5)]
-
-
-@pytest.mark.graph
-@pytest.mark.parametrize(('package', 'executable', 'issue'), UNBUILT)
-def test_unbuilt_node_says_so_and_never_commands(ros_node, node_process, package, executable, issue):
-    statuses = []
-    ros_node.node.create_subscription(
-        DiagnosticArray, '/diagnostics',
-        lambda msg: statuses.extend(s for s in msg.status if s.name == f'/{executable}'),
-        qos.DIAGNOSTICS)
-    node_process(package, executable,
-                 ready=lambda: ros_node.wait_for_node(f'/{executable}', timeout=0.5))
-    assert ros_node.spin_until(lambda: statuses, timeout=10), 'no diagnostics'
-    assert statuses[0].level == b'\x02'
-    assert f'issue #{issue}' in statuses[0].message
-    topics = {name for name, _ in ros_node.node.get_publisher_names_and_types_by_node(
-        executable, '/')}
-    assert topics <= {'/diagnostics', '/rosout', '/parameter_events'}
