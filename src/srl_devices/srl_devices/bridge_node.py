@@ -11,6 +11,7 @@ keeps holding until an input received after the reconnection.
 
 from __future__ import annotations
 
+import abc
 from typing import Any
 
 from rclpy.lifecycle import LifecycleState, TransitionCallbackReturn
@@ -41,7 +42,7 @@ def link_specs(default_port: str) -> list[ParameterSpec]:
     ]
 
 
-class BridgeNode(PolledNode):
+class BridgeNode(PolledNode, abc.ABC):
     """Base of the bridges; a subclass sets ``STATE`` and implements the hooks."""
 
     STATE: type[Message]
@@ -59,16 +60,19 @@ class BridgeNode(PolledNode):
     def bridge_specs(self) -> list[ParameterSpec]:
         return []
 
+    @abc.abstractmethod
     def configure_io(self) -> None:
         """Create the subscriptions and publishers of this bridge."""
-        raise NotImplementedError
+        ...
 
+    @abc.abstractmethod
     def command_frame(self, hold: bool, now: float) -> Message:
         """The command to send now (``hold``: the hold frame)."""
-        raise NotImplementedError
+        ...
 
+    @abc.abstractmethod
     def publish_state(self, msg: Message) -> None:
-        raise NotImplementedError
+        ...
 
     # Lifecycle --------------------------------------------------------------------------
     def on_configure(self, state: LifecycleState) -> TransitionCallbackReturn:

@@ -7,6 +7,7 @@ frame, hold on ``FLAG_HOLD``, and hold by themselves when no command arrived for
 
 from __future__ import annotations
 
+import abc
 import math
 
 from srl_devices.messages import (
@@ -37,7 +38,7 @@ def _approach(value: float, target: float, max_step: float) -> float:
     return value + min(max(target - value, -max_step), max_step)
 
 
-class DeviceModel:
+class DeviceModel(abc.ABC):
     """Base: ``command(msg, now)`` returns the state to send back; ``COMMAND`` is the accepted type."""
 
     COMMAND: type[Message]
@@ -70,17 +71,21 @@ class DeviceModel:
             self.watchdog_hold()
         self.step(dt)
 
+    @abc.abstractmethod
     def apply(self, msg: Message) -> None:
-        raise NotImplementedError
+        ...
 
+    @abc.abstractmethod
     def watchdog_hold(self) -> None:
-        raise NotImplementedError
+        ...
 
+    @abc.abstractmethod
     def step(self, dt: float) -> None:
-        raise NotImplementedError
+        ...
 
+    @abc.abstractmethod
     def state(self, now: float) -> Message:
-        raise NotImplementedError
+        ...
 
 
 class FingerModel(DeviceModel):

@@ -8,6 +8,7 @@ Normalised quantities travel as unsigned integers over their full range (``u8``:
 
 from __future__ import annotations
 
+import abc
 import struct
 from dataclasses import dataclass
 from typing import ClassVar
@@ -92,14 +93,15 @@ class XraState(Message):
     extension: float
 
 
-class _DutyMessage(Message):
+class _DutyMessage(Message, abc.ABC):
     """Shared layout of the ViPro frames: a header, then u16 duty cycles A, B per pair."""
 
     HEADER: ClassVar[struct.Struct]
     duty_cycles: tuple[int, ...]
 
+    @abc.abstractmethod
     def header(self) -> tuple[int, ...]:
-        raise NotImplementedError
+        ...
 
     def payload(self) -> bytes:
         if len(self.duty_cycles) % 2 or len(self.duty_cycles) > 2 * MAX_PAIRS:

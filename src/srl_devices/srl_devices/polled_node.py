@@ -7,7 +7,7 @@ from collections.abc import Callable
 
 from rclpy.lifecycle import LifecycleState, TransitionCallbackReturn
 
-from sim_robots.managed_node import ManagedNode
+from srl_common.lifecycle import ManagedNode
 
 
 class PolledNode(ManagedNode):

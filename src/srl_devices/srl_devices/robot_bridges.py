@@ -11,6 +11,7 @@ graph cannot tell a real robot from a simulated one.
 
 from __future__ import annotations
 
+import abc
 from typing import Any
 
 import numpy as np
@@ -34,7 +35,7 @@ from srl_devices.messages import FLAG_HOLD, FingerCommand, FingerState, XraComma
 from srl_interfaces.msg import SrlCommand
 
 
-class RobotBridge(BridgeNode):
+class RobotBridge(BridgeNode, abc.ABC):
     """Shared command handling: ``dof_targets`` maps the command's DoFs (name -> (mode, value))."""
 
     joint_names: tuple[str, ...] = ()
@@ -83,12 +84,14 @@ class RobotBridge(BridgeNode):
         self.take_joint_target(positions)
         self.input_received(True)
 
+    @abc.abstractmethod
     def take_command(self, dofs: dict[str, tuple[int, float]]) -> None:
-        raise NotImplementedError
+        ...
 
+    @abc.abstractmethod
     def take_joint_target(self, positions: np.ndarray) -> None:
         """Joint positions in ``joint_names`` order (the simulator's units)."""
-        raise NotImplementedError
+        ...
 
     def _on_estop(self, msg: Bool) -> None:
         now = self.now_seconds()
