@@ -30,6 +30,7 @@ setup(
             'offline = srl_bringup.tools:offline_main',
             'evaluate = srl_bringup.tools:evaluate_main',
             'generate = srl_bringup.tools:generate_main',
+            'calibrate = srl_bringup.tools:calibrate_main',
         ],
     },
 )

@@ -49,14 +49,14 @@ def _evaluate_arguments(parser: argparse.ArgumentParser) -> None:
 
 def _generate_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument('output', nargs='?', default=DEFAULT_SESSION, help='new bag directory')
-    parser.add_argument('--session', choices=['vipro_panda'], default='vipro_panda')
+    parser.add_argument('--session', choices=['vipro_panda', 'ikns'], default='vipro_panda')
     parser.add_argument('--seed', type=int, default=0)
     parser.add_argument('--trials', type=int, default=20)
     parser.add_argument('--overwrite', action='store_true')
 
 
 def add_subcommands(commands) -> None:
-    from srl_bringup import play, record
+    from srl_bringup import calibrate, play, record
 
     play.add_arguments(commands.add_parser('play', help='publish a bag into the live graph'))
     record.add_arguments(commands.add_parser('record', help='record live topics into an MCAP bag'))
@@ -64,6 +64,7 @@ def add_subcommands(commands) -> None:
     _offline_arguments(commands.add_parser('offline', help='run cores over a bag, no DDS'))
     _evaluate_arguments(commands.add_parser('evaluate', help='metrics of a session as JSON and PNG'))
     _generate_arguments(commands.add_parser('generate', help='write a virtual-subject session bag'))
+    calibrate.add_arguments(commands.add_parser('calibrate', help='a calibration file from a session'))
 
 
 def parse_options(items: list[str]) -> dict[str, dict]:
@@ -128,12 +129,22 @@ def run_subcommand(args: argparse.Namespace) -> int:
             return 0
         if name == 'generate':
             from srl_bringup.generate import generate_vipro_session
+            from srl_bringup.generate_ikns import generate_ikns_session
 
-            counts = generate_vipro_session(
-                args.output, seed=args.seed, trials=args.trials, overwrite=args.overwrite
-            )
+            if args.session == 'ikns':
+                counts = generate_ikns_session(args.output, seed=args.seed, overwrite=args.overwrite)
+            else:
+                counts = generate_vipro_session(
+                    args.output, seed=args.seed, trials=args.trials, overwrite=args.overwrite
+                )
             print(f'generate: wrote {args.output}: ' + ', '.join(f'{t} {n}' for t, n in counts.items()))
             return 0
+        if name == 'calibrate':
+            from srl_bringup import calibrate
+
+            code, lines = calibrate.run(args)
+            print('\n'.join(f'calibrate: {line}' for line in lines))
+            return code
     except (BagError, GraphError) as error:
         print(f'{name}: {error}', file=sys.stderr)
         return 1
@@ -160,3 +171,9 @@ def evaluate_main(argv: list[str] | None = None) -> int:
 
 def generate_main(argv: list[str] | None = None) -> int:
     return _main('generate', _generate_arguments, argv)
+
+
+def calibrate_main(argv: list[str] | None = None) -> int:
+    from srl_bringup import calibrate
+
+    return _main('calibrate', calibrate.add_arguments, argv)
