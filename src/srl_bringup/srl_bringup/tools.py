@@ -49,7 +49,7 @@ def _evaluate_arguments(parser: argparse.ArgumentParser) -> None:
 
 def _generate_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument('output', nargs='?', default=DEFAULT_SESSION, help='new bag directory')
-    parser.add_argument('--session', choices=['vipro_panda', 'ikns'], default='vipro_panda')
+    parser.add_argument('--session', choices=['vipro_panda', 'ikns', 'gaze_breath'], default='vipro_panda')
     parser.add_argument('--seed', type=int, default=0)
     parser.add_argument('--trials', type=int, default=20)
     parser.add_argument('--overwrite', action='store_true')
@@ -133,6 +133,10 @@ def run_subcommand(args: argparse.Namespace) -> int:
 
             if args.session == 'ikns':
                 counts = generate_ikns_session(args.output, seed=args.seed, overwrite=args.overwrite)
+            elif args.session == 'gaze_breath':
+                from srl_bringup.generate_gaze_breath import generate_gaze_breath_session
+
+                counts = generate_gaze_breath_session(args.output, seed=args.seed, overwrite=args.overwrite)
             else:
                 counts = generate_vipro_session(
                     args.output, seed=args.seed, trials=args.trials, overwrite=args.overwrite

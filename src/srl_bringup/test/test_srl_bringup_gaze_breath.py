@@ -1,0 +1,70 @@
+"""The gaze + belt virtual subject, checked with gaze_breath_node's own decoding code."""
+
+import numpy as np
+import pytest
+
+from gaze_breath_node.core.belt_stream import decode_recording
+from gaze_breath_node.core.gaze_selection import GazeSelector, Target
+from gaze_breath_node.core.respiration import STATE_BACKWARD, STATE_FORWARD, STATE_REST
+from srl_bringup.bag_io import SessionBag
+from srl_bringup.generate import START_NS
+from srl_bringup.generate_gaze_breath import (
+    BASELINE_S,
+    BELT_TOPIC,
+    DROPOUT_TRIAL,
+    GAZE_TOPIC,
+    PHASE_TOPIC,
+    TARGET_RADIUS,
+    TARGETS,
+    TRIAL_S,
+    TRIAL_TOPIC,
+    generate_gaze_breath_session,
+    target_positions,
+    voluntary_segments,
+)
+
+
+@pytest.fixture(scope='module')
+def session(tmp_path_factory):
+    path = tmp_path_factory.mktemp('gaze_breath') / 'session'
+    generate_gaze_breath_session(path, seed=1)
+    with SessionBag(path) as bag:
+        return list(bag.messages())
+
+
+def test_the_belt_decoder_calibrates_and_sees_the_voluntary_breathing(session):
+    belt = [m for topic, _, m in session if topic == BELT_TOPIC]
+    decoded = decode_recording(belt, [m for topic, _, m in session if topic == PHASE_TOPIC])
+    assert len(decoded.baselines) == 1 and decoded.baselines[0].duration_s > 20
+    seconds = (decoded.times_ns - START_NS) * 1e-9
+    rest = seconds > BASELINE_S
+    for begin, end, sign in voluntary_segments():
+        inside = (seconds > begin + 0.5) & (seconds < end - 0.5)
+        wanted = STATE_FORWARD if sign > 0 else STATE_BACKWARD
+        assert np.mean(decoded.states[inside] == wanted) > 0.55, (begin, sign)
+        rest &= ~((seconds > begin - 0.5) & (seconds < end + 1.5))
+    assert np.mean(decoded.states[rest] == STATE_REST) > 0.8
+    # The dropout: exactly one sequence number is missing, in the stated trial.
+    sequences = np.array([m.sequence for m in belt])
+    missing = np.setdiff1d(np.arange(sequences[-1] + 1), sequences)
+    assert len(missing) == 1
+    assert int((missing[0] * 32 / 512 - BASELINE_S) // TRIAL_S) == DROPOUT_TRIAL
+
+
+def test_the_gaze_dwells_on_each_trial_target_despite_the_blinks(session):
+    selector = GazeSelector(dwell_time_s=0.5)
+    selector.set_targets([Target(tid, p, TARGET_RADIUS) for tid, p in target_positions().items()])
+    selected, blinks = [], 0
+    for topic, _, msg in session:
+        if topic == TRIAL_TOPIC:
+            selected.append(None)
+        elif topic == GAZE_TOPIC:
+            blinks += msg.confidence < 0.5
+            origin = np.array([msg.origin.x, msg.origin.y, msg.origin.z])
+            direction = np.array([msg.direction.x, msg.direction.y, msg.direction.z])
+            state = selector.update(msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9, origin, direction,
+                                    float(msg.confidence))
+            if state.changed and state.selected is not None:
+                selected[-1] = state.selected.id
+    assert selected == [tid for tid, _, _ in TARGETS]
+    assert blinks == 2 * len(TARGETS)
