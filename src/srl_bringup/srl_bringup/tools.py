@@ -16,6 +16,7 @@ from srl_bringup.bag_io import BagError
 from srl_bringup.graph import GraphError
 
 DEFAULT_SESSION = 'bags/vipro_panda_session'
+SESSIONS = ('vipro_panda', 'ikns', 'gaze_breath', 'emg')
 
 
 def _graph_arguments(parser: argparse.ArgumentParser) -> None:
@@ -49,9 +50,10 @@ def _evaluate_arguments(parser: argparse.ArgumentParser) -> None:
 
 def _generate_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument('output', nargs='?', default=DEFAULT_SESSION, help='new bag directory')
-    parser.add_argument('--session', choices=['vipro_panda', 'ikns', 'gaze_breath'], default='vipro_panda')
+    parser.add_argument('--session', choices=SESSIONS, default='vipro_panda')
     parser.add_argument('--seed', type=int, default=0)
     parser.add_argument('--trials', type=int, default=20)
+    parser.add_argument('--short', action='store_true', help='emg: the 1-repetition protocol')
     parser.add_argument('--overwrite', action='store_true')
 
 
@@ -137,6 +139,11 @@ def run_subcommand(args: argparse.Namespace) -> int:
                 from srl_bringup.generate_gaze_breath import generate_gaze_breath_session
 
                 counts = generate_gaze_breath_session(args.output, seed=args.seed, overwrite=args.overwrite)
+            elif args.session == 'emg':
+                from srl_bringup.generate_emg import generate_emg_session
+
+                counts = generate_emg_session(args.output, seed=args.seed, short=args.short,
+                                              overwrite=args.overwrite)
             else:
                 counts = generate_vipro_session(
                     args.output, seed=args.seed, trials=args.trials, overwrite=args.overwrite

@@ -1,0 +1,51 @@
+"""The HD-EMG virtual subject: calibrate dispatches to emg_node, the reaching segment decodes."""
+
+import numpy as np
+import pytest
+
+from emg_node.calibration_io import load_emg_calibration
+from emg_node.offline import decode_bag
+from emg_node.preprocessing import GridLayout, PreprocessingSettings
+from srl_bringup.__main__ import main as umbrella_main
+from srl_bringup.bag_io import SessionBag
+from srl_bringup.generate_emg import (
+    FLAT_CHANNEL,
+    NOISY_CHANNEL,
+    PHASE_TOPIC,
+    RAW_TOPIC,
+    REACH_S,
+    REACH_TARGETS,
+    TARGET_TOPIC,
+)
+
+
+@pytest.fixture(scope='module')
+def calibrated(tmp_path_factory):
+    folder = tmp_path_factory.mktemp('emg')
+    assert umbrella_main(['generate', str(folder / 'session'), '--session', 'emg', '--short']) == 0
+    assert umbrella_main(['calibrate', 'emg', str(folder / 'session'), str(folder / 'emg.npz')]) == 0
+    return folder
+
+
+def test_the_emg_session_has_the_protocol_markers_and_one_dropout(calibrated):
+    with SessionBag(calibrated / 'session', topics=[PHASE_TOPIC, RAW_TOPIC]) as bag:
+        rows = list(bag.messages())
+    markers = [(m.phase, m.index, m.event) for topic, _, m in rows if topic == PHASE_TOPIC]
+    assert markers == [('dof_positive', 0, 0), ('dof_positive', 0, 1), ('dof_negative', 0, 0),
+                       ('dof_negative', 0, 1), ('dof_positive', 1, 0), ('dof_positive', 1, 1),
+                       ('dof_negative', 1, 0), ('dof_negative', 1, 1), ('rest', 0, 0), ('rest', 0, 1)]
+    sequences = np.array([m.sequence for topic, _, m in rows if topic == RAW_TOPIC])
+    assert np.count_nonzero(np.diff(sequences) == 2) == 1 and set(np.diff(sequences)) == {1, 2}
+
+
+def test_the_calibration_excludes_the_bad_channels_and_decodes_the_reaches(calibrated):
+    calibration = load_emg_calibration(calibrated / 'emg.npz', GridLayout(), PreprocessingSettings())
+    assert {NOISY_CHANNEL, FLAT_CHANNEL} <= set(calibration.summary()['excluded_channels'])
+    times, velocities = decode_bag(calibrated / 'session', calibration)
+    with SessionBag(calibrated / 'session', topics=[TARGET_TOPIC]) as bag:
+        starts = [t for _, t, _ in bag.messages()]
+    for start, target in zip(starts, REACH_TARGETS, strict=True):
+        # After the 0.3 s ramp and the envelope's delay, the velocity points at the target.
+        inside = (times > start + 0.5e9) & (times < start + REACH_S * 1e9)
+        mean = velocities[inside].mean(axis=0)
+        assert mean @ np.array(target) / (np.linalg.norm(mean) * np.linalg.norm(target)) > 0.95
