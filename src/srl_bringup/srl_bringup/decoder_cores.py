@@ -7,6 +7,12 @@ through ``IknsDecoder`` and the output mapping, one ``srl/command`` per accepted
 stamped with the joint state's stamp (invalid with the hold value while uncalibrated).
 Parameters are the node's installed ``config/ikns.yaml`` with overrides; the calibration
 comes from ``calibration_file`` (e.g. written by ``calibrate``).
+
+``emg``: what ``emg_node`` does for each ``emg/raw`` block: the block check (channels,
+rate), the restart on a sequence going back, the envelope stream and the synergy decoder of
+the calibration (``calibration_file``, required: its layout and preprocessing are used),
+one ``srl/command`` (dof1, dof2 velocities, the last frame's) per block that completes a
+frame, stamped with that frame's stamp.
 """
 
 from __future__ import annotations
@@ -16,6 +22,10 @@ from typing import Any
 import numpy as np
 from rosbags.typesys.store import Typestore
 
+from emg_node.calibration_io import load_emg_calibration
+from emg_node.decoder import SynergyDecoder
+from emg_node.preprocessing import GridLayout, PreprocessingSettings
+from emg_node.session import EnvelopeStream
 from ikns_node.core.arm_model import ArmParameters, HumanArmModel
 from ikns_node.core.calibration_io import load_ikns
 from ikns_node.core.decoder import IknsDecoder
@@ -24,7 +34,24 @@ from ikns_node.core.samples import read_arm_sample
 from ikns_node.core.velocity import JointVelocityEstimator
 from srl_bringup.offline import Output, register_core
 from srl_bringup.offline_cores import MessageFactory, package_parameters
-from srl_common.conversions import InvalidMessage, JointNameMap, stamp_to_nanoseconds
+from srl_common.conversions import (
+    MODE_VELOCITY,
+    InvalidMessage,
+    JointNameMap,
+    sample_block_to_array,
+    stamp_to_nanoseconds,
+)
+
+
+def command_message(make: MessageFactory, stamp_ns: int, source: str, dof_names: list[str], modes: list[int],
+                    values: np.ndarray, valid: bool) -> Any:
+    """An SrlCommand as the decoders fill it (no target)."""
+    t = make.types
+    return t['srl_interfaces/msg/SrlCommand'](
+        header=make.header(stamp_ns), source=source, dof_names=list(dof_names),
+        dof_modes=np.array(modes, dtype=np.uint8), values=np.asarray(values, dtype=np.float64),
+        valid=valid, confidence=np.float32(1.0 if valid else 0.0), has_target=False, target_id='',
+        target=t['geometry_msgs/msg/Point'](x=0.0, y=0.0, z=0.0))
 
 
 class IknsCore:
@@ -67,15 +94,59 @@ class IknsCore:
         return []
 
     def command(self, stamp_ns: int, control: float | None) -> Any:
-        t = self.make.types
         valid = control is not None and bool(np.isfinite(control))
         value = self.mapping.value(control) if valid else self.mapping.hold_value()
-        return t['srl_interfaces/msg/SrlCommand'](
-            header=self.make.header(stamp_ns), source='ikns', dof_names=[self.mapping.dof_name],
-            dof_modes=np.array([self.mapping.mode], dtype=np.uint8),
-            values=np.array([value], dtype=np.float64),
-            valid=valid, confidence=np.float32(1.0 if valid else 0.0), has_target=False, target_id='',
-            target=t['geometry_msgs/msg/Point'](x=0.0, y=0.0, z=0.0))
+        return command_message(self.make, stamp_ns, 'ikns', [self.mapping.dof_name], [self.mapping.mode],
+                               np.array([value]), valid)
+
+
+class EmgCore:
+    """``emg_node`` offline: ``/emg/raw`` blocks in, dof1/dof2 velocity commands out."""
+
+    name = 'emg'
+    dof_names = ('dof1', 'dof2')
+
+    def __init__(self, typestore: Typestore, raw_topic: str = '/emg/raw', command_topic: str = '/srl/command',
+                 **overrides: Any) -> None:
+        self.make = MessageFactory(typestore)
+        p = self.params = package_parameters('emg_node', 'emg.yaml', 'emg_node', overrides)
+        layout = GridLayout(p.grid_count, p.grid_rows, p.grid_cols)
+        self.calibration = load_emg_calibration(p.calibration_file, layout, PreprocessingSettings())
+        self.stream = EnvelopeStream(self.calibration.layout, self.calibration.preprocessing)
+        self.decoder = SynergyDecoder(self.calibration, p.v_max)
+        self.inputs = {raw_topic: 'srl_interfaces/msg/SampleBlock'}
+        self.outputs = {command_topic: 'srl_interfaces/msg/SrlCommand'}
+        self.command_topic = command_topic
+        self.period_ns = 0
+        self.rejected: dict[str, int] = {}
+        self._last_sequence: int | None = None
+
+    def receive(self, topic: str, time_ns: int, msg: Any) -> list[Output]:
+        stamp_ns = stamp_to_nanoseconds(msg.header.stamp)
+        try:
+            block = sample_block_to_array(msg, expected_channels=self.calibration.layout.channels,
+                                          expected_rate=self.params.sample_rate, rate_tolerance=1e-3)
+        except InvalidMessage as error:
+            self.rejected[error.cause] = self.rejected.get(error.cause, 0) + 1
+            return [(self.command_topic, self.command(stamp_ns, None))]
+        if self._last_sequence is not None and msg.sequence <= self._last_sequence:
+            self.stream.reset()
+            self.decoder.reset()
+        self._last_sequence = int(msg.sequence)
+        frames, stamps = self.stream.push(block, stamp_ns)
+        if frames.shape[0] == 0:
+            return []
+        velocity, _ = self.decoder.decode(frames)
+        return [(self.command_topic, self.command(int(stamps[-1]), velocity[-1]))]
+
+    def tick(self, time_ns: int) -> list[Output]:
+        return []
+
+    def command(self, stamp_ns: int, velocity: np.ndarray | None) -> Any:
+        valid = velocity is not None
+        return command_message(self.make, stamp_ns, 'emg', self.dof_names, [MODE_VELOCITY] * 2,
+                               velocity if valid else np.zeros(2), valid)
 
 
 register_core('ikns', IknsCore)
+register_core('emg', EmgCore)

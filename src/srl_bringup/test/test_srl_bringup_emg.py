@@ -49,3 +49,26 @@ def test_the_calibration_excludes_the_bad_channels_and_decodes_the_reaches(calib
         inside = (times > start + 0.5e9) & (times < start + REACH_S * 1e9)
         mean = velocities[inside].mean(axis=0)
         assert mean @ np.array(target) / (np.linalg.norm(mean) * np.linalg.norm(target)) > 0.95
+
+
+def test_the_offline_emg_core_publishes_the_decoders_velocity_per_block(calibrated, tmp_path):
+    from srl_bringup.offline import run_offline
+
+    run_offline(calibrated / 'session', tmp_path / 'out', ['emg'],
+                {'emg': {'calibration_file': str(calibrated / 'emg.npz')}}, copy_inputs=False)
+    with SessionBag(tmp_path / 'out', topics=['/srl/command']) as bag:
+        commands = [m for _, _, m in bag.messages()]
+    calibration = load_emg_calibration(calibrated / 'emg.npz', GridLayout(), PreprocessingSettings())
+    times, velocities = decode_bag(calibrated / 'session', calibration)
+    by_stamp = dict(zip(times.tolist(), velocities, strict=True))
+    # One command per block that completes a frame (blocks of 128 samples, frames every hop).
+    assert len(commands) > 0.9 * len(bag_blocks(calibrated / 'session'))
+    for msg in commands:
+        stamp = msg.header.stamp.sec * 10**9 + msg.header.stamp.nanosec
+        assert msg.valid and list(msg.dof_names) == ['dof1', 'dof2']
+        assert np.allclose(msg.values, by_stamp[stamp], atol=1e-12)
+
+
+def bag_blocks(path):
+    with SessionBag(path, topics=[RAW_TOPIC]) as bag:
+        return [t for _, t, _ in bag.raw_messages()]
