@@ -5,6 +5,10 @@ over the bundled session's commands, without DDS, and reports the time per secon
 time (median, p99 over repeats of a 9 s stretch: two trials) and the real-time factor. The
 issue states speed targets for the decoders' sessions (IKNS and gaze/breath over 200x, EMG
 over 30x); none for this robot-only session, so the ratio is given against 30x.
+
+Then the decoders' sessions: the ``ikns`` core over 5 s of the IKNS trial, the gaze/breath
+belt stream (``decode_recording``; the decoder has no registered offline core yet) over the
+whole gaze + belt session, the ``emg`` core over 4 s of the HD-EMG session.
 """
 
 from __future__ import annotations
@@ -62,3 +66,78 @@ def main() -> None:
             f'{"":<48} real-time factor {factor:.1f}x (target {TARGET_FACTOR:.0f}x: '
             f'ratio {factor / TARGET_FACTOR:.2f})'
         )
+    bench_ikns(typestore)
+    bench_gaze_breath()
+    bench_emg(typestore)
+
+
+def _factor_line(label: str, seconds: np.ndarray, target: float) -> None:
+    factor = 1.0 / np.median(seconds)
+    print(summary(f'offline {label}, per second of bag time', seconds, 1.0 / target))
+    print(f'{"":<48} real-time factor {factor:.1f}x (target {target:.0f}x: ratio {factor / target:.2f})')
+
+
+def bench_ikns(typestore) -> None:
+    """The ikns core over 5 s of the IKNS session's decoding trial (250 joint states)."""
+    import tempfile
+    from pathlib import Path
+
+    from ikns_node.core.arm_model import HumanArmModel
+    from ikns_node.core.calibration import CalibrationSettings, calibrate
+    from ikns_node.core.calibration_io import save_ikns
+    from ikns_node.core.simulation import simulate_calibration
+    from srl_bringup.decoder_cores import IknsCore
+    from srl_bringup.generate_ikns import JOINT_TOPIC, RATE, SWIVEL_TOPIC, ikns_session_messages
+
+    messages = ikns_session_messages(seed=0)
+    trial_begin = next(t for topic, _, t, _ in messages if topic == SWIVEL_TOPIC)
+    joints = [(topic, t, m) for topic, _, t, m in messages if topic == JOINT_TOPIC and t >= trial_begin][:250]
+    arm = HumanArmModel()
+    recording = simulate_calibration(arm, rate=RATE)
+    calibration = calibrate(recording.positions, recording.velocities, recording.hand_positions,
+                            arm.joint_names, CalibrationSettings(), arm_parameters=arm.parameters.as_dict())
+    with tempfile.TemporaryDirectory() as folder:
+        path = save_ikns(Path(folder) / 'ikns.npz', calibration)
+        bag_seconds = len(joints) / RATE
+        seconds = time_calls(lambda: run_cores(joints, [IknsCore(typestore, calibration_file=str(path))],
+                                               typestore, copy_inputs=False), REPEATS, warmup=0) / bag_seconds
+    _factor_line('ikns (decoder, eq. 2)', seconds, 200.0)
+
+
+def bench_gaze_breath() -> None:
+    """The belt stream (gaze_breath_node's decode_recording) over the gaze/breath session."""
+    from gaze_breath_node.core.belt_stream import decode_recording
+    from srl_bringup.generate_gaze_breath import BELT_TOPIC, PHASE_TOPIC, gaze_breath_session_messages
+
+    messages = gaze_breath_session_messages(seed=0)
+    belt = [m for topic, _, _, m in messages if topic == BELT_TOPIC]
+    markers = [m for topic, _, _, m in messages if topic == PHASE_TOPIC]
+    bag_seconds = (messages[-1][2] - messages[0][2]) * 1e-9
+    seconds = time_calls(lambda: decode_recording(belt, markers), REPEATS, warmup=0) / bag_seconds
+    _factor_line('gaze/breath belt stream', seconds, 200.0)
+
+
+def bench_emg(typestore) -> None:
+    """The emg core over 4 s of the short HD-EMG session (192 ch, 2048 Hz)."""
+    import itertools
+    import tempfile
+    from pathlib import Path
+
+    from emg_node.calibration_io import save_emg_calibration
+    from emg_node.offline import calibrate_bag
+    from emg_node.preprocessing import GridLayout, PreprocessingSettings
+    from emg_node.synergies import CalibrationSettings
+    from srl_bringup.decoder_cores import EmgCore
+    from srl_bringup.generate_emg import RAW_TOPIC, emg_session_messages, generate_emg_session
+
+    with tempfile.TemporaryDirectory() as folder:
+        bag = Path(folder) / 'emg'
+        generate_emg_session(bag, short=True)
+        calibration = calibrate_bag(bag, GridLayout(), PreprocessingSettings(), CalibrationSettings())
+        path = save_emg_calibration(Path(folder) / 'emg.npz', calibration)
+        blocks = [(topic, t, m) for topic, _, t, m in itertools.islice(emg_session_messages(short=True), 80)
+                  if topic == RAW_TOPIC][:64]
+        bag_seconds = 64 * 128 / 2048.0
+        seconds = time_calls(lambda: run_cores(blocks, [EmgCore(typestore, calibration_file=str(path))],
+                                               typestore, copy_inputs=False), REPEATS, warmup=0) / bag_seconds
+    _factor_line('emg (envelope + synergy decoder)', seconds, 30.0)
