@@ -44,7 +44,8 @@ def _offline_arguments(parser: argparse.ArgumentParser) -> None:
 
 def _evaluate_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument('bag', help='session or output bag')
-    parser.add_argument('--task', choices=['vipro'], default='vipro', help='task whose metrics to compute')
+    parser.add_argument('--task', choices=['vipro', 'ur', 'emg'], default='vipro',
+                        help='vipro (ViPro Panda), ur (gaze/breath UR trials), emg (2D reaching)')
     parser.add_argument('--out', default='out/evaluate', help='directory for the JSON and PNG')
 
 
@@ -123,9 +124,12 @@ def run_subcommand(args: argparse.Namespace) -> int:
             )
             return 0
         if name == 'evaluate':
+            from srl_bringup import evaluate_tasks
             from srl_bringup.evaluate import evaluate_vipro
 
-            report = evaluate_vipro(args.bag, args.out)
+            task = {'vipro': evaluate_vipro, 'ur': evaluate_tasks.evaluate_ur,
+                    'emg': evaluate_tasks.evaluate_emg_reaching}[args.task]
+            report = task(args.bag, args.out)
             print(json.dumps(report['summary'], indent=2))
             print(f'evaluate: report and plot in {", ".join(report["files"])}')
             return 0
