@@ -68,3 +68,22 @@ def test_the_gaze_dwells_on_each_trial_target_despite_the_blinks(session):
                 selected[-1] = state.selected.id
     assert selected == [tid for tid, _, _ in TARGETS]
     assert blinks == 2 * len(TARGETS)
+
+
+def test_offline_gaze_breath_drives_the_planar_xra_to_every_ur_target(tmp_path):
+    from srl_bringup.evaluate_tasks import evaluate_ur
+    from srl_bringup.offline import run_offline
+
+    bag = tmp_path / 'session'
+    generate_gaze_breath_session(bag, seed=0)
+    result = run_offline(bag, tmp_path / 'out', ['gaze_breath', 'planar_xra'])
+    assert result.output_counts['/srl/command'] == result.output_counts['/breath/state'] > 1000
+    report = evaluate_ur(tmp_path / 'out', tmp_path / 'eval')
+    # Each expansion lasts the target distance at 8.5 cm/s: the XRA reaches and stops in each target.
+    assert report['summary']['breakdown'] == {'success': 4, 'NE': 0, 'TE': 0, 'WE': 0}
+    with SessionBag(tmp_path / 'out', topics=['/srl/command']) as out:
+        commands = [m for _, _, m in out.messages()]
+    # Hold (invalid) until the baseline is in and a target is selected, then valid with its target.
+    first_valid = next(i for i, m in enumerate(commands) if m.valid)
+    assert (commands[first_valid].header.stamp.sec - START_NS // 10**9) > BASELINE_S
+    assert commands[first_valid].target_id == TARGETS[0][0]
