@@ -6,9 +6,9 @@ time (median, p99 over repeats of a 9 s stretch: two trials) and the real-time f
 issue states speed targets for the decoders' sessions (IKNS and gaze/breath over 200x, EMG
 over 30x); none for this robot-only session, so the ratio is given against 30x.
 
-Then the decoders' sessions: the ``ikns`` core over 5 s of the IKNS trial, the gaze/breath
-belt stream (``decode_recording``; the decoder has no registered offline core yet) over the
-whole gaze + belt session, the ``emg`` core over 4 s of the HD-EMG session.
+Then the decoders' sessions: the ``ikns`` core over 5 s of the IKNS trial, the
+``gaze_breath`` core over the whole gaze + belt session (alone, and with the planar XRA
+closing the loop), the ``emg`` core over 4 s of the HD-EMG session.
 """
 
 from __future__ import annotations
@@ -67,7 +67,7 @@ def main() -> None:
             f'ratio {factor / TARGET_FACTOR:.2f})'
         )
     bench_ikns(typestore)
-    bench_gaze_breath()
+    bench_gaze_breath(typestore)
     bench_emg(typestore)
 
 
@@ -104,17 +104,21 @@ def bench_ikns(typestore) -> None:
     _factor_line('ikns (decoder, eq. 2)', seconds, 200.0)
 
 
-def bench_gaze_breath() -> None:
-    """The belt stream (gaze_breath_node's decode_recording) over the gaze/breath session."""
-    from gaze_breath_node.core.belt_stream import decode_recording
-    from srl_bringup.generate_gaze_breath import BELT_TOPIC, PHASE_TOPIC, gaze_breath_session_messages
+def bench_gaze_breath(typestore) -> None:
+    """The gaze_breath core over the whole gaze + belt session (65 s; no robot pose, so the
+    commands hold), and with the planar XRA core closing the loop."""
+    from srl_bringup.decoder_cores import GazeBreathCore
+    from srl_bringup.generate_gaze_breath import gaze_breath_session_messages
+    from srl_bringup.offline_cores import PlanarXraCore
 
-    messages = gaze_breath_session_messages(seed=0)
-    belt = [m for topic, _, _, m in messages if topic == BELT_TOPIC]
-    markers = [m for topic, _, _, m in messages if topic == PHASE_TOPIC]
-    bag_seconds = (messages[-1][2] - messages[0][2]) * 1e-9
-    seconds = time_calls(lambda: decode_recording(belt, markers), REPEATS, warmup=0) / bag_seconds
-    _factor_line('gaze/breath belt stream', seconds, 200.0)
+    messages = [(topic, t, m) for topic, _, t, m in gaze_breath_session_messages(seed=0)]
+    bag_seconds = (messages[-1][1] - messages[0][1]) * 1e-9
+    seconds = time_calls(lambda: run_cores(messages, [GazeBreathCore(typestore)], typestore,
+                                           copy_inputs=False), REPEATS, warmup=0) / bag_seconds
+    _factor_line('gaze_breath (belt, gaze, command)', seconds, 200.0)
+    seconds = time_calls(lambda: run_cores(messages, [GazeBreathCore(typestore), PlanarXraCore(typestore)],
+                                           typestore, copy_inputs=False), REPEATS, warmup=0) / bag_seconds
+    _factor_line('gaze_breath + planar_xra', seconds, 200.0)
 
 
 def bench_emg(typestore) -> None:
