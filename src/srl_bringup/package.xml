@@ -18,6 +18,9 @@
   <exec_depend>rosgraph_msgs</exec_depend>
   <exec_depend>sim_robots</exec_depend>
   <exec_depend>vibrotactile_node</exec_depend>
+  <exec_depend>ikns_node</exec_depend>
+  <exec_depend>gaze_breath_node</exec_depend>
+  <exec_depend>emg_node</exec_depend>
 
   <test_depend>python3-pytest</test_depend>
 
