@@ -1,0 +1,34 @@
+"""The full-system graph file: each HMI drives its own robot; the graph starts and stops cleanly."""
+
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from srl_bringup.graph import load_graph
+
+FULL = Path(__file__).resolve().parents[1] / 'graphs' / 'full_system.yaml'
+PAIRS = {'ikns_node': 'extra_finger', 'gaze_breath_node': 'planar_xra', 'emg_node': 'panda'}
+
+
+def test_each_decoder_shares_its_command_topic_with_its_robot_only():
+    nodes = {n.name: n for n in load_graph(FULL).nodes}
+    topics = {name: node.remappings.get('srl/command') for name, node in nodes.items()}
+    for decoder, robot in PAIRS.items():
+        assert topics[decoder] and topics[decoder] == topics[robot]
+        sharing = [name for name, topic in topics.items() if topic == topics[decoder]]
+        assert sorted(sharing) == sorted([decoder, robot])
+    assert nodes['gaze_breath_node'].remappings['robot/end_effector'] == '/planar_xra/end_effector'
+    assert nodes['vibrotactile_node'].remappings['robot/end_effector'] == '/panda/end_effector'
+
+
+@pytest.mark.graph
+def test_the_full_graph_starts_its_seven_nodes_and_stops_them_cleanly(tmp_path):
+    result = subprocess.run(
+        [sys.executable, '-m', 'srl_bringup', 'graph', str(FULL), '--duration', '4', '--logs',
+         str(tmp_path / 'logs')],
+        capture_output=True, text=True, timeout=60, cwd=tmp_path)
+    assert result.returncode == 0, result.stderr
+    assert 'started 7 nodes' in result.stderr
+    assert 'every node exited with 0' in result.stderr
