@@ -22,6 +22,7 @@ from srl_bringup.generate_ikns import (
 )
 from srl_bringup.offline import run_offline
 from srl_common import qos
+from srl_common.bag_types import srl_typestore
 from srl_common.conversions import stamp_to_nanoseconds
 from srl_interfaces.msg import SrlCommand
 
@@ -118,3 +119,13 @@ def test_live_ikns_node_on_the_played_trial_matches_the_offline_core(calibrated,
     assert len(live) >= 0.95 * len(offline), (len(live), len(offline))
     for stamp, (value, valid) in live.items():
         assert valid and abs(value - offline[stamp]) < 1e-9
+
+
+def test_the_bundled_ikns_session_is_the_generators_seed_0():
+    bundled = Path(__file__).resolve().parents[3] / 'bags' / 'ikns_session'
+    with SessionBag(bundled) as bag:
+        stored = [(c.topic, t, bytes(raw)) for c, t, raw in bag.raw_messages()]
+    store = srl_typestore()
+    fresh = [(topic, t, bytes(store.serialize_cdr(m, kind)))
+             for topic, kind, t, m in ikns_session_messages(0)]
+    assert stored == fresh
