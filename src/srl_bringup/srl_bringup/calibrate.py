@@ -53,12 +53,13 @@ def run(args: argparse.Namespace) -> tuple[int, list[str]]:
         from emg_node.calibrate_tool import main as tool_main
     else:
         from ikns_node.offline_calibration import main as tool_main
-    output = io.StringIO()
-    with contextlib.redirect_stdout(output):
+    output, errors = io.StringIO(), io.StringIO()
+    with contextlib.redirect_stdout(output), contextlib.redirect_stderr(errors):
         code = tool_main(_tool_arguments(args))
-    lines = output.getvalue().strip().splitlines()
-    if code == 0 and args.hmi == 'ikns':
-        lines += ikns_report(Path(args.output))
     if code != 0:
-        raise BagError(f'{args.bag}: the {args.hmi} calibration was refused (see above)')
+        reason = ' '.join(errors.getvalue().split()) or f'exit code {code}'
+        raise BagError(f'the {args.hmi} calibration was refused: {reason}')
+    lines = output.getvalue().strip().splitlines()
+    if args.hmi == 'ikns':
+        lines += ikns_report(Path(args.output))
     return code, lines

@@ -1,5 +1,7 @@
 """The HD-EMG virtual subject: calibrate dispatches to emg_node, the reaching segment decodes."""
 
+from pathlib import Path
+
 import numpy as np
 import pytest
 
@@ -72,3 +74,16 @@ def test_the_offline_emg_core_publishes_the_decoders_velocity_per_block(calibrat
 def bag_blocks(path):
     with SessionBag(path, topics=[RAW_TOPIC]) as bag:
         return [t for _, t, _ in bag.raw_messages()]
+
+
+def test_calibrate_reports_a_refused_calibration_in_one_line(calibrated, tmp_path):
+    import subprocess
+    import sys
+
+    # The IKNS session has no EMG: emg_node's own refusal comes back as one line, exit 1.
+    bundled = Path(__file__).resolve().parents[3] / 'bags' / 'ikns_session'
+    result = subprocess.run([sys.executable, '-m', 'srl_bringup', 'calibrate', 'emg', str(bundled),
+                             str(tmp_path / 'x.npz')], capture_output=True, text=True, timeout=60)
+    assert result.returncode == 1 and result.stderr.count('\n') == 1
+    assert result.stderr.startswith('calibrate: the emg calibration was refused: emg_calibrate:')
+    assert not (tmp_path / 'x.npz').exists()
