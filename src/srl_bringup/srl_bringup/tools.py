@@ -16,6 +16,7 @@ from srl_bringup.bag_io import BagError
 from srl_bringup.graph import GraphError
 
 DEFAULT_SESSION = 'bags/vipro_panda_session'
+SESSIONS = ('vipro_panda', 'ikns', 'gaze_breath', 'emg')
 
 
 def _graph_arguments(parser: argparse.ArgumentParser) -> None:
@@ -43,20 +44,22 @@ def _offline_arguments(parser: argparse.ArgumentParser) -> None:
 
 def _evaluate_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument('bag', help='session or output bag')
-    parser.add_argument('--task', choices=['vipro'], default='vipro', help='task whose metrics to compute')
+    parser.add_argument('--task', choices=['vipro', 'ur', 'emg'], default='vipro',
+                        help='vipro (ViPro Panda), ur (gaze/breath UR trials), emg (2D reaching)')
     parser.add_argument('--out', default='out/evaluate', help='directory for the JSON and PNG')
 
 
 def _generate_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument('output', nargs='?', default=DEFAULT_SESSION, help='new bag directory')
-    parser.add_argument('--session', choices=['vipro_panda'], default='vipro_panda')
+    parser.add_argument('--session', choices=SESSIONS, default='vipro_panda')
     parser.add_argument('--seed', type=int, default=0)
     parser.add_argument('--trials', type=int, default=20)
+    parser.add_argument('--short', action='store_true', help='emg: the 1-repetition protocol')
     parser.add_argument('--overwrite', action='store_true')
 
 
 def add_subcommands(commands) -> None:
-    from srl_bringup import play, record
+    from srl_bringup import calibrate, play, record
 
     play.add_arguments(commands.add_parser('play', help='publish a bag into the live graph'))
     record.add_arguments(commands.add_parser('record', help='record live topics into an MCAP bag'))
@@ -64,6 +67,7 @@ def add_subcommands(commands) -> None:
     _offline_arguments(commands.add_parser('offline', help='run cores over a bag, no DDS'))
     _evaluate_arguments(commands.add_parser('evaluate', help='metrics of a session as JSON and PNG'))
     _generate_arguments(commands.add_parser('generate', help='write a virtual-subject session bag'))
+    calibrate.add_arguments(commands.add_parser('calibrate', help='a calibration file from a session'))
 
 
 def parse_options(items: list[str]) -> dict[str, dict]:
@@ -120,20 +124,42 @@ def run_subcommand(args: argparse.Namespace) -> int:
             )
             return 0
         if name == 'evaluate':
+            from srl_bringup import evaluate_tasks
             from srl_bringup.evaluate import evaluate_vipro
 
-            report = evaluate_vipro(args.bag, args.out)
+            task = {'vipro': evaluate_vipro, 'ur': evaluate_tasks.evaluate_ur,
+                    'emg': evaluate_tasks.evaluate_emg_reaching}[args.task]
+            report = task(args.bag, args.out)
             print(json.dumps(report['summary'], indent=2))
             print(f'evaluate: report and plot in {", ".join(report["files"])}')
             return 0
         if name == 'generate':
             from srl_bringup.generate import generate_vipro_session
+            from srl_bringup.generate_ikns import generate_ikns_session
 
-            counts = generate_vipro_session(
-                args.output, seed=args.seed, trials=args.trials, overwrite=args.overwrite
-            )
+            if args.session == 'ikns':
+                counts = generate_ikns_session(args.output, seed=args.seed, overwrite=args.overwrite)
+            elif args.session == 'gaze_breath':
+                from srl_bringup.generate_gaze_breath import generate_gaze_breath_session
+
+                counts = generate_gaze_breath_session(args.output, seed=args.seed, overwrite=args.overwrite)
+            elif args.session == 'emg':
+                from srl_bringup.generate_emg import generate_emg_session
+
+                counts = generate_emg_session(args.output, seed=args.seed, short=args.short,
+                                              overwrite=args.overwrite)
+            else:
+                counts = generate_vipro_session(
+                    args.output, seed=args.seed, trials=args.trials, overwrite=args.overwrite
+                )
             print(f'generate: wrote {args.output}: ' + ', '.join(f'{t} {n}' for t, n in counts.items()))
             return 0
+        if name == 'calibrate':
+            from srl_bringup import calibrate
+
+            code, lines = calibrate.run(args)
+            print('\n'.join(f'calibrate: {line}' for line in lines))
+            return code
     except (BagError, GraphError) as error:
         print(f'{name}: {error}', file=sys.stderr)
         return 1
@@ -160,3 +186,9 @@ def evaluate_main(argv: list[str] | None = None) -> int:
 
 def generate_main(argv: list[str] | None = None) -> int:
     return _main('generate', _generate_arguments, argv)
+
+
+def calibrate_main(argv: list[str] | None = None) -> int:
+    from srl_bringup import calibrate
+
+    return _main('calibrate', calibrate.add_arguments, argv)

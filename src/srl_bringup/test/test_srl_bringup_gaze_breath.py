@@ -1,0 +1,104 @@
+"""The gaze + belt virtual subject, checked with gaze_breath_node's own decoding code."""
+
+import numpy as np
+import pytest
+
+from gaze_breath_node.core.belt_stream import decode_recording
+from gaze_breath_node.core.gaze_selection import GazeSelector, Target
+from gaze_breath_node.core.respiration import STATE_BACKWARD, STATE_FORWARD, STATE_REST
+from srl_bringup.bag_io import SessionBag
+from srl_bringup.generate import START_NS
+from srl_bringup.generate_gaze_breath import (
+    BASELINE_S,
+    BELT_TOPIC,
+    DROPOUT_TRIAL,
+    GAZE_TOPIC,
+    PHASE_TOPIC,
+    TARGET_RADIUS,
+    TARGETS,
+    TRIAL_S,
+    TRIAL_TOPIC,
+    generate_gaze_breath_session,
+    target_positions,
+    voluntary_segments,
+)
+
+
+@pytest.fixture(scope='module')
+def session(tmp_path_factory):
+    path = tmp_path_factory.mktemp('gaze_breath') / 'session'
+    generate_gaze_breath_session(path, seed=1)
+    with SessionBag(path) as bag:
+        return list(bag.messages())
+
+
+def test_the_belt_decoder_calibrates_and_sees_the_voluntary_breathing(session):
+    belt = [m for topic, _, m in session if topic == BELT_TOPIC]
+    decoded = decode_recording(belt, [m for topic, _, m in session if topic == PHASE_TOPIC])
+    assert len(decoded.baselines) == 1 and decoded.baselines[0].duration_s > 20
+    seconds = (decoded.times_ns - START_NS) * 1e-9
+    rest = seconds > BASELINE_S
+    for begin, end, sign in voluntary_segments():
+        inside = (seconds > begin + 0.5) & (seconds < end - 0.5)
+        wanted = STATE_FORWARD if sign > 0 else STATE_BACKWARD
+        assert np.mean(decoded.states[inside] == wanted) > 0.55, (begin, sign)
+        rest &= ~((seconds > begin - 0.5) & (seconds < end + 1.5))
+    assert np.mean(decoded.states[rest] == STATE_REST) > 0.8
+    # The dropout: exactly one sequence number is missing, in the stated trial.
+    sequences = np.array([m.sequence for m in belt])
+    missing = np.setdiff1d(np.arange(sequences[-1] + 1), sequences)
+    assert len(missing) == 1
+    assert int((missing[0] * 32 / 512 - BASELINE_S) // TRIAL_S) == DROPOUT_TRIAL
+
+
+def test_the_gaze_dwells_on_each_trial_target_despite_the_blinks(session):
+    selector = GazeSelector(dwell_time_s=0.5)
+    selector.set_targets([Target(tid, p, TARGET_RADIUS) for tid, p in target_positions().items()])
+    selected, blinks = [], 0
+    for topic, _, msg in session:
+        if topic == TRIAL_TOPIC:
+            selected.append(None)
+        elif topic == GAZE_TOPIC:
+            blinks += msg.confidence < 0.5
+            origin = np.array([msg.origin.x, msg.origin.y, msg.origin.z])
+            direction = np.array([msg.direction.x, msg.direction.y, msg.direction.z])
+            state = selector.update(msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9, origin, direction,
+                                    float(msg.confidence))
+            if state.changed and state.selected is not None:
+                selected[-1] = state.selected.id
+    assert selected == [tid for tid, _, _ in TARGETS]
+    assert blinks == 2 * len(TARGETS)
+
+
+def test_offline_gaze_breath_drives_the_planar_xra_to_every_ur_target(tmp_path):
+    from srl_bringup.evaluate_tasks import evaluate_ur
+    from srl_bringup.offline import run_offline
+
+    bag = tmp_path / 'session'
+    generate_gaze_breath_session(bag, seed=0)
+    result = run_offline(bag, tmp_path / 'out', ['gaze_breath', 'planar_xra'])
+    assert result.output_counts['/srl/command'] == result.output_counts['/breath/state'] > 1000
+    report = evaluate_ur(tmp_path / 'out', tmp_path / 'eval')
+    # Each expansion lasts the target distance at 8.5 cm/s: the XRA reaches and stops in each target.
+    assert report['summary']['breakdown'] == {'success': 4, 'NE': 0, 'TE': 0, 'WE': 0}
+    with SessionBag(tmp_path / 'out', topics=['/srl/command']) as out:
+        commands = [m for _, _, m in out.messages()]
+    # Hold (invalid) until the baseline is in and a target is selected, then valid with its target.
+    first_valid = next(i for i, m in enumerate(commands) if m.valid)
+    assert (commands[first_valid].header.stamp.sec - START_NS // 10**9) > BASELINE_S
+    assert commands[first_valid].target_id == TARGETS[0][0]
+
+
+def test_the_bundled_gaze_breath_session_is_the_generators_seed_0():
+    from pathlib import Path
+
+    from srl_bringup.generate_gaze_breath import gaze_breath_session_messages
+    from srl_common.bag_types import srl_typestore
+
+    bundled = Path(__file__).resolve().parents[3] / 'bags' / 'gaze_breath_session'
+    with SessionBag(bundled) as bag:
+        stored = [(c.topic, t, bytes(raw)) for c, t, raw in bag.raw_messages()]
+    store = srl_typestore()
+    fresh = [(topic, t, bytes(store.serialize_cdr(m, kind)))
+             for topic, kind, t, m in gaze_breath_session_messages(0)]
+    assert stored == fresh
