@@ -15,6 +15,7 @@ from pathlib import Path
 
 import numpy as np
 
+from srl_bringup.demo_sessions import run_sessions
 from srl_bringup.roundtrip import COMMAND_TOPIC, ECHO_TOPIC, run_round_trip
 
 
@@ -42,8 +43,19 @@ def demo(args: argparse.Namespace) -> int:
         print('srl demo: FAILED (see above); command_echo log:\n' + result.echo_log,
               file=sys.stderr)
         return 1
-    print('srl demo: OK. The decoders, robots and feedback are not built yet (issues #3-#8); '
-          'this run exercised the interfaces, DDS between processes and bag writing/reading.')
+    print(f'\nsrl demo: the bundled sessions in {args.bags}/ through the decoders, robots and '
+          'metrics offline (no DDS) ...', flush=True)
+    stages = run_sessions(Path(args.bags), Path(args.out) / 'sessions')
+    for stage in stages:
+        print(f'  {stage.name:<40} {stage.summary}')
+    print(f'\n  reports and plots (JSON, PNG): {Path(args.out) / "sessions"}')
+    failed = [stage for stage in stages if not stage.ok]
+    if failed:
+        print('srl demo: FAILED:\n' + '\n'.join(stage.log for stage in failed), file=sys.stderr)
+        return 1
+    print('srl demo: OK. Live: the command round trip between two processes over DDS and a bag; '
+          'offline: IKNS calibration and decoding, gaze/breath UR trials on the planar XRA, ViPro '
+          'scoring. The full live graph over the bundled bags is issue #8.')
     return 0
 
 
@@ -54,6 +66,7 @@ def main(argv: list[str] | None = None) -> int:
     demo_parser.add_argument('--count', type=int, default=500, help='commands to send')
     demo_parser.add_argument('--rate', type=float, default=100.0, help='send rate [Hz]')
     demo_parser.add_argument('--out', default='out/demo', help='output directory')
+    demo_parser.add_argument('--bags', default='bags', help='folder of the bundled sessions')
     from srl_bringup import tools
 
     tools.add_subcommands(commands)
