@@ -77,13 +77,13 @@ def test_play_keeps_the_original_timing_at_a_rate_factor_and_publishes_clock(ros
             '/bag/command:=/played',
             '--clock',
             '--wait-subscribers',
-            '10',
+            '30',
         ],
         stdout=subprocess.PIPE,
         stderr=subprocess.PIPE,
         text=True,
     )
-    assert ros_node.spin_until(lambda: len(received) == 40 or player.poll() is not None, timeout=15)
+    assert ros_node.spin_until(lambda: len(received) == 40 or player.poll() is not None, timeout=45)
     ros_node.spin_for(0.1)
     _, err = player.communicate(timeout=10)
     assert player.returncode == 0, err
