@@ -40,6 +40,9 @@ LATCHED_QOS = QoSProfile(
 )
 
 
+#: Pause after the subscribers matched, before the first message (s).
+SUBSCRIBER_SETTLE_S = 0.5
+
 def message_class(msgtype: str) -> type:
     """The rclpy message class of ``pkg/msg/Type``; ``BagError`` if it is not installed."""
     package, _, name = msgtype.split('/')
@@ -201,6 +204,10 @@ def _play(args: argparse.Namespace, context, stop: list) -> int:
             and not all(p.get_subscription_count() for p in player.publishers.values())
         ):
             time.sleep(0.02)
+        if args.wait_subscribers > 0 and not stop:
+            # Our writer sees the reader before the reader has matched our writer: without a
+            # short settle the first messages can be lost to the subscriber (Fast DDS).
+            time.sleep(SUBSCRIBER_SETTLE_S)
         result = player.play()
     total = sum(result.published.values())
     clock = f', {result.clock_messages} /clock' if args.clock else ''

@@ -108,8 +108,11 @@ def test_live_ikns_node_on_the_played_trial_matches_the_offline_core(calibrated,
         qos.COMMAND)
     node_process('ikns_node', 'ikns_node', params_file=str(IKNS_PARAMS), parameters=options,
                  ready=lambda: ros_node.wait_for_subscriber('/human/joint_states', timeout=0.5))
+    # The node's command writer must have matched our reader before the trial starts.
+    assert ros_node.spin_until(lambda: ros_node.node.count_publishers('/srl/command') > 0, timeout=15)
+    ros_node.spin_for(0.5)
     player = subprocess.Popen([sys.executable, '-m', 'srl_bringup', 'play', str(tmp_path / 'trial'),
-                               '--rate', '2', '--quiet', '--wait-subscribers', '10'],
+                               '--rate', '1', '--quiet', '--wait-subscribers', '10'],
                               stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     assert ros_node.spin_until(lambda: player.poll() is not None, timeout=30)
     assert player.returncode == 0, player.communicate()[1]
