@@ -43,6 +43,12 @@ nodes:
     executable: vibrotactile_node
     name: vibrotactile_node
     params_files: [pkg://vibrotactile_node/config/vibrotactile.yaml]
+    # The planar Panda moves its tool in the x-z plane: the two motor pairs encode x and z.
+    parameters:
+      kinematic.axes: [x, z]
+      kinematic.minimum: [0.35, 0.15]
+      kinematic.centre: [0.5, 0.4]
+      kinematic.maximum: [0.65, 0.65]
     remappings:
       robot/joint_states: /panda/joint_states
       robot/end_effector: /panda/end_effector

@@ -9,6 +9,7 @@ srl_interfaces typestore.
 from __future__ import annotations
 
 import contextlib
+import heapq
 import shutil
 from collections.abc import Iterable, Iterator, Sequence
 from dataclasses import dataclass
@@ -120,6 +121,51 @@ class SessionBag:
                     f'does not decode ({_describe(error)}); the bag is corrupt'
                 ) from None
             yield connection.topic, time_ns, msg
+
+
+class MergedBags:
+    """Several open ``SessionBag`` s read as one: topics of all, messages merged in log-time
+    order. The bags share one time base (the generators start every session at the same
+    epoch), so one ``/clock`` serves them all. A topic in two bags must have one type."""
+
+    def __init__(self, bags: Sequence[SessionBag]) -> None:
+        if not bags:
+            raise BagError('no bag given')
+        self.bags = list(bags)
+        types: dict[str, tuple[str, Path]] = {}
+        for bag in self.bags:
+            for topic in bag.topics:
+                seen = types.setdefault(topic.name, (topic.msgtype, bag.path))
+                if seen[0] != topic.msgtype:
+                    raise BagError(
+                        f'{topic.name} is {seen[0]} in {seen[1]} but {topic.msgtype} in {bag.path}: '
+                        'play the bags separately or leave the topic out with --topics'
+                    )
+
+    @property
+    def path(self) -> str:
+        return ' + '.join(str(bag.path) for bag in self.bags)
+
+    @property
+    def topics(self) -> list[BagTopic]:
+        merged: dict[str, BagTopic] = {}
+        for bag in self.bags:
+            for t in bag.topics:
+                before = merged.get(t.name)
+                merged[t.name] = BagTopic(t.name, t.msgtype, t.count + (before.count if before else 0))
+        return list(merged.values())
+
+    @property
+    def start_ns(self) -> int:
+        return min(bag.start_ns for bag in self.bags)
+
+    @property
+    def end_ns(self) -> int:
+        return max(bag.end_ns for bag in self.bags)
+
+    def raw_messages(self) -> Iterator[tuple[Any, int, bytes]]:
+        """``(connection, log time ns, CDR bytes)`` of every bag, in log-time order."""
+        return heapq.merge(*(bag.raw_messages() for bag in self.bags), key=lambda item: item[1])
 
 
 def _describe(error: BaseException) -> str:

@@ -5,9 +5,12 @@ electrodes, 192 channels, 2048 Hz; each channel Gaussian noise whose SD follows 
 the seed's calibration protocol (``CalibrationProtocol``: per DoF, 5 holds of 3 s at the
 positive then the negative extreme, then 5 s of rest) with ``srl/calibration/phase``
 markers (hmi ``emg``, phases ``dof_positive`` / ``dof_negative`` index = DoF, ``rest``),
-then a 2D reaching segment: ``REACH_TARGETS`` reached one after the other, each for
-``REACH_S`` with the synergy pair of each DoF driven by the direction to the target
-(``/emg/reach/target``, PointStamped in the unit cursor plane, at each reach start).
+then a 2D reaching segment (section 6.2.4): ``REACH_TARGETS`` one after the other
+(``/emg/reach/target``, PointStamped in the unit cursor plane, when each appears). The
+subject steers closed-loop: each DoF's synergy pair is driven by the direction from the
+cursor it sees (integrated as ``evaluate --task emg`` does, ``CURSOR_SPEED``) to the target,
+slowing down near it; the next target appears once the cursor is on the target or after
+``REACH_S`` (the task's t_max).
 Bad electrodes: channel ``NOISY_CHANNEL`` 1000x too loud, ``FLAT_CHANNEL`` flat (0 V);
 one block (``DROPOUT_S``) is missing (the sequence jumps by 2).
 
@@ -33,9 +36,13 @@ from srl_common.bag_types import srl_typestore
 BLOCK = 128  # samples per /emg/raw block (16 blocks/s)
 NOISY_CHANNEL = 17
 FLAT_CHANNEL = 100
-REACH_TARGETS = ((0.8, 0.0), (0.0, 0.8), (-0.6, -0.6), (0.5, -0.5))
-REACH_S = 2.0
-REACH_LEVEL = 0.6
+REACH_TARGETS = ((0.6, 0.0), (0.6, 0.6), (0.0, 0.6), (-0.4, 0.2))
+REACH_S = 2.0  # s, t_max of a target
+REACH_LEVEL = 0.9  # velocity command the subject aims for, far from the target
+REACH_RAMP_S = 0.3  # s to build up the drive after a target appears
+CURSOR_SPEED = 0.5  # cursor units/s per unit command (evaluate_emg_reaching's default)
+ON_TARGET = 0.05  # cursor units: the subject stops here (the score's radius is 0.1)
+SLOW_DOWN = 0.2  # cursor units: the drive falls off linearly inside this distance
 DROPOUT_S = 2.0  # s into the reaching segment
 SHORT_PROTOCOL = CalibrationProtocol(repetitions=1, hold_s=1.5, ramp_s=0.3, pause_s=0.5, rest_s=2.0)
 
@@ -44,18 +51,30 @@ PHASE_TOPIC = '/srl/calibration/phase'
 TARGET_TOPIC = '/emg/reach/target'
 
 
-def reaching_activations(sample_rate_hz: float) -> np.ndarray:
-    """Synergy activations (S x 4) of the reaching segment: DoF d's positive / negative
-    synergy pair follows the target's coordinate d (its sign picks the synergy)."""
+def reaching_activations(sample_rate_hz: float) -> tuple[np.ndarray, list[int]]:
+    """Synergy activations (S x 4) of the reaching segment and the sample at which each
+    target appears. DoF d's positive / negative synergy pair follows component d of the
+    intended velocity (its sign picks the synergy)."""
     per_reach = round(REACH_S * sample_rate_hz)
-    ramp = np.clip(np.arange(per_reach) / (0.3 * sample_rate_hz), 0.0, 1.0)
-    parts = []
-    for target in REACH_TARGETS:
+    ramp = np.clip(np.arange(per_reach) / (REACH_RAMP_S * sample_rate_hz), 0.0, 1.0)
+    cursor, parts, onsets, samples = np.zeros(2), [], [], 0
+    for target in np.asarray(REACH_TARGETS, dtype=float):
+        onsets.append(samples)
         drive = np.zeros((per_reach, 4))
-        for dof, value in enumerate(target):
-            drive[:, 2 * dof + (0 if value >= 0 else 1)] = REACH_LEVEL * abs(value) / 0.8 * ramp
+        for k in range(per_reach):
+            error = target - cursor
+            distance = float(np.hypot(*error))
+            if distance <= ON_TARGET:
+                drive = drive[:k]
+                break
+            velocity = REACH_LEVEL * min(1.0, distance / SLOW_DOWN) * ramp[k] * error / distance
+            cursor = cursor + velocity * CURSOR_SPEED / sample_rate_hz
+            for dof, value in enumerate(velocity):
+                drive[k, 2 * dof + (0 if value >= 0 else 1)] = abs(value)
         parts.append(drive)
-    return np.vstack(parts)
+        samples += drive.shape[0]
+    parts.append(np.zeros((round(0.5 * sample_rate_hz), 4)))  # rest after the last target
+    return np.vstack(parts), onsets
 
 
 def emg_session_messages(seed: int = 0, short: bool = False) -> Iterator[tuple[str, str, int, object]]:
@@ -67,7 +86,8 @@ def emg_session_messages(seed: int = 0, short: bool = False) -> Iterator[tuple[s
     protocol = SHORT_PROTOCOL if short else CalibrationProtocol()
     calibration, markers = protocol_activations(protocol, fs)
     reach_start = calibration.shape[0]
-    activations = np.vstack([calibration, reaching_activations(fs)])
+    reaching, onsets = reaching_activations(fs)
+    activations = np.vstack([calibration, reaching])
     emg = SyntheticEmg(layout, synthetic_synergies(layout, protocol.dof_count, seed=seed), seed=seed,
                        flat_channels=(FLAT_CHANNEL,), noisy_channels=(NOISY_CHANNEL,))
     events = [(round(m.time_s * 1e9), PHASE_TOPIC, 'srl_interfaces/msg/CalibrationPhase',
@@ -75,8 +95,8 @@ def emg_session_messages(seed: int = 0, short: bool = False) -> Iterator[tuple[s
                                                           repetition=m.repetition, event=m.event,
                                                           header=None))
               for m in markers]
-    for k, (x, y) in enumerate(REACH_TARGETS):
-        offset = round((reach_start / fs + k * REACH_S) * 1e9)
+    for onset, (x, y) in zip(onsets, REACH_TARGETS, strict=True):
+        offset = round((reach_start + onset) / fs * 1e9)
         events.append((offset, TARGET_TOPIC, 'geometry_msgs/msg/PointStamped',
                        ty['geometry_msgs/msg/PointStamped'](header=None, point=ty['geometry_msgs/msg/Point'](
                            x=float(x), y=float(y), z=0.0))))

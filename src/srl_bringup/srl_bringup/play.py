@@ -1,15 +1,17 @@
-"""Executable ``play``: publish a bag into the live graph with its original timing.
+"""Executable ``play``: publish bags into the live graph with their original timing.
 
 Messages go out as the recorded CDR bytes (``Publisher.publish(bytes)``), nothing is
 re-encoded. Message k is published at wall time t0 + (log_time_k - log_time_0) / rate.
 With ``--clock`` the bag's time is published on ``/clock`` (rosgraph_msgs/Clock) at
 ``--clock-rate`` and just before every message, so nodes with ``use_sim_time`` run on the
-bag's time base. Progress goes to stderr.
+bag's time base. Several bags play as one, merged in log-time order on their shared time
+base (one ``/clock``), e.g. one session per HMI for the full graph. Progress goes to stderr.
 """
 
 from __future__ import annotations
 
 import argparse
+import contextlib
 import importlib
 import sys
 import time
@@ -19,7 +21,7 @@ from dataclasses import dataclass, field
 import rclpy
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
-from srl_bringup.bag_io import BagError, SessionBag
+from srl_bringup.bag_io import BagError, MergedBags, SessionBag
 from srl_bringup.cli import run_ros_tool, tool_main
 from srl_bringup.progress import Progress
 
@@ -75,12 +77,12 @@ class PlayResult:
 
 
 class Player:
-    """Publishes one bag on a node; ``play()`` blocks until done (or ``stop()``)."""
+    """Publishes a bag (or ``MergedBags``) on a node; ``play()`` blocks until done (or ``stop()``)."""
 
     def __init__(
         self,
         node,
-        bag: SessionBag,
+        bag: SessionBag | MergedBags,
         rate: float = 1.0,
         loop: bool = False,
         remaps: dict[str, str] | None = None,
@@ -158,7 +160,8 @@ class Player:
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument('bag', help='bag directory (or .mcap / .db3 file)')
+    parser.add_argument('bags', nargs='+', metavar='bag',
+                        help='bag directory (or .mcap / .db3 file); several play merged on one clock')
     parser.add_argument('--rate', type=float, default=1.0, help='playback rate factor (2: twice as fast)')
     parser.add_argument('--loop', action='store_true', help='play again from the start until Ctrl-C')
     parser.add_argument('--topics', nargs='+', default=[], help='play only these topics')
@@ -175,6 +178,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         metavar='S',
         help='wait up to S seconds for a subscriber on every played topic first',
     )
+    parser.add_argument(
+        '--wait-nodes', nargs='+', default=[], metavar='NAME',
+        help='with --wait-subscribers: also wait for these nodes and for the subscriber counts to '
+        'settle (topics with several subscribers)',
+    )
 
 
 def run(args: argparse.Namespace) -> int:
@@ -182,9 +190,51 @@ def run(args: argparse.Namespace) -> int:
     return run_ros_tool('play', lambda context, stop: _play(args, context, stop))
 
 
+def open_bags(
+    stack: contextlib.ExitStack, paths: Sequence[str], topics: Sequence[str]
+) -> SessionBag | MergedBags:
+    """One bag, or several merged; ``topics`` selects topics across them (each must be in one)."""
+    if len(paths) == 1:
+        return stack.enter_context(SessionBag(paths[0], topics=topics))
+    bags = []
+    for path in paths:
+        with SessionBag(path) as bag:
+            present = {t.name for t in bag.topics}
+        bags.append(stack.enter_context(SessionBag(path, topics=[t for t in topics if t in present])))
+    missing = [t for t in topics if not any(t in {b.name for b in bag.topics} for bag in bags)]
+    if missing:
+        raise BagError(f'no topic {", ".join(missing)} in any of {", ".join(paths)}')
+    return MergedBags(bags)
+
+
+#: Subscriber counts must stay unchanged this long before playing starts (s).
+SUBSCRIBERS_STABLE_S = 1.0
+
+
+def wait_for_graph(node, player: Player, timeout: float, nodes: Sequence[str], stop: list) -> None:
+    """Wait for ``nodes`` to be up, every played topic to have a subscriber and, when nodes are
+    named, the subscriber counts to stay unchanged ``SUBSCRIBERS_STABLE_S``; then settle."""
+    deadline = time.monotonic() + timeout
+    counts, since = None, time.monotonic()
+    while time.monotonic() < deadline and not stop:
+        present = set(node.get_node_names())
+        now_counts = [p.get_subscription_count() for p in player.publishers.values()]
+        if now_counts != counts:
+            counts, since = now_counts, time.monotonic()
+        ready = all(now_counts) and all(name in present for name in nodes)
+        if ready and (not nodes or time.monotonic() - since >= SUBSCRIBERS_STABLE_S):
+            break
+        time.sleep(0.02)
+    if timeout > 0 and not stop:
+        # Our writer sees the reader before the reader has matched our writer: without a
+        # short settle the first messages can be lost to the subscriber (Fast DDS).
+        time.sleep(SUBSCRIBER_SETTLE_S)
+
+
 def _play(args: argparse.Namespace, context, stop: list) -> int:
     remaps = parse_remaps(args.remap)
-    with SessionBag(args.bag, topics=args.topics) as bag:
+    with contextlib.ExitStack() as stack:
+        bag = open_bags(stack, args.bags, args.topics)
         node = rclpy.create_node('srl_play', context=context)
         player = Player(
             node,
@@ -197,17 +247,7 @@ def _play(args: argparse.Namespace, context, stop: list) -> int:
             progress=None if args.quiet else Progress('play'),
         )
         player.stop_requests = stop
-        deadline = time.monotonic() + args.wait_subscribers
-        while (
-            time.monotonic() < deadline
-            and not stop
-            and not all(p.get_subscription_count() for p in player.publishers.values())
-        ):
-            time.sleep(0.02)
-        if args.wait_subscribers > 0 and not stop:
-            # Our writer sees the reader before the reader has matched our writer: without a
-            # short settle the first messages can be lost to the subscriber (Fast DDS).
-            time.sleep(SUBSCRIBER_SETTLE_S)
+        wait_for_graph(node, player, args.wait_subscribers, args.wait_nodes, stop)
         result = player.play()
     total = sum(result.published.values())
     clock = f', {result.clock_messages} /clock' if args.clock else ''

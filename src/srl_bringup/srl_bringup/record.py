@@ -25,9 +25,10 @@ from srl_bringup.play import message_class
 from srl_common.bag_types import open_bag_writer, srl_typestore
 
 
-def subscription_qos(publishers: list) -> QoSProfile:
-    """The QoS that matches every publisher of a topic and loses nothing they keep."""
-    reliable = bool(publishers) and all(
+def subscription_qos(publishers: list, reliable_default: bool = False) -> QoSProfile:
+    """The QoS that matches every publisher of a topic and loses nothing they keep; for a
+    topic with no publisher yet, reliable when ``reliable_default`` (else best effort)."""
+    reliable = reliable_default if not publishers else all(
         p.qos_profile.reliability == ReliabilityPolicy.RELIABLE for p in publishers
     )
     latched = bool(publishers) and all(
@@ -45,7 +46,8 @@ class Recorder:
     """Subscribes topics on ``node`` and writes what arrives into the bag at ``path``."""
 
     def __init__(
-        self, node, path: Path, topics: list[str], types: dict[str, str], discovery_timeout: float = 5.0
+        self, node, path: Path, topics: list[str], types: dict[str, str], discovery_timeout: float = 5.0,
+        reliable: bool = False,
     ) -> None:
         self.node, self.path = node, Path(path)
         if self.path.exists():
@@ -62,7 +64,7 @@ class Recorder:
         self.subscriptions = []
         for topic, msgtype in resolved.items():
             connection = self.writer.add_connection(topic, msgtype, typestore=self.typestore)
-            qos = subscription_qos(node.get_publishers_info_by_topic(topic))
+            qos = subscription_qos(node.get_publishers_info_by_topic(topic), reliable)
             self.subscriptions.append(
                 node.create_subscription(
                     message_class(msgtype),
@@ -115,6 +117,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     )
     parser.add_argument('--discovery-timeout', type=float, default=5.0, help='seconds to wait for publishers')
     parser.add_argument(
+        '--reliable', action='store_true',
+        help='subscribe reliably to topics with no publisher yet (every publisher of this graph is '
+        'reliable; a best-effort publisher would not match)',
+    )
+    parser.add_argument(
         '--duration', type=float, default=0.0, help='stop after this many seconds (0: Ctrl-C)'
     )
 
@@ -133,7 +140,8 @@ def _record(args: argparse.Namespace, context, stop: list) -> int:
     node = rclpy.create_node('srl_record', context=context)
     executor = EventsExecutor(context=context)
     executor.add_node(node)
-    recorder = Recorder(node, Path(args.output), list(args.topics), types, args.discovery_timeout)
+    recorder = Recorder(node, Path(args.output), list(args.topics), types, args.discovery_timeout,
+                        args.reliable)
     print(
         f'record: recording {", ".join(args.topics)} into {args.output} (Ctrl-C stops)',
         file=sys.stderr,

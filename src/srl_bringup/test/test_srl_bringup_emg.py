@@ -46,11 +46,15 @@ def test_the_calibration_excludes_the_bad_channels_and_decodes_the_reaches(calib
     times, velocities = decode_bag(calibrated / 'session', calibration)
     with SessionBag(calibrated / 'session', topics=[TARGET_TOPIC]) as bag:
         starts = [t for _, t, _ in bag.messages()]
-    for start, target in zip(starts, REACH_TARGETS, strict=True):
-        # After the 0.3 s ramp and the envelope's delay, the velocity points at the target.
-        inside = (times > start + 0.5e9) & (times < start + REACH_S * 1e9)
-        mean = velocities[inside].mean(axis=0)
-        assert mean @ np.array(target) / (np.linalg.norm(mean) * np.linalg.norm(target)) > 0.95
+    ends = [*starts[1:], starts[-1] + REACH_S * 1e9]
+    previous = np.zeros(2)
+    for start, end, target in zip(starts, ends, REACH_TARGETS, strict=True):
+        # The subject steers from the last target (where the cursor is) to this one: after the
+        # 0.3 s ramp and the envelope's delay, the decoded velocity points that way.
+        inside = (times > start + 0.5e9) & (times < end)
+        mean, way = velocities[inside].mean(axis=0), np.array(target) - previous
+        assert mean @ way / (np.linalg.norm(mean) * np.linalg.norm(way)) > 0.95
+        previous = np.array(target)
 
 
 def test_the_offline_emg_core_publishes_the_decoders_velocity_per_block(calibrated, tmp_path):

@@ -1,0 +1,78 @@
+"""``python -m srl_bringup demo``: the full system live over DDS on the bundled sessions.
+
+Calibrates, starts ``graphs/full_system.yaml`` as processes on ``use_sim_time``, records it
+while the sessions play on one ``/clock``, then per HMI -> robot pair: the output bag, the
+same input through the offline cores, the seeds' metrics of both and how far live and
+offline commands agree (``srl_bringup.live_session``, ``srl_bringup.live_report``). The
+ViPro Panda session (seed 001 ch. 7) is scored as well. Everything lands in ``--out``:
+``report.json``, per-pair bags and plots, node logs.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+from pathlib import Path
+
+from srl_bringup.bag_io import BagError
+from srl_bringup.live_report import agreement_line, evaluate_pair, metric_line, offline_options, split_pair
+from srl_bringup.live_session import PAIRS, live_graph, prepare, run_live
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument('--out', default='out/demo', help='output directory')
+    parser.add_argument('--bags', default='bags', help='folder of the bundled sessions')
+    parser.add_argument('--rate', type=float, default=1.0,
+                        help='playback rate factor (1: real time, as a person would produce them)')
+
+
+def _report(line: str) -> None:
+    print(f'  {line}', flush=True)
+
+
+def run(args: argparse.Namespace) -> int:
+    from srl_bringup import decoder_cores, offline_cores  # noqa: F401  (register the offline cores)
+    from srl_bringup.evaluate import evaluate_vipro
+    from srl_bringup.offline import run_offline
+
+    out, bags = Path(args.out), Path(args.bags)
+    started = time.monotonic()
+    print('srl demo: the full system live over DDS on the bundled sessions', flush=True)
+    try:
+        session = prepare(bags, out, _report)
+        graph = live_graph(session)
+        run_live(session, graph, args.rate, _report)
+        _report(f'played {session.play_seconds:.0f} s; exit codes after SIGINT: '
+                + ', '.join(f'{k} {v}' for k, v in session.exit_codes.items()))
+        report = {'recording': str(session.recording), 'exit_codes': session.exit_codes, 'pairs': {}}
+        for pair in PAIRS:
+            pair_dir = out / pair.hmi
+            live_bag, offline_bag = pair_dir / 'live', pair_dir / 'offline'
+            split_pair(session.recording, pair, live_bag)
+            cores, options = offline_options(graph, pair)
+            run_offline(session.sessions[pair.hmi], offline_bag, cores, options, overwrite=True)
+            report['pairs'][pair.hmi] = evaluate_pair(pair, live_bag, offline_bag, pair_dir)
+        report['vipro'] = evaluate_vipro(bags / 'vipro_panda_session', out / 'vipro')['summary']
+    except BagError as error:
+        print(f'srl demo: FAILED: {error}', file=sys.stderr)
+        return 1
+    (out / 'report.json').write_text(json.dumps(report, indent=2))
+    print()
+    print(f'  {"pair":<30} {"live":<50} {"offline":<50} offline == live (commands)')
+    for hmi, result in report['pairs'].items():
+        print(f'  {result["pair"]:<30} {metric_line(hmi, result["live"]):<50} '
+              f'{metric_line(hmi, result["offline"]):<50} {agreement_line(result["agreement"])}')
+    vipro = report['vipro']
+    print(f'  {"ViPro Panda task (bag)":<30} {vipro["trials"]} trials, normalised position error '
+          f'{vipro["normalised_position_error_mean"]:.2f} +- {vipro["normalised_position_error_sd"]:.2f}')
+    print(f'\n  report: {out / "report.json"}')
+    print(f'  per pair: bags {out}/<ikns|gaze_breath|emg>/{{live,offline}}, metrics (JSON) and plots (PNG) '
+          f'in .../{{live,offline}}_evaluation')
+    print(f'  node logs: {out / "logs"}')
+    if not session.clean_exit:
+        print('srl demo: FAILED: a process did not exit cleanly (exit codes above)', file=sys.stderr)
+        return 1
+    print(f'srl demo: OK in {time.monotonic() - started:.0f} s')
+    return 0
