@@ -25,7 +25,7 @@ from srl_common.conversions import stamp_to_nanoseconds
 OFFLINE_CORE_OF_NODE = {'ikns_node': 'ikns', 'gaze_breath_node': 'gaze_breath', 'emg_node': 'emg',
                         'vibrotactile_node': 'feedback'}
 #: Node parameters that are not core options.
-NODE_ONLY_PARAMETERS = {'use_sim_time', 'autostart'}
+NODE_ONLY_PARAMETERS = {'use_sim_time', 'autostart', 'auto_compute'}
 
 
 def split_pair(recording: Path, pair: Pair, output: Path) -> dict[str, int]:
@@ -132,13 +132,14 @@ def ikns_tracking(bag_path: Path) -> dict[str, Any]:
     """How the IKNS command follows the trial's true elbow swivel (seed 000 sec. 4): Pearson r
     over the valid commands inside the ``/ikns/true_swivel`` span (eq. 2 is linear in q along
     the null-space direction), and the extra finger's closure range over the session."""
-    topics = ['/srl/command', '/ikns/true_swivel', '/extra_finger/joint_states']
-    with SessionBag(bag_path, topics=topics) as bag:
+    with SessionBag(bag_path) as bag:
+        finger = [t.name for t in bag.topics if t.name == '/extra_finger/joint_states']
+    with SessionBag(bag_path, topics=['/srl/command', '/ikns/true_swivel', *finger]) as bag:
         rows = list(bag.messages())
     swivel = np.array([(t, m.data) for topic, t, m in rows if topic == '/ikns/true_swivel'])
     commands = np.array([(stamp_to_nanoseconds(m.header.stamp), m.values[0]) for topic, _, m in rows
                          if topic == '/srl/command' and m.valid and len(m.values)])
-    finger = np.array([m.position[0] for topic, _, m in rows if topic == '/extra_finger/joint_states'])
+    closure = np.array([m.position[0] for topic, _, m in rows if topic == '/extra_finger/joint_states'])
     if len(swivel) < 2 or len(commands) < 2:
         raise BagError(f'{bag_path}: needs /ikns/true_swivel and valid /srl/command to score the trial')
     inside = commands[(commands[:, 0] >= swivel[0, 0]) & (commands[:, 0] <= swivel[-1, 0])]
@@ -146,7 +147,8 @@ def ikns_tracking(bag_path: Path) -> dict[str, Any]:
     correlation = float(np.corrcoef(truth, inside[:, 1])[0, 1])
     return {'trial_commands': len(inside), 'swivel_correlation': correlation,
             'command_range': [float(inside[:, 1].min()), float(inside[:, 1].max())],
-            'finger_closure_range_rad': [float(finger.min()), float(finger.max())] if finger.size else None}
+            'finger_closure_range_rad': ([float(closure.min()), float(closure.max())]
+                                         if closure.size else None)}
 
 
 def feedback_summary(bag_path: Path) -> dict[str, Any]:

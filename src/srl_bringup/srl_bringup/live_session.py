@@ -142,6 +142,10 @@ def live_graph(run: LiveRun, graph_file: Path | None = None) -> Graph:
         hmi = next((p.hmi for p in PAIRS if p.decoder == node.label), None)
         if hmi in run.calibration:
             parameters['calibration_file'] = str(run.calibration[hmi].resolve())
+        if hmi == 'ikns':
+            # The session's phase markers would make ikns_node recompute (and overwrite) the
+            # calibration from what it received live: keep the one calibration offline uses too.
+            parameters['auto_compute'] = False
         nodes.append(dataclasses.replace(node, parameters=parameters))
     return dataclasses.replace(graph, nodes=tuple(nodes))
 

@@ -1,0 +1,163 @@
+"""The full live run's parts: sessions merged on one clock, the per-pair split, the offline
+options taken from the graph, and the offline == live comparison, on constructed bags."""
+
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64
+
+from srl_bringup.bag_io import BagError, MergedBags, SessionBag, write_bag
+from srl_bringup.live_report import compare_commands, ikns_tracking, offline_options, split_pair
+from srl_bringup.live_session import PAIRS, LiveRun, live_graph
+from srl_bringup.offline_cores import MessageFactory
+from srl_common import qos
+from srl_common.bag_types import srl_typestore
+
+STORE = srl_typestore()
+MAKE = MessageFactory(STORE)
+T = STORE.types
+COMMAND = 'srl_interfaces/msg/SrlCommand'
+FLOAT = 'std_msgs/msg/Float64'
+START = 1_767_225_600_000_000_000
+MS = 1_000_000
+
+
+def command(stamp_ns, values, valid=True):
+    return T[COMMAND](
+        header=MAKE.header(stamp_ns), source='ikns', dof_names=['closure'] * len(values),
+        dof_modes=np.zeros(len(values), dtype=np.uint8), values=np.asarray(values, dtype=np.float64),
+        valid=valid, confidence=np.float32(1.0), has_target=False, target_id='',
+        target=T['geometry_msgs/msg/Point'](x=0.0, y=0.0, z=0.0))
+
+
+def command_bag(path, rows, topic='/srl/command'):
+    write_bag(path, [(topic, COMMAND, stamp, command(stamp, values, valid)) for stamp, values, valid in rows],
+              STORE)
+
+
+def test_merged_bags_yield_every_message_in_log_time_order(tmp_path):
+    write_bag(tmp_path / 'a', [('/a', FLOAT, START + k * 30 * MS, T[FLOAT](data=float(k))) for k in range(5)])
+    write_bag(tmp_path / 'b', [('/b', FLOAT, START + 10 * MS + k * 20 * MS, T[FLOAT](data=float(k)))
+                               for k in range(6)])
+    with SessionBag(tmp_path / 'a') as a, SessionBag(tmp_path / 'b') as b:
+        merged = MergedBags([a, b])
+        times = [t for _, t, _ in merged.raw_messages()]
+        assert {t.name: t.count for t in merged.topics} == {'/a': 5, '/b': 6}
+        assert merged.start_ns == START and merged.end_ns == START + 120 * MS + 1  # rosbags: last + 1 ns
+    assert len(times) == 11 and times == sorted(times)
+
+
+def test_merged_bags_refuse_a_topic_with_two_types(tmp_path):
+    write_bag(tmp_path / 'a', [('/x', FLOAT, START, T[FLOAT](data=1.0))])
+    command_bag(tmp_path / 'b', [(START, [0.5], True)], topic='/x')
+    with SessionBag(tmp_path / 'a') as a, SessionBag(tmp_path / 'b') as b, pytest.raises(BagError) as error:
+        MergedBags([a, b])
+    assert '/x is std_msgs/msg/Float64' in str(error.value) and '--topics' in str(error.value)
+
+
+@pytest.mark.graph
+def test_play_publishes_two_bags_merged_on_one_clock(ros_node, tmp_path):
+    write_bag(tmp_path / 'a', [('/live/a', FLOAT, START + k * 50 * MS, T[FLOAT](data=float(k)))
+                               for k in range(10)])
+    write_bag(tmp_path / 'b', [('/live/b', 'sensor_msgs/msg/JointState', START + 25 * MS + k * 50 * MS,
+                                T['sensor_msgs/msg/JointState'](header=MAKE.header(START + k), name=['j'],
+                                                                position=np.array([float(k)]),
+                                                                velocity=np.array([]), effort=np.array([])))
+                               for k in range(10)])
+    arrivals = []
+    ros_node.node.create_subscription(Float64, '/live/a', lambda m: arrivals.append(('a', m.data)), 100)
+    ros_node.node.create_subscription(JointState, '/live/b', lambda m: arrivals.append(('b', m.position[0])),
+                                      qos.SENSOR_SUBSCRIPTION)
+    player = subprocess.Popen([sys.executable, '-m', 'srl_bringup', 'play', str(tmp_path / 'a'),
+                               str(tmp_path / 'b'), '--clock', '--quiet', '--wait-subscribers', '10'],
+                              stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    assert ros_node.spin_until(lambda: player.poll() is not None, timeout=30)
+    assert player.returncode == 0, player.communicate()[1]
+    ros_node.spin_until(lambda: len(arrivals) == 20, timeout=2)
+    # Each bag's messages arrive complete and in order, interleaved by their shared time base.
+    assert [v for s, v in arrivals if s == 'a'] == list(range(10))
+    assert [v for s, v in arrivals if s == 'b'] == list(range(10))
+    assert 'published 20 messages on 2 topics' in player.communicate()[1]
+
+
+def test_play_names_a_topic_in_none_of_the_bags(tmp_path):
+    write_bag(tmp_path / 'a', [('/a', FLOAT, START, T[FLOAT](data=1.0))])
+    write_bag(tmp_path / 'b', [('/b', FLOAT, START, T[FLOAT](data=1.0))])
+    done = subprocess.run([sys.executable, '-m', 'srl_bringup', 'play', str(tmp_path / 'a'),
+                           str(tmp_path / 'b'), '--topics', '/a', '/nope', '--quiet'],
+                          capture_output=True, text=True, timeout=60)
+    assert done.returncode == 1
+    assert done.stderr.strip().splitlines()[-1].startswith('play: no topic /nope in any of')
+    assert 'Traceback' not in done.stderr
+
+
+def test_compare_commands_counts_identical_shifted_and_timer_only_commands(tmp_path):
+    period = 62_500_000  # one belt block
+    offline = [(START + k * period, [0.1 * k], True) for k in range(10)]
+    live = list(offline)
+    live[4] = (live[4][0], [0.1 * 5], True)  # the value offline has one block later
+    live.insert(6, (START + 6 * period + 1_000, [0.0], False))  # a hold timer between inputs
+    live.append((START + 20 * period, [0.0], False))  # after the offline span: not compared
+    del live[8]  # an input lost live
+    command_bag(tmp_path / 'offline', offline)
+    command_bag(tmp_path / 'live', live)
+    agreement = compare_commands(tmp_path / 'live', tmp_path / 'offline')
+    counts = agreement.identical, agreement.differing, agreement.live_only, agreement.offline_only
+    assert counts == (8, 1, 1, 1)
+    assert agreement.max_shift_s == pytest.approx(period * 1e-9)
+    assert agreement.max_abs_difference == pytest.approx(0.1)
+    assert agreement.identical_fraction == pytest.approx(8 / 9)
+
+
+def test_split_pair_writes_the_pairs_topics_with_its_command_as_srl_command(tmp_path):
+    ikns = next(p for p in PAIRS if p.hmi == 'ikns')
+    rows = [(START + k * 20 * MS, [0.5], True) for k in range(3)]
+    messages = [('/srl/command/ikns', COMMAND, s, command(s, v)) for s, v, _ in rows]
+    messages += [('/srl/command/emg', COMMAND, s, command(s, [0.1, 0.2])) for s, _, _ in rows]
+    messages += [('/ikns/true_swivel', FLOAT, s, T[FLOAT](data=0.2)) for s, _, _ in rows]
+    write_bag(tmp_path / 'recording', sorted(messages, key=lambda m: m[2]), STORE)
+    counts = split_pair(tmp_path / 'recording', ikns, tmp_path / 'ikns')
+    assert counts == {'/srl/command': 3, '/ikns/true_swivel': 3}
+    with pytest.raises(BagError, match='no /srl/command/gaze_breath recorded'):
+        split_pair(tmp_path / 'recording', next(p for p in PAIRS if p.hmi == 'gaze_breath'), tmp_path / 'g')
+
+
+def test_the_live_graph_runs_on_sim_time_and_the_offline_cores_take_its_parameters(tmp_path):
+    run = LiveRun(tmp_path, calibration={'ikns': tmp_path / 'i.npz', 'emg': tmp_path / 'e.npz'})
+    graph = live_graph(run)
+    assert all(node.parameters['use_sim_time'] is True for node in graph.nodes)
+    by_name = {node.label: node for node in graph.nodes}
+    assert by_name['ikns_node'].parameters['calibration_file'] == str((tmp_path / 'i.npz').resolve())
+    # Live and offline decode with one calibration: the markers do not make ikns_node recompute it.
+    assert by_name['ikns_node'].parameters['auto_compute'] is False
+    assert by_name['emg_node'].parameters['calibration_file'] == str((tmp_path / 'e.npz').resolve())
+    cores, options = offline_options(graph, next(p for p in PAIRS if p.hmi == 'emg'))
+    assert cores == ['emg', 'panda', 'feedback']
+    assert options['panda']['mode'] == 'planar' and options['feedback']['kinematic.axes'] == ['x', 'z']
+    assert all('use_sim_time' not in o for o in options.values())
+    assert options['emg']['calibration_file'] == str((tmp_path / 'e.npz').resolve())
+
+
+def test_ikns_tracking_correlates_the_trial_commands_with_the_true_swivel(tmp_path):
+    stamps = START + np.arange(50) * 20 * MS
+    swivel = 0.4 * np.sin(np.arange(50) / 8)
+    trial = list(zip(stamps.tolist(), swivel, strict=True))
+    messages = [('/ikns/true_swivel', FLOAT, s, T[FLOAT](data=float(v))) for s, v in trial]
+    # Commands before the trial (calibration) do not count; inside, c = 0.5 - swivel.
+    messages += [('/srl/command', COMMAND, s, command(s, [0.5 - v])) for s, v in trial]
+    messages += [('/srl/command', COMMAND, START - 1_000 * MS, command(START - 1_000 * MS, [0.9]))]
+    write_bag(tmp_path / 'out', sorted(messages, key=lambda m: m[2]), STORE)
+    result = ikns_tracking(tmp_path / 'out')
+    assert result['trial_commands'] == 50
+    assert result['swivel_correlation'] == pytest.approx(-1.0)
+    assert result['command_range'] == pytest.approx([0.5 - swivel.max(), 0.5 - swivel.min()])
+
+
+def test_the_demo_entry_point_is_installed():
+    from srl_common.processes import executable_path
+
+    assert Path(executable_path('srl_bringup', 'demo')).is_file()
