@@ -30,10 +30,14 @@ def test_demo_runs_the_full_graph_live_and_reports(tmp_path):
     # HD-EMG -> Panda: the reaches are scored and the Panda's motion drives the motors.
     assert pairs['emg']['offline']['score'] == 4 and pairs['emg']['live']['score'] >= 3
     assert pairs['emg']['live']['feedback']['motors_driven'] >= 2
-    # offline == live: the same inputs give the same commands at the same stamps.
-    for hmi, pair in pairs.items():
-        agreement = pair['agreement']
-        assert agreement['identical_fraction'] > 0.95, (hmi, agreement)
+    # offline == live: the same inputs give the same commands at the same stamps. IKNS and
+    # EMG are open loop (a command depends on its input only): identical. Gaze/breath closes
+    # the loop through the XRA's end effector (the extension stops at the target's distance),
+    # which reaches the decoder with DDS latency live but at once offline: a few percent of
+    # its commands switch at another belt block.
+    for hmi, least in (('ikns', 0.999), ('emg', 0.999), ('gaze_breath', 0.85)):
+        agreement = pairs[hmi]['agreement']
+        assert agreement['identical_fraction'] >= least, (hmi, agreement)
         assert agreement['identical'] > 0.9 * agreement['offline'], (hmi, agreement)
     assert report['vipro']['trials'] == 20
     for name in ('gaze_breath/live_evaluation/ur.png', 'emg/live_evaluation/emg_reaching.png',
