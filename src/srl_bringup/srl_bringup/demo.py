@@ -11,7 +11,6 @@ ViPro Panda session (seed 001 ch. 7) is scored as well. Everything lands in ``--
 from __future__ import annotations
 
 import argparse
-import json
 import sys
 import time
 from pathlib import Path
@@ -19,6 +18,7 @@ from pathlib import Path
 from srl_bringup.bag_io import BagError
 from srl_bringup.live_report import agreement_line, evaluate_pair, metric_line, offline_options, split_pair
 from srl_bringup.live_session import PAIRS, live_graph, prepare, run_live
+from srl_bringup.reports import write_json
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -58,7 +58,7 @@ def run(args: argparse.Namespace) -> int:
     except BagError as error:
         print(f'srl demo: FAILED: {error}', file=sys.stderr)
         return 1
-    (out / 'report.json').write_text(json.dumps(report, indent=2))
+    write_json(out / 'report.json', report)
     print()
     print(f'  {"pair":<30} {"live":<50} {"offline":<50} offline == live (commands)')
     for hmi, result in report['pairs'].items():

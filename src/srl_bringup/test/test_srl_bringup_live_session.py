@@ -161,3 +161,17 @@ def test_the_demo_entry_point_is_installed():
     from srl_common.processes import executable_path
 
     assert Path(executable_path('srl_bringup', 'demo')).is_file()
+
+
+def test_reports_are_written_atomically_and_as_strict_json(tmp_path):
+    import json
+
+    from srl_bringup.reports import write_json
+
+    write_json(tmp_path / 'r.json', {'shift': float('inf'), 'values': [1.0, float('nan')], 'n': 3})
+    assert json.loads((tmp_path / 'r.json').read_text()) == {'shift': None, 'values': [1.0, None], 'n': 3}
+    with pytest.raises(TypeError):
+        write_json(tmp_path / 'r.json', {'not json': object()})
+    # The failed write left the earlier file whole and no temporary file behind.
+    assert json.loads((tmp_path / 'r.json').read_text())['n'] == 3
+    assert [p.name for p in tmp_path.iterdir()] == ['r.json']
