@@ -41,6 +41,7 @@ def test_demo_runs_the_full_graph_live_and_reports(tmp_path):
         assert agreement['identical'] > 0.9 * agreement['offline'], (hmi, agreement)
     assert report['vipro']['trials'] == 20
     for name in ('gaze_breath/live_evaluation/ur.png', 'emg/live_evaluation/emg_reaching.png',
+                 'ikns/live_vs_offline.png', 'gaze_breath/live_vs_offline.png', 'emg/live_vs_offline.png',
                  'ikns/live/metadata.yaml', 'ikns/offline/metadata.yaml'):
         assert (tmp_path / name).is_file(), name
     assert f'report: {tmp_path / "report.json"}' in result.stdout

@@ -68,8 +68,8 @@ def run(args: argparse.Namespace) -> int:
     print(f'  {"ViPro Panda task (bag)":<30} {vipro["trials"]} trials, normalised position error '
           f'{vipro["normalised_position_error_mean"]:.2f} +- {vipro["normalised_position_error_sd"]:.2f}')
     print(f'\n  report: {out / "report.json"}')
-    print(f'  per pair: bags {out}/<ikns|gaze_breath|emg>/{{live,offline}}, metrics (JSON) and plots (PNG) '
-          f'in .../{{live,offline}}_evaluation')
+    print(f'  per pair in {out}/<ikns|gaze_breath|emg>/: bags live/ and offline/, live_vs_offline.png, '
+          'metrics (JSON) and plots (PNG) in {live,offline}_evaluation/')
     print(f'  node logs: {out / "logs"}')
     if not session.clean_exit:
         print('srl demo: FAILED: a process did not exit cleanly (exit codes above)', file=sys.stderr)

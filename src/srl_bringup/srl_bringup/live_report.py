@@ -164,8 +164,10 @@ def feedback_summary(bag_path: Path) -> dict[str, Any]:
 def evaluate_pair(pair: Pair, live_bag: Path, offline_bag: Path, out_dir: Path) -> dict[str, Any]:
     """The pair's task metrics, live and offline, and the offline == live agreement."""
     from srl_bringup.evaluate_tasks import evaluate_emg_reaching, evaluate_ur
+    from srl_bringup.live_plots import plot_pair
 
-    report: dict[str, Any] = {'pair': f'{pair.decoder} -> {pair.robot}',
+    plot = plot_pair(pair, live_bag, offline_bag, out_dir / 'live_vs_offline.png')
+    report: dict[str, Any] = {'pair': f'{pair.decoder} -> {pair.robot}', 'plot': str(plot),
                               'agreement': compare_commands(live_bag, offline_bag).as_dict()}
     for side, bag in (('live', live_bag), ('offline', offline_bag)):
         if pair.hmi == 'ikns':
