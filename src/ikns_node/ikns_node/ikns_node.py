@@ -16,7 +16,7 @@ from pathlib import Path
 import numpy as np
 import yaml
 from geometry_msgs.msg import PoseStamped
-from rclpy.lifecycle import LifecycleNode, LifecycleState, TransitionCallbackReturn
+from rclpy.lifecycle import LifecycleState, TransitionCallbackReturn
 from sensor_msgs.msg import JointState
 
 from ikns_node.core.arm_model import HUMAN_ARM_JOINTS, ArmParameters, HumanArmModel
@@ -33,7 +33,7 @@ from srl_common.calibration_files import CalibrationFileError
 from srl_common.calibration_phases import PhaseError
 from srl_common.conversions import InvalidMessage, JointNameMap, fill_command, set_stamp, stamp_to_nanoseconds
 from srl_common.diagnostics import ERROR, OK, WARN, DiagnosticsReporter
-from srl_common.lifecycle import declare_autostart
+from srl_common.lifecycle import ManagedNode, declare_autostart
 from srl_common.node_main import ConfigurationError, main_for
 from srl_common.parameters import ParameterSpec, declare_parameters
 from srl_interfaces.msg import CalibrationPhase, SrlCommand
@@ -88,7 +88,7 @@ PARAMETERS = [
 ]
 
 
-class IknsNode(LifecycleNode):
+class IknsNode(ManagedNode):
     """IKNS / EKNS decoder: human/joint_states (or foot) in, srl/command out."""
 
     def __init__(self, node_name: str = 'ikns_node', **kwargs) -> None:
@@ -109,7 +109,6 @@ class IknsNode(LifecycleNode):
         self.session_label = ''
         self.samples_received = 0
         self.commands_published = 0
-        self._entities: list = []
         self._active = False
         self._auto_pending_after: int | None = None
         self.command_publisher = None
@@ -121,10 +120,11 @@ class IknsNode(LifecycleNode):
     # ------------------------------------------------------------------ lifecycle
 
     def on_configure(self, state: LifecycleState) -> TransitionCallbackReturn:
-        self.diagnostics = DiagnosticsReporter(self)
-        self.command_publisher = self.create_lifecycle_publisher(SrlCommand, 'srl/command', qos.COMMAND)
+        self.diagnostics = self.own(DiagnosticsReporter(self))
+        self.command_publisher = self.own(
+            self.create_lifecycle_publisher(SrlCommand, 'srl/command', qos.COMMAND))
         input_topic = 'human/foot_joint_states' if self.ekns else 'human/joint_states'
-        self._entities = [
+        for entity in (
             self.create_subscription(JointState, input_topic, self._on_joint_state, qos.SENSOR_SUBSCRIPTION),
             self.create_subscription(CalibrationPhase, 'srl/calibration/phase', self._on_phase,
                                      qos.CALIBRATION_PHASE),
@@ -132,11 +132,12 @@ class IknsNode(LifecycleNode):
             self.create_service(StopCalibration, '~/stop_calibration', self._on_stop),
             self.create_service(ComputeCalibration, '~/compute_calibration', self._on_compute),
             self.create_service(LoadCalibration, '~/load_calibration', self._on_load),
-        ]
+        ):
+            self.own(entity)
         if self.params.use_hand_pose and not self.ekns:
-            self._entities.append(self.create_subscription(
+            self.own(self.create_subscription(
                 PoseStamped, 'human/hand_pose', self._on_hand_pose, qos.SENSOR_SUBSCRIPTION))
-        self.stale_timer = self.create_timer(self.params.input_timeout / 2, self._check_stale)
+        self.stale_timer = self.own(self.create_timer(self.params.input_timeout / 2, self._check_stale))
         self._update_summary()
         path = self.params.calibration_file
         if path and Path(path).is_file():
@@ -144,7 +145,7 @@ class IknsNode(LifecycleNode):
                 self._load(path)
             except (CalibrationFileError, CalibrationError, ValueError) as error:
                 self.get_logger().error(f'cannot configure: {error}')
-                self._destroy_entities()
+                self.release()
                 return TransitionCallbackReturn.FAILURE
         elif path:
             self.get_logger().warning(
@@ -163,30 +164,9 @@ class IknsNode(LifecycleNode):
         self._active = False
         return super().on_deactivate(state)
 
-    def on_cleanup(self, state: LifecycleState) -> TransitionCallbackReturn:
-        self._destroy_entities()
-        return TransitionCallbackReturn.SUCCESS
-
-    def on_shutdown(self, state: LifecycleState) -> TransitionCallbackReturn:
-        self._destroy_entities()
-        return TransitionCallbackReturn.SUCCESS
-
-    def _destroy_entities(self) -> None:
-        for entity in self._entities:
-            if hasattr(entity, 'srv_type'):
-                self.destroy_service(entity)
-            else:
-                self.destroy_subscription(entity)
-        self._entities = []
-        if self.command_publisher is not None:
-            self.destroy_lifecycle_publisher(self.command_publisher)
-            self.command_publisher = None
-        if self.stale_timer is not None:
-            self.destroy_timer(self.stale_timer)
-            self.stale_timer = None
-        if self.diagnostics is not None:
-            self.diagnostics.destroy()
-            self.diagnostics = None
+    def release(self) -> None:
+        super().release()
+        self.command_publisher = self.stale_timer = self.diagnostics = None
 
     # ------------------------------------------------------------------ input
 

@@ -228,6 +228,24 @@ def test_configure_refuses_a_calibration_of_another_schema(ros_node, tmp_path):
     other = save_calibration(tmp_path / 'emg.npz', 'emg', 1, {}, {'W': np.ones(3)})
     harness = Harness(ros_node, calibration_file=str(other))
     assert harness.node.trigger_configure() == TransitionCallbackReturn.FAILURE
+    # The failed configure released what it had made: no subscription or service is left.
+    assert harness.node.count_subscribers('/human/joint_states') == 0
+    assert harness.node.command_publisher is None and harness.node.diagnostics is None
+    harness.stop()
+
+
+def test_cleanup_releases_every_entity_and_configure_makes_them_again(ros_node, calibration_file, trial):
+    harness = Harness(ros_node, calibration_file=calibration_file)
+    harness.start()
+    assert harness.node.trigger_deactivate() == TransitionCallbackReturn.SUCCESS
+    assert harness.node.trigger_cleanup() == TransitionCallbackReturn.SUCCESS
+    assert ros_node.spin_until(lambda: harness.node.count_subscribers('/human/joint_states') == 0)
+    assert not any(name.startswith('/ikns_node/') and 'calibration' in name
+                   for name, _ in harness.node.get_service_names_and_types_by_node('ikns_node', '/'))
+    harness.start()  # configured and active again: decodes as before
+    harness.send(_stamp(0), HUMAN_ARM_JOINTS, trial.positions[0], trial.velocities[0])
+    assert ros_node.spin_until(lambda: _stamp(0) in _values_by_stamp(harness.commands))
+    assert _values_by_stamp(harness.commands)[_stamp(0)].valid
     harness.stop()
 
 
