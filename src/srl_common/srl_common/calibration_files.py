@@ -11,14 +11,14 @@ from __future__ import annotations
 
 import datetime as dt
 import json
-import os
-import tempfile
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 import numpy as np
+
+from srl_common.atomic_files import write_atomically
 
 
 class CalibrationFileError(ValueError):
@@ -47,20 +47,8 @@ def save_calibration(path: Path | str, schema: str, version: int, metadata: Mapp
     header = {'schema': schema, 'version': int(version),
               'created': dt.datetime.now(dt.UTC).isoformat(timespec='seconds'),
               **dict(metadata)}
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f'.{path.name}.', suffix='.npz')
-    try:
-        with os.fdopen(fd, 'wb') as stream:
-            np.savez(stream, header=np.array(json.dumps(header)),
-                     **{k: np.asarray(v) for k, v in arrays.items()})
-            stream.flush()
-            os.fsync(stream.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
-    return path
+    return write_atomically(path, lambda stream: np.savez(
+        stream, header=np.array(json.dumps(header)), **{k: np.asarray(v) for k, v in arrays.items()}))
 
 
 def load_calibration(path: Path | str, schema: str, version: int) -> Calibration:

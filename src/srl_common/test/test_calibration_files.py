@@ -36,3 +36,18 @@ def test_failed_write_leaves_the_old_file(tmp_path):
         save_calibration(path, 'emg', 1, {'bad': object()}, {'w': np.zeros(2)})
     np.testing.assert_array_equal(load_calibration(path, 'emg', 1).arrays['w'], np.ones(2))
     assert sorted(p.name for p in tmp_path.iterdir()) == ['c.npz']
+
+
+def test_a_failed_write_leaves_the_earlier_file_whole_and_no_temporary_file(tmp_path):
+    from srl_common.atomic_files import write_atomically
+
+    target = write_atomically(tmp_path / 'f.bin', lambda stream: stream.write(b'first'))
+
+    def half_then_fail(stream):
+        stream.write(b'half')
+        raise OSError('disk full')
+
+    with pytest.raises(OSError, match='disk full'):
+        write_atomically(target, half_then_fail)
+    assert target.read_bytes() == b'first'
+    assert [p.name for p in tmp_path.iterdir()] == ['f.bin']
