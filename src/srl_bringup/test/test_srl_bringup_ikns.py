@@ -104,7 +104,9 @@ def test_live_ikns_node_on_the_played_trial_matches_the_offline_core(calibrated,
     live = {}
     ros_node.node.create_subscription(
         SrlCommand, '/srl/command',
-        lambda m: live.__setitem__(stamp_to_nanoseconds(m.header.stamp), (m.values[0], m.valid)),
+        # The first command of a stamp: on a loaded machine a late input lets the stale timer
+        # re-send the last stamp as invalid, which is the timer's, not the decoder's, output.
+        lambda m: live.setdefault(stamp_to_nanoseconds(m.header.stamp), (m.values[0], m.valid)),
         qos.COMMAND)
     node_process('ikns_node', 'ikns_node', params_file=str(IKNS_PARAMS), parameters=options,
                  ready=lambda: ros_node.wait_for_subscriber('/human/joint_states', timeout=0.5))
