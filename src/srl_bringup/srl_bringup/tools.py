@@ -17,6 +17,9 @@ from srl_bringup.graph import GraphError
 
 DEFAULT_SESSION = 'bags/vipro_panda_session'
 SESSIONS = ('vipro_panda', 'ikns', 'gaze_breath', 'emg')
+#: seed 000's task sessions (srl_bringup.generate_ikns_tasks) and their metrics (evaluate_ikns)
+IKNS_TASK_SESSIONS = ('ikns_radius', 'ikns_reaching', 'ikns_pick_place', 'ikns_pouring', 'ekns_pouring')
+IKNS_TASKS = ('radius', 'reaching', 'pick_place', 'pouring')
 
 
 def _graph_arguments(parser: argparse.ArgumentParser) -> None:
@@ -44,14 +47,15 @@ def _offline_arguments(parser: argparse.ArgumentParser) -> None:
 
 def _evaluate_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument('bag', help='session or output bag')
-    parser.add_argument('--task', choices=['vipro', 'ur', 'emg'], default='vipro',
-                        help='vipro (ViPro Panda), ur (gaze/breath UR trials), emg (2D reaching)')
+    parser.add_argument('--task', choices=['vipro', 'ur', 'emg', *IKNS_TASKS], default='vipro',
+                        help='vipro (ViPro Panda), ur (gaze/breath UR trials), emg (2D reaching); '
+                        'seed 000: radius (exp. 1), reaching (exp. 2), pick_place (exp. 3), pouring (exp. 4)')
     parser.add_argument('--out', default='out/evaluate', help='directory for the JSON and PNG')
 
 
 def _generate_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument('output', nargs='?', default=DEFAULT_SESSION, help='new bag directory')
-    parser.add_argument('--session', choices=SESSIONS, default='vipro_panda')
+    parser.add_argument('--session', choices=SESSIONS + IKNS_TASK_SESSIONS, default='vipro_panda')
     parser.add_argument('--seed', type=int, default=0)
     parser.add_argument('--trials', type=int, default=20)
     parser.add_argument('--short', action='store_true', help='emg: the 1-repetition protocol')
@@ -104,6 +108,7 @@ def run_subcommand(args: argparse.Namespace) -> int:
                 report=lambda line: print(line, file=sys.stderr, flush=True),
             )
         if name == 'offline':
+            from srl_bringup import ekns_offline  # noqa: F401  (registers the ekns core)
             from srl_bringup.offline import run_offline
 
             started = time.perf_counter()
@@ -128,7 +133,11 @@ def run_subcommand(args: argparse.Namespace) -> int:
             from srl_bringup.evaluate import evaluate_vipro
 
             task = {'vipro': evaluate_vipro, 'ur': evaluate_tasks.evaluate_ur,
-                    'emg': evaluate_tasks.evaluate_emg_reaching}[args.task]
+                    'emg': evaluate_tasks.evaluate_emg_reaching}.get(args.task)
+            if task is None:
+                from srl_bringup.evaluate_ikns import IKNS_EVALUATIONS
+
+                task = IKNS_EVALUATIONS[args.task]
             report = task(args.bag, args.out)
             print(json.dumps(report['summary'], indent=2))
             print(f'evaluate: report and plot in {", ".join(report["files"])}')
@@ -137,7 +146,12 @@ def run_subcommand(args: argparse.Namespace) -> int:
             from srl_bringup.generate import generate_vipro_session
             from srl_bringup.generate_ikns import generate_ikns_session
 
-            if args.session == 'ikns':
+            if args.session in IKNS_TASK_SESSIONS:
+                from srl_bringup.generate_ikns_tasks import generate_task_session
+
+                counts = generate_task_session(args.output, args.session, seed=args.seed,
+                                               overwrite=args.overwrite)
+            elif args.session == 'ikns':
                 counts = generate_ikns_session(args.output, seed=args.seed, overwrite=args.overwrite)
             elif args.session == 'gaze_breath':
                 from srl_bringup.generate_gaze_breath import generate_gaze_breath_session
