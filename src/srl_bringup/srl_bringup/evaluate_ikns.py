@@ -316,8 +316,10 @@ def count_placements(events: list[tuple[float, bool]], hand_t: np.ndarray, hand:
     """Exp. 3's successfully reached target positions, clockwise from ``corners[0]``.
 
     ``events``: (time s, grasp made) of the finger. A placement counts when the cube, grasped
-    within ``PLACE_TOLERANCE_M`` of where it lies, is released that close to the next corner
-    and the hand then rises ``RAISE_M`` above the release height before the next grasp.
+    within ``PLACE_TOLERANCE_M`` (horizontally) of where it lies, is released that close to
+    the next corner and the hand then rises ``RAISE_M`` above the release height before the
+    next grasp. A cube placed on the next corner without the raise is not counted, but the
+    perimeter goes on from there; one put down elsewhere is picked up from where it lies.
     """
     def hand_at(t: float) -> np.ndarray:
         return hand[max(int(np.searchsorted(hand_t, t, side='right')) - 1, 0)]
@@ -325,26 +327,24 @@ def count_placements(events: list[tuple[float, bool]], hand_t: np.ndarray, hand:
     def horizontal(a: np.ndarray, b: np.ndarray) -> float:
         return float(np.linalg.norm(a[:2] - b[:2]))
 
-    placements, cube, expected, holding = [], 0, 1, False
+    placements, cube, expected, holding = [], corners[0], 1, False
     events = sorted(e for e in events if e[0] < end_s)
     for i, (t, made) in enumerate(events):
         position = hand_at(t)
         if made:
-            holding = cube is not None and horizontal(position, corners[cube]) <= PLACE_TOLERANCE_M
+            holding = horizontal(position, cube) <= PLACE_TOLERANCE_M
             continue
         if not holding:
             continue
         holding = False
         if horizontal(position, corners[expected]) > PLACE_TOLERANCE_M:
-            cube = None  # dropped off the targets: no further count
+            cube = position  # put down off the target: picked up again from there
             continue
         until = min(events[i + 1][0] if i + 1 < len(events) else np.inf, end_s)
         after = (hand_t >= t) & (hand_t < until)
-        raised = bool(after.any() and hand[after, 2].max() - position[2] >= RAISE_M)
-        cube = expected
-        if raised:
+        if after.any() and hand[after, 2].max() - position[2] >= RAISE_M:
             placements.append({'corner': int(expected), 'release_s': float(t)})
-            expected = (expected + 1) % len(corners)
+        cube, expected = corners[expected], (expected + 1) % len(corners)
     return placements
 
 

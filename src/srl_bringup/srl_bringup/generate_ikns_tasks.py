@@ -11,6 +11,9 @@ at ``generate.START_NS``; the task events are messages on documented topics:
   exp. 4 mass to pour in g), at each change.
 - ``/ikns/task/rest`` (geometry_msgs/PointStamped): exp. 2's rest position p0.
 
+The arm's ``/human/joint_states`` are 20 Hz angles (no velocities), as ``ikns_subject``
+makes them; ``ikns_radius`` also holds the ground truth ``/ikns/true_swivel`` (Float64, rad).
+
 Sessions (seed 000 section and what the subject does):
 
 - ``ikns_radius`` (6, exp. 1): two trials of 30 s, ``single_task`` (hand at rest, not shown) and
@@ -32,7 +35,8 @@ Sessions (seed 000 section and what the subject does):
 - ``ekns_pouring`` (9, exp. 4, EKNS condition, eq. 4): 10 maximal dorsiflexions on
   ``/human/foot_joint_states`` (``ankle_dorsiflexion``, rad) framed by phase markers (hmi
   ``ekns``, phase ``max_dorsiflexion``, repetition k), then the four pouring trials with the
-  foot (f = theta / theta-hat mapped to the velocity; the arm only carries the glass).
+  foot (f = theta / theta-hat mapped to the velocity; the arm only carries the glass); two
+  trials (``EKNS_POUR_TRIALS``) keep the bag small.
 """
 
 from __future__ import annotations
