@@ -7,9 +7,11 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from ikns_node.core.calibration_io import load_ekns
+from ikns_node.core.calibration_io import load_ekns, save_ekns
+from ikns_node.core.ekns import EknsCalibration
 from srl_bringup.__main__ import main as umbrella_main
 from srl_bringup.bag_io import SessionBag
+from srl_bringup.ekns_offline import EknsCore
 from srl_bringup.generate_ikns_tasks import (
     FOOT_PEAK_RAD,
     FOOT_TOPIC,
@@ -21,6 +23,8 @@ from srl_bringup.generate_ikns_tasks import (
     reaching_targets,
     task_session_messages,
 )
+from srl_bringup.offline_cores import MessageFactory
+from srl_common.bag_types import srl_typestore
 
 BAGS = Path(__file__).resolve().parents[3] / 'bags'
 
@@ -165,3 +169,24 @@ def test_ekns_foot_calibration_and_pouring_end_to_end(generated, folder, capsys)
     # The seed: 12.0 +- 5.2 g error, 14.3 +- 5.1 s with the foot.
     assert summary['trials'] == 2 and summary['error_mean_g'] < 10.0
     assert 6.0 < summary['completion_time_mean_s'] < 20.0
+
+
+def test_the_ekns_core_applies_eq_4_and_refuses_bad_foot_samples(folder):
+    store = srl_typestore()
+    make = MessageFactory(store)
+    path = save_ekns(folder / 'theta_hat.npz', EknsCalibration(0.3, np.full(10, 0.3), 'ankle_dorsiflexion'))
+
+    def foot(stamp_ns, angle, name='ankle_dorsiflexion'):
+        return store.types['sensor_msgs/msg/JointState'](
+            header=make.header(stamp_ns), name=[name], position=np.array([angle]), velocity=np.empty(0),
+            effort=np.empty(0))
+
+    core = EknsCore(store, calibration_file=str(path), output_mapping='velocity')
+    values = [core.receive(FOOT_TOPIC, s, foot(s, a))[0][1] for s, a in ((10, 0.15), (20, 0.6), (30, -0.1))]
+    # f = theta / theta-hat capped to [0, 1], velocity mapping 2 f - 1.
+    assert [m.values[0] for m in values] == pytest.approx([0.0, 1.0, -1.0])
+    assert all(m.valid and m.source == 'ekns' for m in values)
+    assert core.receive(FOOT_TOPIC, 25, foot(25, 0.1)) == [] and core.rejected == {'time_backwards': 1}
+    assert core.receive(FOOT_TOPIC, 40, foot(40, 0.1, 'knee')) == [] and len(core.rejected) == 2
+    (_, uncalibrated), = EknsCore(store, output_mapping='velocity').receive(FOOT_TOPIC, 10, foot(10, 0.15))
+    assert not uncalibrated.valid and uncalibrated.values[0] == 0.0
