@@ -9,7 +9,8 @@ decoder stamps each command with its joint state's). Trials start at ``/ikns/tas
   radius, m), ``/srl/command`` (the ``ikns`` core, ``output_mapping:=radius``: 1 = 100 cm),
   ``/human/joint_states``; ``/ikns/task/target`` (sphere centre) in dual-task trials.
   Radius RMSE and (dual task) position RMSE of the hand to the centre, RMSE_t =
-  sqrt(1/N sum (y_t,i - y_i)^2) (section 6.2), both after the initial 5 s phase.
+  sqrt(1/N sum (y_t,i - y_i)^2) (section 6.2), both after the initial 5 s phase. With
+  ``/ikns/true_swivel`` (the generator's ground truth) also the decoder's tracking of it.
 - ``reaching`` (exp. 2, section 7.2): ``/ikns/task/trial``, ``/ikns/task/target`` (position,
   orientation about x), ``/ikns/task/rest``, ``/srl/command`` (``output_mapping:=orientation``:
   0..1 = -100..100 deg), ``/human/joint_states``. Per target (active 10 s): reached
@@ -42,7 +43,7 @@ import numpy as np
 
 from ikns_node.core.arm_model import HUMAN_ARM_JOINTS, HumanArmModel
 from srl_bringup.bag_io import BagError, SessionBag
-from srl_bringup.evaluate import position_rmse, radius_rmse
+from srl_bringup.evaluate import position_rmse, radius_rmse, rmse
 from srl_bringup.generate_ikns_tasks import (
     REST_TOPIC,
     TARGET_TOPIC,
@@ -50,6 +51,7 @@ from srl_bringup.generate_ikns_tasks import (
     TRIAL_TOPIC,
     wrap_orientation_deg,
 )
+from srl_bringup.ikns_subject import SWIVEL_TOPIC
 from srl_bringup.pouring import POUR_THRESHOLD_RAD, poured_mass
 from srl_common.conversions import JointNameMap, stamp_to_nanoseconds
 
@@ -60,6 +62,7 @@ PANDA_TOPIC = '/panda/joint_states'
 
 INITIAL_PHASE_S = 5.0  # exp. 1: alignment phase, excluded
 RADIUS_PHASE_S = 5.0  # exp. 1: each target radius lasts 5 s
+RADIUS_FULL_SCALE_M = 1.0  # radius mapping: command 1 stands for 100 cm
 TARGET_ACTIVE_S = 10.0  # exp. 2
 HOLD_MIN_S = 1.0  # exp. 2: holding success threshold
 POSITION_TOLERANCE_FRACTION = 0.03  # exp. 2: t_p = 0.03 r_t (max target distance)
@@ -147,12 +150,31 @@ def target_at(times_s: np.ndarray, change_times_s: np.ndarray, values: np.ndarra
     return np.asarray(values, float)[np.clip(index, 0, None)]
 
 
+def swivel_tracking(times_s: np.ndarray, radius_m: np.ndarray, truth_times_s: np.ndarray,
+                    swivel_rad: np.ndarray) -> dict:
+    """How closely the decoded radius follows the ground-truth swivel (not a seed metric):
+    the correlation, and the RMSE (cm) to the least-squares affine map of the swivel (the
+    decoder's own error, apart from the subject's). Each command takes the truth nearest in
+    time (the generator writes it 1 ns after the joint state)."""
+    last = len(truth_times_s) - 1
+    right = np.clip(np.searchsorted(truth_times_s, times_s), 0, last)
+    left = np.clip(right - 1, 0, last)
+    closer_left = np.abs(truth_times_s[left] - times_s) <= np.abs(truth_times_s[right] - times_s)
+    index = np.where(closer_left, left, right)
+    swivel, radius = swivel_rad[index], radius_m
+    design = np.column_stack([swivel, np.ones_like(swivel)])
+    fit, *_ = np.linalg.lstsq(design, radius, rcond=None)
+    return {'samples': int(radius.size), 'correlation': float(np.corrcoef(swivel, radius)[0, 1]),
+            'affine_fit_rmse_cm': 100 * rmse(radius, design @ fit),
+            'radius_per_swivel_m_rad': float(fit[0])}
+
+
 def evaluate_radius(bag_path: Path | str, out_dir: Path | str) -> dict:
     """Exp. 1 radius RMSE (cm) per trial and, in dual-task trials, position RMSE (cm)."""
     series = read_topics(bag_path, (TRIAL_TOPIC, TARGET_VALUE_TOPIC, COMMAND_TOPIC, JOINT_TOPIC),
-                         (TARGET_TOPIC,))
-    cmd_t, radius = _commands(series)
-    radius = radius * 1.0  # radius mapping: 1 stands for 100 cm = 1 m
+                         (TARGET_TOPIC, SWIVEL_TOPIC))
+    cmd_t, value = _commands(series)
+    radius = value * RADIUS_FULL_SCALE_M
     change_t = np.array([t for t, _ in series[TARGET_VALUE_TOPIC]])
     change_v = np.array([m.data for _, m in series[TARGET_VALUE_TOPIC]])
     hand_t, hand = hand_track(series[JOINT_TOPIC])
@@ -183,6 +205,10 @@ def evaluate_radius(bag_path: Path | str, out_dir: Path | str) -> dict:
         summary[f'radius_rmse_cm_{condition}'] = _mean([t['radius_rmse_cm'] for t in trials
                                                         if t['condition'] == condition])
     summary['position_rmse_cm'] = _mean([t.get('position_rmse_cm') for t in trials])
+    if series[SWIVEL_TOPIC]:
+        truth_t = np.array([t for t, _ in series[SWIVEL_TOPIC]])
+        truth = np.array([m.data for _, m in series[SWIVEL_TOPIC]])
+        summary['decoder_vs_true_swivel'] = swivel_tracking(cmd_t, radius, truth_t, truth)
     report = {'task': 'radius', 'bag': str(bag_path), 'trials': trials, 'summary': summary}
 
     def plot(plt):

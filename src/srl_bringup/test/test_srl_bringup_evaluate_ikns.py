@@ -18,6 +18,7 @@ from srl_bringup.evaluate_ikns import (
     evaluate_reaching,
     matched_runs,
     reaching_trial,
+    swivel_tracking,
 )
 from srl_bringup.generate import START_NS
 from srl_bringup.offline_cores import MessageFactory
@@ -107,6 +108,20 @@ def test_radius_and_position_rmse_of_a_constructed_dual_and_single_task(tmp_path
     assert report['summary']['position_rmse_cm'] == pytest.approx(5.0, abs=1e-9)
     saved = json.loads((tmp_path / 'out' / 'radius.json').read_text())
     assert saved['summary'] == report['summary'] and (tmp_path / 'out' / 'radius.png').stat().st_size > 10_000
+
+
+def test_swivel_tracking_separates_the_decoder_error_from_the_subject():
+    """Radius = 0.2 - 0.5 swivel, plus +-1 cm in pairs of equal swivel (orthogonal to any affine
+    map of it): correlation -1 without the noise, affine-fit RMSE exactly 1 cm with it."""
+    swivel = np.repeat(np.linspace(-0.4, 0.4, 20), 2)
+    times = np.arange(40) * 0.05
+    exact = 0.2 - 0.5 * swivel
+    clean = swivel_tracking(times, exact, times + 1e-9, swivel)
+    assert clean['correlation'] == pytest.approx(-1.0)
+    assert clean['affine_fit_rmse_cm'] == pytest.approx(0, abs=1e-9)
+    noisy = swivel_tracking(times, exact + np.tile([0.01, -0.01], 20), times + 1e-9, swivel)
+    assert noisy['affine_fit_rmse_cm'] == pytest.approx(1.0, rel=1e-9)
+    assert noisy['radius_per_swivel_m_rad'] == pytest.approx(-0.5, rel=1e-9) and noisy['samples'] == 40
 
 
 def test_matched_runs_last_from_the_first_match_to_the_next_miss():

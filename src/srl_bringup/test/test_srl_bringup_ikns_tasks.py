@@ -118,6 +118,8 @@ def test_radius_end_to_end(generated, ikns_calibration, folder, capsys):
     assert 2.0 < summary['radius_rmse_cm_single_task'] < 20.0
     assert 2.0 < summary['radius_rmse_cm_dual_task'] < 20.0
     assert summary['position_rmse_cm'] < 1.0
+    # Eq. 2 is linear in q along the null-space direction: the decoded radius follows the swivel.
+    assert abs(summary['decoder_vs_true_swivel']['correlation']) > 0.95
 
 
 def test_reaching_end_to_end(generated, ikns_calibration, folder, capsys):
