@@ -36,7 +36,6 @@ decoder stamps each command with its joint state's). Trials start at ``/ikns/tas
 
 from __future__ import annotations
 
-import json
 from pathlib import Path
 
 import numpy as np
@@ -53,6 +52,7 @@ from srl_bringup.generate_ikns_tasks import (
 )
 from srl_bringup.ikns_subject import SWIVEL_TOPIC
 from srl_bringup.pouring import POUR_THRESHOLD_RAD, poured_mass
+from srl_bringup.reports import save_figure, write_json
 from srl_common.conversions import JointNameMap, stamp_to_nanoseconds
 
 COMMAND_TOPIC = '/srl/command'
@@ -121,9 +121,9 @@ def _commands(series: dict) -> tuple[np.ndarray, np.ndarray]:
 
 
 def _write(out_dir: Path | str, name: str, report: dict, plot) -> dict:
+    """``<name>.json`` and ``<name>.png`` (``plot(pyplot)`` returns the figure), atomically."""
     out_dir = Path(out_dir)
-    out_dir.mkdir(parents=True, exist_ok=True)
-    (out_dir / f'{name}.json').write_text(json.dumps(report, indent=2))
+    write_json(out_dir / f'{name}.json', report)
     import matplotlib
 
     matplotlib.use('Agg')
@@ -131,7 +131,8 @@ def _write(out_dir: Path | str, name: str, report: dict, plot) -> dict:
 
     figure = plot(plt)
     figure.tight_layout()
-    figure.savefig(out_dir / f'{name}.png', dpi=80)
+    figure.set_dpi(80)
+    save_figure(figure, out_dir / f'{name}.png')
     plt.close(figure)
     report['files'] = [str(out_dir / f'{name}.json'), str(out_dir / f'{name}.png')]
     return report
