@@ -15,7 +15,8 @@ A graph file is YAML (the same file is read by ``launch/graph.launch.py`` on ROS
 
 The runner (``run_graph``) starts every node as a separate process
 (``srl_common.processes.NodeProcess``) in the file's order and stops them all with SIGINT
-in reverse order. This module has no rclpy import.
+in reverse order. ``srl_bringup.composed`` runs the same file in one process instead.
+This module has no rclpy import.
 """
 
 from __future__ import annotations
@@ -123,15 +124,30 @@ def load_graph(path: Path | str) -> Graph:
     return Graph(path, str(document.get('description', '')), tuple(nodes))
 
 
-def node_command(
+def node_ros_args(
     node: GraphNode, graph_dir: Path, share: Callable[[str], Path] = share_directory
 ) -> list[str]:
-    """The command line that starts ``node``: executable, arguments, ``--ros-args``."""
+    """``node``'s ``--ros-args`` list: name, params files (in order), parameters, remappings."""
     args = ros_args(node.parameters, node.remappings, None, node.name or None)
     files = []
     for entry in node.params_files:
         files += ['--params-file', str(resolve_params_file(entry, graph_dir, share))]
-    return [str(executable_path(node.package, node.executable)), *node.arguments, args[0], *files, *args[1:]]
+    return [args[0], *files, *args[1:]]
+
+
+def node_command(
+    node: GraphNode, graph_dir: Path, share: Callable[[str], Path] = share_directory
+) -> list[str]:
+    """The command line that starts ``node``: executable, arguments, ``--ros-args``."""
+    args = node_ros_args(node, graph_dir, share)
+    return [str(executable_path(node.package, node.executable)), *node.arguments, *args]
+
+
+def unknown_package(graph: Graph, node: GraphNode) -> GraphError:
+    return GraphError(
+        f'{graph.path}: node {node.label}: no package {node.package!r} is installed '
+        '(check the name; build the workspace and source install/setup.bash)'
+    )
 
 
 class GraphRunner:
@@ -142,8 +158,14 @@ class GraphRunner:
         self.processes: list[tuple[GraphNode, NodeProcess]] = []
 
     def start(self) -> None:
+        from ament_index_python.packages import PackageNotFoundError
+
         for node in self.graph.nodes:
-            command = node_command(node, self.graph.path.parent)
+            try:
+                command = node_command(node, self.graph.path.parent)
+            except PackageNotFoundError:
+                self.stop()
+                raise unknown_package(self.graph, node) from None
             if not Path(command[0]).exists():
                 self.stop()
                 raise GraphError(

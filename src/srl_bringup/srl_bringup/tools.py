@@ -25,6 +25,8 @@ def _graph_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         '--duration', type=float, default=0.0, help='stop after this many seconds (0: Ctrl-C)'
     )
+    parser.add_argument('--composed', action='store_true',
+                        help='all nodes in this process on one EventsExecutor (srl_bringup.composed)')
 
 
 def _offline_arguments(parser: argparse.ArgumentParser) -> None:
@@ -97,6 +99,11 @@ def run_subcommand(args: argparse.Namespace) -> int:
         if name == 'graph':
             from srl_bringup.graph import load_graph, run_graph
 
+            if args.composed:
+                from srl_bringup.composed import run_composed
+
+                return run_composed(load_graph(args.graph_file), args.duration,
+                                    report=lambda line: print(line, file=sys.stderr, flush=True))
             return run_graph(
                 load_graph(args.graph_file),
                 Path(args.logs),

@@ -77,9 +77,14 @@ def spin(executor: EventsExecutor, period: float = 0.1) -> None:
 
 
 def main_for(node_factory: Callable[[], Node]) -> Callable[[], None]:
-    """A console-script ``main`` for ``node_factory`` (``entry_points`` need a callable)."""
+    """A console-script ``main`` for ``node_factory`` (``entry_points`` need a callable).
+
+    The ``main`` carries the factory as ``main.node_factory``: a composed graph
+    (``srl_bringup.composed``) builds the node from the entry point, in its own process.
+    """
 
     def main() -> None:
         sys.exit(run_node(node_factory, sys.argv))
 
+    main.node_factory = node_factory
     return main
