@@ -19,6 +19,7 @@ at start (one line naming the node); a callback that raises ends the process; ``
 from __future__ import annotations
 
 import inspect
+import itertools
 import signal
 import time
 from collections.abc import Callable
@@ -71,7 +72,7 @@ def node_cli_args(graph: Graph, node: GraphNode) -> list[str]:
         raise GraphError(f'{where}: arguments {list(node.arguments)} cannot be passed to a node built '
                          'in-process; run this graph as processes (without --composed)')
     args = node_ros_args(node, graph.path.parent)
-    for flag, value in zip(args, args[1:], strict=False):
+    for flag, value in itertools.pairwise(args):
         if flag == '--params-file' and not Path(value).is_file():
             raise GraphError(f'{where}: params file {value} does not exist')
     return args
@@ -89,15 +90,16 @@ class ComposedGraph:
         self.executor = EventsExecutor(context=context)
 
     def start(self) -> None:
-        node = None
+        label = ''
         try:
             for node, factory, cli_args in self.plan:
+                label = node.label
                 built = factory(context=self.context, cli_args=cli_args)
                 self.nodes.append(built)
                 self.executor.add_node(built)
         except (ParameterError, ConfigurationError) as error:
             self.stop()
-            raise GraphError(f'{self.graph.path}: node {node.label}: {error}') from None
+            raise GraphError(f'{self.graph.path}: node {label}: {error}') from None
         except BaseException:
             self.stop()
             raise

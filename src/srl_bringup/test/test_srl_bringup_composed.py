@@ -66,7 +66,7 @@ def test_autostart_false_leaves_a_composed_lifecycle_node_unconfigured(ros_conte
 def test_an_executable_without_node_options_is_refused_in_one_line(tmp_path):
     graph = load_graph(write_graph(tmp_path / 'g.yaml', [
         {'package': 'srl_bringup', 'executable': 'command_echo'}]))
-    with pytest.raises(GraphError, match='command_echo: .*takes no node options.*without --composed'):
+    with pytest.raises(GraphError, match=r'command_echo: .*takes no node options.*without --composed'):
         entry_point_factory(graph, graph.nodes[0])
     graph = load_graph(write_graph(tmp_path / 'h.yaml', [
         {'package': 'sim_robots', 'executable': 'no_such_robot'}]))
@@ -106,16 +106,24 @@ def test_the_full_graph_composed_runs_seven_nodes_pairs_them_and_stops_on_sigint
         finger_command = node.create_publisher(SrlCommand, '/srl/command/ikns', qos.COMMAND)
         assert ros_node.spin_until(lambda: belt.get_subscription_count() > 0
                                    and finger_command.get_subscription_count() > 0, timeout=10)
-        # A decoder input reaches its command topic: one belt block, its command (stamped with
-        # the block's newest sample; uncalibrated, so a hold) on /srl/command/gaze_breath.
-        block = SampleBlock(channel_count=1, sample_count=32, sample_rate=512.0, sequence=1,
-                            data=array('d', [0.0] * 32))
-        set_stamp(block.header.stamp, node.get_clock().now().nanoseconds)
-        block.header.frame_id = 'chest'
-        newest = stamp_to_nanoseconds(block.header.stamp) + round(31 / 512 * 1e9)
-        belt.publish(block)
+        # A decoder input reaches its command topic: belt blocks (repeated until the readers have
+        # matched), each answered by a command stamped with the block's newest sample (a hold:
+        # uncalibrated) on /srl/command/gaze_breath.
+        newest: set[int] = set()
+
+        def send_block() -> None:
+            block = SampleBlock(channel_count=1, sample_count=32, sample_rate=512.0,
+                                sequence=len(newest) + 1, data=array('d', [0.0] * 32))
+            set_stamp(block.header.stamp, node.get_clock().now().nanoseconds)
+            block.header.frame_id = 'chest'
+            newest.add(stamp_to_nanoseconds(block.header.stamp) + round(31 / 512 * 1e9))
+            belt.publish(block)
+
+        timer = node.create_timer(0.0625, send_block)
         assert ros_node.spin_until(
-            lambda: any(abs(stamp_to_nanoseconds(c.header.stamp) - newest) < 1000 for c in commands), 5)
+            lambda: any(abs(stamp_to_nanoseconds(c.header.stamp) - n) < 1000 for c in commands for n in newest),
+            10)
+        node.destroy_timer(timer)
         # A command on the IKNS pair's topic moves the extra finger (and only through the pairing).
         def send_closure() -> None:
             msg = SrlCommand()
