@@ -121,8 +121,8 @@ def test_the_full_graph_composed_runs_seven_nodes_pairs_them_and_stops_on_sigint
 
         timer = node.create_timer(0.0625, send_block)
         assert ros_node.spin_until(
-            lambda: any(abs(stamp_to_nanoseconds(c.header.stamp) - n) < 1000 for c in commands for n in newest),
-            10)
+            lambda: any(abs(stamp_to_nanoseconds(c.header.stamp) - n) < 1000
+                        for c in commands for n in newest), 10)
         node.destroy_timer(timer)
         # A command on the IKNS pair's topic moves the extra finger (and only through the pairing).
         def send_closure() -> None:
