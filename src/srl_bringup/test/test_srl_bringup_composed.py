@@ -8,19 +8,33 @@ import time
 from array import array
 from pathlib import Path
 
+import numpy as np
 import pytest
 import yaml
+from rclpy.serialization import deserialize_message
 from sensor_msgs.msg import JointState
 
+from srl_bringup.__main__ import main as umbrella_main
+from srl_bringup.bag_io import SessionBag
 from srl_bringup.composed import ComposedGraph, entry_point_factory
 from srl_bringup.graph import GraphError, load_graph
 from srl_common import qos
-from srl_common.conversions import MODE_POSITION, fill_command, set_stamp, stamp_to_nanoseconds
+from srl_common.conversions import set_stamp, stamp_to_nanoseconds
 from srl_interfaces.msg import SampleBlock, SrlCommand
 
 FULL = Path(__file__).resolve().parents[1] / 'graphs' / 'full_system.yaml'
+BAGS = Path(__file__).resolve().parents[3] / 'bags'
 FULL_NODES = ('ikns_node', 'extra_finger', 'gaze_breath_node', 'planar_xra', 'emg_node', 'panda',
               'vibrotactile_node')
+
+
+def ikns_trial_joint_states() -> list[JointState]:
+    """The bundled IKNS session's decoding trial (after its calibration points), 4 s of it."""
+    with SessionBag(BAGS / 'ikns_session', topics=['/human/joint_states', '/ikns/true_swivel']) as bag:
+        rows = list(bag.raw_messages())
+    begin = next(t for c, t, _ in rows if c.topic == '/ikns/true_swivel')
+    return [deserialize_message(raw, JointState) for c, t, raw in rows
+            if c.topic == '/human/joint_states' and t >= begin][:200]
 
 
 def write_graph(path: Path, nodes: list[dict]) -> Path:
@@ -91,6 +105,9 @@ def test_an_unknown_package_gives_a_one_line_error(tmp_path, composed):
 
 @pytest.mark.graph
 def test_the_full_graph_composed_runs_seven_nodes_pairs_them_and_stops_on_sigint(ros_node, tmp_path):
+    # The graph's IKNS calibration file (relative to the working directory), from the bundled session.
+    assert umbrella_main(['calibrate', 'ikns', str(BAGS / 'ikns_session'),
+                          str(tmp_path / 'out' / 'fullrun' / 'ikns.npz')]) == 0
     process = subprocess.Popen(
         [sys.executable, '-m', 'srl_bringup', 'graph', str(FULL), '--composed'],
         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd=tmp_path)
@@ -124,16 +141,26 @@ def test_the_full_graph_composed_runs_seven_nodes_pairs_them_and_stops_on_sigint
             lambda: any(abs(stamp_to_nanoseconds(c.header.stamp) - n) < 1000
                         for c in commands for n in newest), 10)
         node.destroy_timer(timer)
-        # A command on the IKNS pair's topic moves the extra finger (and only through the pairing).
-        def send_closure() -> None:
-            msg = SrlCommand()
-            set_stamp(msg.header.stamp, node.get_clock().now().nanoseconds)
-            fill_command(msg, source='ikns', dof_names=['closure'], dof_modes=[MODE_POSITION],
-                         values=[0.8], valid=True)
-            finger_command.publish(msg)
+        # A sensor input reaches the paired robot's output: the IKNS trial's joint states (stamped
+        # now) through the calibrated ikns_node (closure mapping) move the extra finger.
+        trial = ikns_trial_joint_states()
+        closures: list[float] = []
+        node.create_subscription(SrlCommand, '/srl/command/ikns',
+                                 lambda m: m.valid and closures.append(m.values[0]), qos.COMMAND)
+        joints = node.create_publisher(JointState, '/human/joint_states', qos.SENSOR_PUBLICATION)
+        assert ros_node.spin_until(lambda: bool(fingers), timeout=5)
+        initial = fingers[-1].position[0]
+        sent = [0]
 
-        timer = node.create_timer(0.02, send_closure)
-        assert ros_node.spin_until(lambda: fingers and fingers[-1].position[0] > 0.4, timeout=10)
+        def send_joints() -> None:
+            msg = trial[sent[0] % len(trial)]
+            sent[0] += 1
+            set_stamp(msg.header.stamp, node.get_clock().now().nanoseconds)
+            joints.publish(msg)
+
+        timer = node.create_timer(0.02, send_joints)
+        assert ros_node.spin_until(lambda: len(closures) > 25 and np.ptp(closures) > 0.05, timeout=10)
+        assert ros_node.spin_until(lambda: abs(fingers[-1].position[0] - initial) > 0.05, timeout=5)
         node.destroy_timer(timer)
     finally:
         process.send_signal(signal.SIGINT)
