@@ -14,7 +14,6 @@ from srl_bringup.bag_io import BagError, MergedBags, SessionBag, write_bag
 from srl_bringup.live_report import compare_commands, ikns_tracking, offline_options, split_pair
 from srl_bringup.live_session import PAIRS, LiveRun, live_graph
 from srl_bringup.offline_cores import MessageFactory
-from srl_common import qos
 from srl_common.bag_types import srl_typestore
 
 STORE = srl_typestore()
@@ -70,8 +69,9 @@ def test_play_publishes_two_bags_merged_on_one_clock(ros_node, tmp_path):
                                for k in range(10)])
     arrivals = []
     ros_node.node.create_subscription(Float64, '/live/a', lambda m: arrivals.append(('a', m.data)), 100)
+    # Reliable (play's writers are): a best-effort reader may drop under load, which is not play's.
     ros_node.node.create_subscription(JointState, '/live/b', lambda m: arrivals.append(('b', m.position[0])),
-                                      qos.SENSOR_SUBSCRIPTION)
+                                      100)
     player = subprocess.Popen([sys.executable, '-m', 'srl_bringup', 'play', str(tmp_path / 'a'),
                                str(tmp_path / 'b'), '--clock', '--quiet', '--wait-subscribers', '10'],
                               stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
