@@ -53,7 +53,7 @@ def register_core(name: str, factory: CoreFactory) -> None:
 
 
 def registered_cores() -> list[str]:
-    from srl_bringup import decoder_cores, offline_cores  # noqa: F401  (register the built-in cores)
+    from srl_bringup import decoder_cores, ekns_offline, offline_cores  # noqa: F401  (register the built-in cores)
 
     return sorted(_REGISTRY)
 

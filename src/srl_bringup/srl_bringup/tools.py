@@ -115,7 +115,6 @@ def run_subcommand(args: argparse.Namespace) -> int:
                 report=lambda line: print(line, file=sys.stderr, flush=True),
             )
         if name == 'offline':
-            from srl_bringup import ekns_offline  # noqa: F401  (registers the ekns core)
             from srl_bringup.offline import run_offline
 
             started = time.perf_counter()
