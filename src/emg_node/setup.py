@@ -21,7 +21,7 @@ setup(
     license='Apache-2.0',
     entry_points={
         'console_scripts': [
-            'emg_node = emg_node.emg_node:main',
+            'emg_node = emg_node.executables:emg_node',
             'emg_calibrate = emg_node.calibrate_tool:entry_point',
         ],
     },

@@ -21,7 +21,7 @@ setup(
     license='Apache-2.0',
     entry_points={
         'console_scripts': [
-            'gaze_breath_node = gaze_breath_node.gaze_breath_node:main',
+            'gaze_breath_node = gaze_breath_node.executables:gaze_breath_node',
         ],
     },
 )

@@ -21,7 +21,7 @@ setup(
     license='Apache-2.0',
     entry_points={
         'console_scripts': [
-            'ikns_node = ikns_node.ikns_node:main',
+            'ikns_node = ikns_node.executables:ikns_node',
             'ikns_calibrate = ikns_node.offline_calibration:main',
         ],
     },

@@ -21,10 +21,10 @@ setup(
     license='Apache-2.0',
     entry_points={
         'console_scripts': [
-            'extra_finger = sim_robots.extra_finger_main:main',
-            'planar_xra = sim_robots.planar_xra_main:main',
-            'panda = sim_robots.panda_main:main',
-            'command_mux = sim_robots.command_mux_main:main',
+            'extra_finger = sim_robots.executables:extra_finger',
+            'planar_xra = sim_robots.executables:planar_xra',
+            'panda = sim_robots.executables:panda',
+            'command_mux = sim_robots.executables:command_mux',
         ],
     },
 )

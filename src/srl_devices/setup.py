@@ -21,12 +21,12 @@ setup(
     license='Apache-2.0',
     entry_points={
         'console_scripts': [
-            'extra_finger_bridge = srl_devices.robot_bridges:extra_finger_main',
-            'planar_xra_bridge = srl_devices.robot_bridges:planar_xra_main',
-            'vipro_bridge = srl_devices.feedback_bridges:vipro_main',
-            'haptic_display_bridge = srl_devices.feedback_bridges:haptic_display_main',
-            'lsl_inlet = srl_devices.lsl_inlet_node:main',
-            'device_emulator = srl_devices.emulator:main',
+            'extra_finger_bridge = srl_devices.executables:extra_finger_bridge',
+            'planar_xra_bridge = srl_devices.executables:planar_xra_bridge',
+            'vipro_bridge = srl_devices.executables:vipro_bridge',
+            'haptic_display_bridge = srl_devices.executables:haptic_display_bridge',
+            'lsl_inlet = srl_devices.executables:lsl_inlet',
+            'device_emulator = srl_devices.executables:device_emulator',
         ],
     },
 )

@@ -21,7 +21,7 @@ setup(
     license='Apache-2.0',
     entry_points={
         'console_scripts': [
-            'vibrotactile_node = vibrotactile_node.vibrotactile_node:main',
+            'vibrotactile_node = vibrotactile_node.executables:vibrotactile_node',
         ],
     },
 )

@@ -7,6 +7,8 @@ Modules:
     bag_types    A rosbags typestore that knows the srl_interfaces types.
     diagnostics  Once-per-cause problem reporting and /diagnostics publishing.
     node_main    The one ``main()`` pattern every node executable uses.
+    entry        Console-script targets that exit 0 on a Ctrl-C during the node's imports.
+    atomic_files Files written through a temporary file and a rename.
     lifecycle    Managed nodes that configure and activate themselves (``autostart``).
     processes    Node executables as separate processes (``--ros-args``, SIGINT).
     robot_models The Panda arm (7 joints) from example-robot-data as a Pinocchio model.
@@ -15,6 +17,6 @@ Modules:
     calibration_phases   Calibration segments from CalibrationPhase markers, live or offline.
     testing      Process and message helpers for tests (the launch_testing stand-in).
 
-``conversions``, ``bag_types``, ``processes``, ``robot_models``, ``signal_filters`` and the
-``calibration_*`` modules do not import rclpy: cores may use them.
+``conversions``, ``bag_types``, ``processes``, ``robot_models``, ``signal_filters``, ``entry``,
+``atomic_files`` and the ``calibration_*`` modules do not import rclpy: cores may use them.
 """

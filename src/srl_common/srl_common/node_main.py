@@ -28,10 +28,10 @@ class ConfigurationError(ValueError):
 
 def run_node(node_factory: Callable[[], Node], args: Sequence[str] | None = None) -> int:
     """Create the node with ``node_factory`` and spin it until shutdown; return the exit code."""
-    rclpy.init(args=args)
     node = None
     code = 0
     try:
+        rclpy.init(args=args)  # inside: a Ctrl-C here is a clean stop too
         node = node_factory()
         executor = EventsExecutor()
         executor.add_node(node)
