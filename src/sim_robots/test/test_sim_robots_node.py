@@ -47,7 +47,10 @@ def test_watchdog_holds_within_timeout_plus_one_period(graph):
     states = watch(graph, '/planar_xra/joint_states')
     pub = graph.probe.create_publisher(SrlCommand, 'srl/command', qos.COMMAND)
     assert graph.spin_until(lambda: states and pub.get_subscription_count() > 0)
-    for _ in range(15):
+    # Command full extension speed every 20 ms until the XRA runs at it (its acceleration
+    # limit takes a few control steps; more wall time when the machine is loaded).
+    deadline = time.monotonic() + 5.0
+    while time.monotonic() < deadline and not (states and states[-1].velocity[1] == pytest.approx(0.085)):
         last_command = graph.probe.get_clock().now().nanoseconds * 1e-9
         pub.publish(graph.command(['extension'], [MODE_VELOCITY], [1.0]))
         graph.spin_for(0.02)
