@@ -40,10 +40,10 @@ class IknsDecoder:
 
     def decode(self, q: np.ndarray, hand_position: np.ndarray) -> Decoded:
         """Eq. 2 at joint angles q (J,) radians and hand position (3,) metres."""
-        outside = not self.interpolator.inside(hand_position)
-        interpolated = self.interpolator.weights(hand_position) @ self._table
+        weights, inside = self.interpolator.weights_and_inside(hand_position)
+        interpolated = weights @ self._table
         direction, low, high = interpolated[:-2], interpolated[-2], interpolated[-1]
         span = abs(high - low)
         raw = float((direction @ q - low) / span) if span > _MIN_RANGE else 0.0
         control = min(max(raw, 0.0), 1.0)
-        return Decoded(control, raw, control != raw or span <= _MIN_RANGE, outside)
+        return Decoded(control, raw, control != raw or span <= _MIN_RANGE, not inside)

@@ -11,8 +11,18 @@ cell, lying on the old Voronoi edge dual to F_i). The part of T's Voronoi vertex
 neighbourhood that x takes from v_j is the tetrahedron (c_T, g_k, g_l, g_m) over the three
 faces that contain v_j; summing these signed volumes over the cavity gives exactly the
 stolen volumes (the contributions of faces inside the cavity cancel). Per query this is a
-vectorised in-circumsphere test over all tetrahedra and one batched 3x3 solve per cavity face,
-with no Voronoi diagram built.
+vectorised in-circumsphere test over all tetrahedra and a closed form per cavity face, with
+no Voronoi diagram built.
+
+Speed. Everything about a face that does not depend on x is computed once per
+triangulation: with the face's base vertex a, edges e1, e2 and normal n = e1 x e2, the
+circumcentre of (x, face) is g = a + (|d|^2 n + d x w) / (2 d . n), d = x - a,
+w = |e2|^2 e1 - |e1|^2 e2 (the circumcentre formula based at a), so a query costs about
+twenty batched array operations over its cavity (8 to 15 tetrahedra for 10 sites), with no
+Python loop. The result equals the earlier per-query construction (circumcentres based at x)
+to rounding: compared with both evaluated in 80-bit precision, its error is smaller (worst
+1e-15 in the interior; up to 1e-11 against the earlier 1e-10 on the fallback points 1e-3 inside
+the hull, where x's cell is large and the signed volumes cancel).
 
 Degenerate positions: at a site the weights are that site's indicator; when x lies within
 1e-9 (relative) of a cavity face's plane, g is at infinity and x is nudged by 1e-7 of the
@@ -39,6 +49,11 @@ class InterpolationError(ValueError):
     """Sites that cannot be triangulated; the message says what to do."""
 
 
+#: The other three of 0..3: the vertices of the face opposite vertex i, and the faces
+#: (new vertices g) that contain vertex i.
+_OTHERS = np.array([[1, 2, 3], [0, 2, 3], [0, 1, 3], [0, 1, 2]])
+#: Vertex j takes -(-1)^j times the determinant of the other three rows (a cofactor).
+_COFACTOR_SIGNS = np.array([-1.0, 1.0, -1.0, 1.0])
 _NEXT = np.array([1, 2, 0])
 _PREV = np.array([2, 0, 1])
 
@@ -93,71 +108,104 @@ class NaturalNeighbourInterpolator:
         self._mean = sites.mean(axis=0)
         self._hull_normals = self._hull.equations[:, :3]
         self._hull_offsets = self._hull.equations[:, 3]
+        self._inside_tolerance = 1e-12 * self.scale
+        # Slack of the sites' mean to each hull plane (the fallback's ray starts there).
+        self._mean_slack = -(self._hull_normals @ self._mean + self._hull_offsets)
         self._tetrahedra = self.triangulation.simplices
-        corners = sites[self._tetrahedra]
+        self._precompute_faces(sites[self._tetrahedra])
+
+    def _precompute_faces(self, corners: np.ndarray) -> None:
+        """The query-independent parts of every tetrahedron and face (module docstring)."""
         self._circumcentre = _circumcentres(corners)
         self._radius2 = np.sum((corners[:, 0, :] - self._circumcentre) ** 2, axis=1)
-        # Face i of a tetrahedron is opposite vertex i; _faces[i] lists its vertices.
-        self._faces = np.array([[1, 2, 3], [0, 2, 3], [0, 1, 3], [0, 1, 2]])
+        # Sites and circumcentres together, so one pass gives both squared distances to x.
+        self._points = np.concatenate([self.sites, self._circumcentre])
+        # Face i of a tetrahedron is opposite vertex i; _OTHERS[i] lists its vertices.
+        face_vertices = corners[:, _OTHERS, :]                    # (T, 4, 3, 3)
+        base = face_vertices[..., 0, :]
+        e1, e2 = face_vertices[..., 1, :] - base, face_vertices[..., 2, :] - base
+        # n and w as they are: normalising n would round n, w and d . n inconsistently, which
+        # costs digits where x is near the face's plane (g far away).
+        normal = _cross(e1, e2)
+        w = np.sum(e2 * e2, axis=-1)[..., None] * e1 - np.sum(e1 * e1, axis=-1)[..., None] * e2
+        edges = corners[:, 1:, :] - corners[:, :1, :]
+        # Orientation s of each tetrahedron: the stolen volumes are -s times the cofactors of
+        # the rows g_i - c_T; scaling those rows by s (|d|^2 u, d x w and a - c_T, not the
+        # height) leaves the cofactors times s^3 = s, so one sign-free formula serves all.
+        s = np.sign(_triple(edges[:, 0], edges[:, 1], edges[:, 2]))[:, None, None]
+        zero = np.zeros_like(w[..., 0])
+        # Rows 2 n (2 d . n), then d x (s w) as a matrix acting on d, with rows
+        # (0, w_z, -w_y), (-w_z, 0, w_x), (w_y, -w_x, 0) for w = s w.
+        sw = s * w
+        operator = np.stack([2.0 * normal,
+                             np.stack([zero, sw[..., 2], -sw[..., 1]], axis=-1),
+                             np.stack([-sw[..., 2], zero, sw[..., 0]], axis=-1),
+                             np.stack([sw[..., 1], -sw[..., 0], zero], axis=-1)], axis=-2)   # (T, 4, 4, 3)
+        # |2 d . n| at the plane tolerance: 2 |n| times 1e-9 of the scale.
+        plane_limit = 2.0 * _PLANE_TOLERANCE * self.scale * np.linalg.norm(normal, axis=-1)
+        # One row of 22 numbers per face (a, the operator, s n, s (a - c_T), the plane limit),
+        # so a cavity is gathered in one indexing operation.
+        self._faces = np.concatenate([base, operator.reshape(*operator.shape[:2], 12), s * normal,
+                                      s * (base - self._circumcentre[:, None, :]), plane_limit[..., None]],
+                                     axis=-1)
+        self._corner_sum = corners.sum(axis=1)
 
     def inside(self, x: np.ndarray) -> bool:
         """True if x is inside the convex hull of the sites (boundary included)."""
-        return bool(np.max(self._hull_normals @ x + self._hull_offsets) <= 1e-12 * self.scale)
+        return bool((self._hull_normals @ x + self._hull_offsets).max() <= self._inside_tolerance)
 
     def project_inside(self, x: np.ndarray) -> np.ndarray:
         """The fallback point for x outside the hull (see the module docstring)."""
         direction = x - self._mean
         heights = self._hull_normals @ direction
-        slack = -(self._hull_normals @ self._mean + self._hull_offsets)
-        with np.errstate(divide='ignore'):
-            limits = np.where(heights > 0, slack / np.where(heights > 0, heights, 1.0), np.inf)
-        t = float(np.min(limits))
+        positive = heights > 0
+        t = float(np.min(self._mean_slack[positive] / heights[positive])) if positive.any() else np.inf
         return self._mean + (1.0 - self.hull_margin) * t * direction
 
     def weights(self, x: np.ndarray) -> np.ndarray:
         """Sibson weights (N,) at x: non-negative, summing to 1; outside the hull, the fallback's."""
-        x = np.asarray(x, dtype=float)
-        if not self.inside(x):
-            x = self.project_inside(x)
-        distance2 = np.sum((self.sites - x) ** 2, axis=1)
-        nearest = int(np.argmin(distance2))
-        if distance2[nearest] <= (_SITE_TOLERANCE * self.scale) ** 2:
-            out = np.zeros(len(self.sites))
-            out[nearest] = 1.0
-            return out
-        conflict = np.sum((self._circumcentre - x) ** 2, axis=1) < self._radius2
-        if not conflict.any():
-            # Only possible on the hull boundary up to rounding: use the containing simplex.
-            conflict[max(int(self.triangulation.find_simplex(x)), 0)] = True
-        return self._stolen_volume_weights(x, self._tetrahedra[conflict], self._circumcentre[conflict])
+        return self.weights_and_inside(x)[0]
 
-    def _stolen_volume_weights(self, x: np.ndarray, tetrahedra: np.ndarray,
-                               old_vertex: np.ndarray) -> np.ndarray:
-        """Weights from the signed stolen volumes of the cavity ``tetrahedra`` (module doc)."""
-        corners = self.sites[tetrahedra]                       # (K, 4, 3)
-        face_vertices = corners[:, self._faces, :]              # (K, 4, 3, 3)
-        normals = _cross(face_vertices[..., 1, :] - face_vertices[..., 0, :],
-                         face_vertices[..., 2, :] - face_vertices[..., 0, :])
-        heights = np.einsum('kfj,kfj->kf', normals, x - face_vertices[..., 0, :])
-        norms = np.linalg.norm(normals, axis=-1)
-        if np.any(np.abs(heights) <= _PLANE_TOLERANCE * self.scale * norms):
-            x = x + _NUDGE * self.scale * self._unit(corners.reshape(-1, 3).mean(axis=0) - x)
-        k = len(tetrahedra)
-        simplex = np.concatenate(
-            [np.broadcast_to(x, (k, 4, 1, 3)), face_vertices], axis=2).reshape(k * 4, 4, 3)
-        new_vertices = _circumcentres(simplex).reshape(k, 4, 3)   # g_i, face i opposite v_i
-        relative = new_vertices - old_vertex[:, None, :]
-        # Orientation of each tetrahedron, so that every contribution has the same sign rule.
-        edges = corners[:, 1:, :] - corners[:, :1, :]
-        orientation = np.sign(_triple(edges[:, 0], edges[:, 1], edges[:, 2]))
-        r0, r1, r2, r3 = (relative[:, i, :] for i in range(4))
-        # Vertex j takes the tetrahedron (c_T, g over the three faces that contain v_j).
-        stolen = np.stack([_triple(r1, r2, r3), -_triple(r0, r2, r3),
-                           _triple(r0, r1, r3), -_triple(r0, r1, r2)], axis=1)
-        stolen *= -orientation[:, None]
-        out = np.bincount(tetrahedra.ravel(), weights=stolen.ravel(), minlength=len(self.sites))
+    def weights_and_inside(self, x: np.ndarray) -> tuple[np.ndarray, bool]:
+        """``weights(x)`` and ``inside(x)`` from one hull test."""
+        x = np.asarray(x, dtype=float)
+        inside = self.inside(x)
+        if not inside:
+            x = self.project_inside(x)
+        offset = self._points - x
+        distance2 = np.einsum('ij,ij->i', offset, offset)
+        sites = len(self.sites)
+        nearest = int(np.argmin(distance2[:sites]))
+        if distance2[nearest] <= (_SITE_TOLERANCE * self.scale) ** 2:
+            out = np.zeros(sites)
+            out[nearest] = 1.0
+            return out, inside
+        cavity = np.flatnonzero(distance2[sites:] < self._radius2)
+        if cavity.size == 0:
+            # Only possible on the hull boundary up to rounding: use the containing simplex.
+            cavity = np.array([max(int(self.triangulation.find_simplex(x)), 0)])
+        return self._stolen_volume_weights(x, cavity), inside
+
+    def _stolen_volume_weights(self, x: np.ndarray, cavity: np.ndarray) -> np.ndarray:
+        """Weights from the signed stolen volumes of the ``cavity`` tetrahedra (module doc)."""
+        faces = self._faces[cavity]                                # (K, 4, 22)
+        count = len(cavity)
+        operator = faces[..., 3:15].reshape(count, 4, 4, 3)
+        d = x - faces[..., :3]
+        # 2 d . n (12 times the volume of x and the face), then d x (s w).
+        projected = np.einsum('kfij,kfj->kfi', operator, d)
+        if (np.abs(projected[..., 0]) <= faces[..., 21]).any():
+            centre = self._corner_sum[cavity].sum(axis=0) / (4 * count)
+            x = x + _NUDGE * self.scale * self._unit(centre - x)
+            d = x - faces[..., :3]
+            projected = np.einsum('kfij,kfj->kfi', operator, d)
+        # s (g_i - c_T) for the face opposite v_i.
+        numerator = np.einsum('kfj,kfj->kf', d, d)[..., None] * faces[..., 15:18] + projected[..., 1:]
+        relative = faces[..., 18:21] + numerator / projected[..., :1]
+        stolen = np.linalg.det(relative[:, _OTHERS, :]) * _COFACTOR_SIGNS
+        out = np.bincount(self._tetrahedra[cavity].ravel(), weights=stolen.ravel(), minlength=len(self.sites))
         # Exact volumes are >= 0; clipping only removes rounding residue of order 1e-15.
-        out = np.clip(out / out.sum(), 0.0, None)
+        out = np.maximum(out / out.sum(), 0.0)
         return out / out.sum()
 
     @staticmethod

@@ -1,16 +1,22 @@
-"""Joint velocities from joint angles: a constant-velocity Kalman filter per joint (filterpy).
+"""Joint velocities from joint angles: a constant-velocity Kalman filter per joint.
 
 Used when the JointState source leaves ``velocity`` empty. Raw finite differences amplify
 marker noise (noise / dt); the filter's white-acceleration model (process noise density
 ``acceleration_noise`` rad/s^2 per sqrt(Hz)) and measurement noise ``position_noise`` rad
-trade lag for noise. The J joints are independent, so one filter over the 2J state
-[q, q-dot] with block-diagonal matrices is used, rebuilt for each sample's time step.
+trade lag for noise. Per joint the state is [q, q-dot] with
+
+    F = [[1, dt], [0, 1]],  Q = a^2 [[dt^3/3, dt^2/2], [dt^2/2, dt]],  H = [1, 0],  R = r^2,
+
+predict x = F x, P = F P F' + Q; update K = P H' / (H P H' + R), x += K (z - H x),
+P = (I - K H) P (I - K H)' + K R K' (Joseph form). The joints are independent and share
+F, Q, H, R and the initial P, so their covariances are equal: one 2x2 P serves all J
+joints and the states update as arrays (the same equations as filterpy's KalmanFilter
+over the block-diagonal 2J state, equal to it to rounding, without 2J x 2J products).
 """
 
 from __future__ import annotations
 
 import numpy as np
-from filterpy.kalman import KalmanFilter
 
 
 class JointVelocityEstimator:
@@ -22,10 +28,10 @@ class JointVelocityEstimator:
         self.position_noise = position_noise
         self.acceleration_noise = acceleration_noise
         self.max_gap = max_gap
-        self._filter = KalmanFilter(dim_x=2 * joints, dim_z=joints)
-        self._filter.H = np.hstack([np.eye(joints), np.zeros((joints, joints))])
-        self._filter.R = np.eye(joints) * position_noise ** 2
         self._time: float | None = None
+        self._position = np.zeros(joints)
+        self._velocity = np.zeros(joints)
+        self._covariance = (0.0, 0.0, 0.0, 0.0)   # P00, P01, P10, P11 of every joint
 
     def reset(self) -> None:
         self._time = None
@@ -34,18 +40,30 @@ class JointVelocityEstimator:
         """Filter one sample at ``time_s`` seconds; restart after a gap or a time step <= 0."""
         q = np.asarray(q, dtype=float)
         dt = None if self._time is None else time_s - self._time
-        if dt is None or dt <= 0.0 or dt > self.max_gap:
-            self._filter.x = np.concatenate([q, np.zeros(self.joints)])[:, None]
-            self._filter.P = np.diag(np.concatenate([np.full(self.joints, self.position_noise ** 2),
-                                                     np.full(self.joints, 1.0)]))
-            self._time = time_s
-            return np.zeros(self.joints)
-        eye = np.eye(self.joints)
-        self._filter.F = np.block([[eye, dt * eye], [np.zeros_like(eye), eye]])
-        q_acc = self.acceleration_noise ** 2
-        self._filter.Q = np.block([[dt ** 3 / 3 * q_acc * eye, dt ** 2 / 2 * q_acc * eye],
-                                   [dt ** 2 / 2 * q_acc * eye, dt * q_acc * eye]])
-        self._filter.predict()
-        self._filter.update(q[:, None])
         self._time = time_s
-        return self._filter.x[self.joints:, 0].copy()
+        if dt is None or dt <= 0.0 or dt > self.max_gap:
+            self._position = q.copy()
+            self._velocity = np.zeros(self.joints)
+            self._covariance = (self.position_noise ** 2, 0.0, 0.0, 1.0)
+            return np.zeros(self.joints)
+        # Predict: P = F P F' + Q.
+        p00, p01, p10, p11 = self._covariance
+        q_acc = self.acceleration_noise ** 2
+        f00, f01 = p00 + dt * p10, p01 + dt * p11          # rows of F P
+        p00, p01 = f00 + f01 * dt + dt ** 3 / 3 * q_acc, f01 + dt ** 2 / 2 * q_acc
+        p10, p11 = p10 + p11 * dt + dt ** 2 / 2 * q_acc, p11 + dt * q_acc
+        predicted = self._position + dt * self._velocity
+        # Update with the position measurement.
+        r = self.position_noise ** 2
+        inverse = 1.0 / (p00 + r)
+        k0, k1 = p00 * inverse, p10 * inverse
+        residual = q - predicted
+        self._position = predicted + k0 * residual
+        self._velocity = self._velocity + k1 * residual
+        # Joseph form with I - K H = [[1 - k0, 0], [-k1, 1]].
+        a, c = 1.0 - k0, -k1
+        m00, m01 = a * p00, a * p01                         # rows of (I - K H) P
+        m10, m11 = c * p00 + p10, c * p01 + p11
+        self._covariance = (m00 * a + k0 * r * k0, m00 * c + m01 + k0 * r * k1,
+                            m10 * a + k1 * r * k0, m10 * c + m11 + k1 * r * k1)
+        return self._velocity.copy()
