@@ -11,6 +11,8 @@ from the packages' installed parameter files, with overrides as options.
 from __future__ import annotations
 
 import abc
+import copy
+import functools
 from pathlib import Path
 from types import SimpleNamespace
 from typing import Any
@@ -33,12 +35,19 @@ from srl_common.conversions import InvalidMessage, stamp_to_nanoseconds
 from srl_common.robot_models import PANDA_ARM_JOINTS, panda_arm_model
 
 
-def package_parameters(package: str, file: str, node: str, overrides: dict[str, Any]) -> SimpleNamespace:
-    """A node's ``ros__parameters`` from a package's installed parameter file, overridden."""
+@functools.lru_cache(maxsize=32)
+def _parameter_file(package: str, file: str) -> dict[str, Any]:
+    """An installed parameter file, parsed once per process (libyaml's loader when built in:
+    the pure-Python one takes ~10 ms, as long as a 5 s IKNS stretch takes to decode)."""
     from ament_index_python.packages import get_package_share_directory
 
     path = Path(get_package_share_directory(package)) / 'config' / file
-    parameters = dict(yaml.safe_load(path.read_text())[node]['ros__parameters'])
+    return yaml.load(path.read_text(), Loader=getattr(yaml, 'CSafeLoader', yaml.SafeLoader))
+
+
+def package_parameters(package: str, file: str, node: str, overrides: dict[str, Any]) -> SimpleNamespace:
+    """A node's ``ros__parameters`` from a package's installed parameter file, overridden."""
+    parameters = copy.deepcopy(_parameter_file(package, file)[node]['ros__parameters'])
     parameters.update(overrides)
     return SimpleNamespace(**{k.replace('.', '_'): v for k, v in parameters.items()})
 

@@ -52,8 +52,9 @@ class InterpolationError(ValueError):
 #: The other three of 0..3: the vertices of the face opposite vertex i, and the faces
 #: (new vertices g) that contain vertex i.
 _OTHERS = np.array([[1, 2, 3], [0, 2, 3], [0, 1, 3], [0, 1, 2]])
-#: Vertex j takes -(-1)^j times the determinant of the other three rows (a cofactor).
-_COFACTOR_SIGNS = np.array([-1.0, 1.0, -1.0, 1.0])
+#: Vertex j takes -(-1)^j times the determinant of the other three rows (a cofactor):
+#: the other rows, with the first two swapped where that sign is negative.
+_COFACTOR_ROWS = np.array([[2, 1, 3], [0, 2, 3], [1, 0, 3], [0, 1, 2]])
 _NEXT = np.array([1, 2, 0])
 _PREV = np.array([2, 0, 1])
 
@@ -148,7 +149,15 @@ class NaturalNeighbourInterpolator:
         self._faces = np.concatenate([base, operator.reshape(*operator.shape[:2], 12), s * normal,
                                       s * (base - self._circumcentre[:, None, :]), plane_limit[..., None]],
                                      axis=-1)
-        self._corner_sum = corners.sum(axis=1)
+        self._cache: tuple[bytes, np.ndarray, np.ndarray] = (b'', self._faces[:0], self._tetrahedra[:0].ravel())
+
+    def _gathered(self, cavity: np.ndarray) -> tuple[np.ndarray, np.ndarray, int]:
+        """The cavity's face rows and vertex indices; the last cavity's are kept (a slowly
+        moving query keeps its cavity for many samples)."""
+        key = cavity.tobytes()
+        if key != self._cache[0]:
+            self._cache = (key, self._faces[cavity], self._tetrahedra[cavity].ravel())
+        return self._cache[1], self._cache[2], len(cavity)
 
     def inside(self, x: np.ndarray) -> bool:
         """True if x is inside the convex hull of the sites (boundary included)."""
@@ -188,22 +197,21 @@ class NaturalNeighbourInterpolator:
 
     def _stolen_volume_weights(self, x: np.ndarray, cavity: np.ndarray) -> np.ndarray:
         """Weights from the signed stolen volumes of the ``cavity`` tetrahedra (module doc)."""
-        faces = self._faces[cavity]                                # (K, 4, 22)
-        count = len(cavity)
+        faces, vertices, count = self._gathered(cavity)            # (K, 4, 22)
         operator = faces[..., 3:15].reshape(count, 4, 4, 3)
         d = x - faces[..., :3]
         # 2 d . n (12 times the volume of x and the face), then d x (s w).
         projected = np.einsum('kfij,kfj->kfi', operator, d)
         if (np.abs(projected[..., 0]) <= faces[..., 21]).any():
-            centre = self._corner_sum[cavity].sum(axis=0) / (4 * count)
+            centre = self.sites[vertices].mean(axis=0)
             x = x + _NUDGE * self.scale * self._unit(centre - x)
             d = x - faces[..., :3]
             projected = np.einsum('kfij,kfj->kfi', operator, d)
         # s (g_i - c_T) for the face opposite v_i.
-        numerator = np.einsum('kfj,kfj->kf', d, d)[..., None] * faces[..., 15:18] + projected[..., 1:]
+        numerator = np.matmul(d[..., None, :], d[..., :, None])[..., 0] * faces[..., 15:18] + projected[..., 1:]
         relative = faces[..., 18:21] + numerator / projected[..., :1]
-        stolen = np.linalg.det(relative[:, _OTHERS, :]) * _COFACTOR_SIGNS
-        out = np.bincount(self._tetrahedra[cavity].ravel(), weights=stolen.ravel(), minlength=len(self.sites))
+        stolen = np.linalg.det(relative[:, _COFACTOR_ROWS, :])
+        out = np.bincount(vertices, weights=stolen.ravel(), minlength=len(self.sites))
         # Exact volumes are >= 0; clipping only removes rounding residue of order 1e-15.
         out = np.maximum(out / out.sum(), 0.0)
         return out / out.sum()
