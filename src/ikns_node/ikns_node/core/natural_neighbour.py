@@ -20,9 +20,11 @@ circumcentre of (x, face) is g = a + (|d|^2 n + d x w) / (2 d . n), d = x - a,
 w = |e2|^2 e1 - |e1|^2 e2 (the circumcentre formula based at a), so a query costs about
 twenty batched array operations over its cavity (8 to 15 tetrahedra for 10 sites), with no
 Python loop. The result equals the earlier per-query construction (circumcentres based at x)
-to rounding: compared with both evaluated in 80-bit precision, its error is smaller (worst
-1e-15 in the interior; up to 1e-11 against the earlier 1e-10 on the fallback points 1e-3 inside
-the hull, where x's cell is large and the signed volumes cancel).
+to rounding: against both evaluated in 80-bit precision, its worst error over random
+queries is 3e-11 (the earlier 2e-10), reached where x is within 1e-4 of the scale from a
+cavity face plane (g far away, the signed volumes cancel) or on the fallback points near
+the hull; where x is 1e-3 of the scale or more from every cavity face plane the two agree
+to 1e-12 (test_ikns_natural_neighbour_speed.py).
 
 Degenerate positions: at a site the weights are that site's indicator; when x lies within
 1e-9 (relative) of a cavity face's plane, g is at infinity and x is nudged by 1e-7 of the
@@ -131,7 +133,7 @@ class NaturalNeighbourInterpolator:
         w = np.sum(e2 * e2, axis=-1)[..., None] * e1 - np.sum(e1 * e1, axis=-1)[..., None] * e2
         edges = corners[:, 1:, :] - corners[:, :1, :]
         # Orientation s of each tetrahedron: the stolen volumes are -s times the cofactors of
-        # the rows g_i - c_T; scaling those rows by s (|d|^2 u, d x w and a - c_T, not the
+        # the rows g_i - c_T; scaling those rows by s (|d|^2 n, d x w and a - c_T, not the
         # height) leaves the cofactors times s^3 = s, so one sign-free formula serves all.
         s = np.sign(_triple(edges[:, 0], edges[:, 1], edges[:, 2]))[:, None, None]
         zero = np.zeros_like(w[..., 0])
@@ -149,7 +151,7 @@ class NaturalNeighbourInterpolator:
         self._faces = np.concatenate([base, operator.reshape(*operator.shape[:2], 12), s * normal,
                                       s * (base - self._circumcentre[:, None, :]), plane_limit[..., None]],
                                      axis=-1)
-        self._cache: tuple[bytes, np.ndarray, np.ndarray] = (b'', self._faces[:0], self._tetrahedra[:0].ravel())
+        self._cache: tuple[bytes, np.ndarray, np.ndarray] = (b'', self._faces[:0], self._tetrahedra[:0, 0])
 
     def _gathered(self, cavity: np.ndarray) -> tuple[np.ndarray, np.ndarray, int]:
         """The cavity's face rows and vertex indices; the last cavity's are kept (a slowly
@@ -208,7 +210,8 @@ class NaturalNeighbourInterpolator:
             d = x - faces[..., :3]
             projected = np.einsum('kfij,kfj->kfi', operator, d)
         # s (g_i - c_T) for the face opposite v_i.
-        numerator = np.matmul(d[..., None, :], d[..., :, None])[..., 0] * faces[..., 15:18] + projected[..., 1:]
+        squared = np.matmul(d[..., None, :], d[..., :, None])[..., 0]        # |d|^2, (K, 4, 1)
+        numerator = squared * faces[..., 15:18] + projected[..., 1:]
         relative = faces[..., 18:21] + numerator / projected[..., :1]
         stolen = np.linalg.det(relative[:, _COFACTOR_ROWS, :])
         out = np.bincount(vertices, weights=stolen.ravel(), minlength=len(self.sites))
