@@ -5,15 +5,14 @@ from __future__ import annotations
 from typing import Any
 
 import numpy as np
-from geometry_msgs.msg import PoseStamped
-from pinocchio import Quaternion
 
-from sim_robots.core.panda import CARTESIAN_AXES, MODES, PandaParameters, PandaSimulator
+from sim_robots.core.panda import CARTESIAN_AXES, MODES, PandaParameters
+from sim_robots.core.runners import PandaRunner
 from sim_robots.core.singularity import DlsParameters
-from sim_robots.robot_node import RobotNode, common_specs, set_pose
+from sim_robots.robot_node import RobotNode, common_specs
 from srl_common.node_main import main_for
 from srl_common.parameters import ParameterSpec, declare_parameters
-from srl_common.robot_models import PANDA_ARM_JOINTS, panda_arm_model
+from srl_common.robot_models import panda_arm_model
 
 DEFAULTS = PandaParameters()
 DLS = DlsParameters()
@@ -25,8 +24,6 @@ DEFAULT_DOFS = {'joint_velocity': ('velocity',), 'planar': ('dof1', 'dof2'),
 
 class PandaNode(RobotNode):
     """Joints panda_joint1..7; efforts are the gravity torques (N m)."""
-
-    joint_names = PANDA_ARM_JOINTS
 
     def __init__(self, **kwargs: Any) -> None:
         self.arm = panda_arm_model()
@@ -68,29 +65,8 @@ class PandaNode(RobotNode):
             ParameterSpec('frame_id', 'panda_link0', 'frame of the end-effector pose'),
         ]
 
-    def make_robot(self, p: Any) -> PandaSimulator:
-        self._carry = 0.0
-        return PandaSimulator(self.arm, PandaParameters(
-            mode=self.mode, rate=p.internal_rate, single_joint=p.single_joint,
-            single_joint_speed=np.deg2rad(p.single_joint_speed), planar_speed=p.planar_speed,
-            move_duration=p.move_duration, linear_speed=p.linear_speed, angular_speed=p.angular_speed,
-            joint_limit_margin=p.joint_limit_margin, initial_positions=tuple(p.initial_positions),
-            dls=DlsParameters(max_damping=p.damping, damping_threshold=p.damping_threshold,
-                              slow_condition=p.slow_condition, halt_condition=p.halt_condition)))
-
-    def advance(self, dt: float) -> None:
-        # Whole internal steps; the remainder carries to the next control period.
-        self._carry += dt
-        steps = self.robot.advance(self._carry)
-        self._carry -= steps * self.robot.dt
-
-    def joint_arrays(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        return self.robot.q, self.robot.dq, self.robot.effort
-
-    def end_effector(self, pose: PoseStamped) -> None:
-        placement = self.robot.tool_pose()
-        q = Quaternion(placement.rotation)
-        set_pose(pose, self.params.frame_id, placement.translation, np.array([q.x, q.y, q.z, q.w]))
+    def make_runner(self, p: Any) -> PandaRunner:
+        return PandaRunner(p, mode=self.mode, arm=self.arm)
 
 
 main = main_for(PandaNode)

@@ -1,9 +1,11 @@
 """The lifecycle node shared by the simulated robots: command, e-stop, safety, publishing.
 
-A subclass supplies its parameters, builds its core and publishes its end effector; this
-class subscribes ``srl/command`` and ``srl/estop``, validates and maps commands onto the
-core's axes (parameters ``command_dofs``, ``command_scales``, ``command_signs``), runs the
-safety layer on the node clock and steps the core at ``control_rate``.
+A subclass supplies its parameters and its ``RobotRunner`` (``sim_robots.core.runners``);
+this class subscribes ``srl/command`` and ``srl/estop`` and hands them to the runner (which
+validates and maps commands onto the robot's axes with ``command_dofs``, ``command_scales``,
+``command_signs`` and runs the safety layer, on the node clock), ticks the runner at
+``control_rate`` and publishes what it reports: ``~/joint_states``, ``~/end_effector`` and,
+for robots with contacts, ``~/contacts``. The offline cores drive the same runners.
 """
 
 from __future__ import annotations
@@ -17,16 +19,15 @@ from rclpy.lifecycle import LifecycleState, TransitionCallbackReturn
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Bool
 
-from sim_robots.command_checks import checked_command
-from sim_robots.core.command_map import AxisCommand, CommandMap, bindings_from_parameters
-from sim_robots.core.safety import SafetyLayer, SafetyState
+from sim_robots.core.robot_runner import CommandOutcome, RobotRunner
+from sim_robots.core.safety import SafetyState
 from srl_common import qos
 from srl_common.conversions import InvalidMessage, to_float64_sequence
 from srl_common.diagnostics import OK, WARN, DiagnosticsReporter
 from srl_common.lifecycle import ManagedNode, declare_autostart
 from srl_common.node_main import ConfigurationError
 from srl_common.parameters import ParameterSpec, declare_parameters
-from srl_interfaces.msg import SrlCommand
+from srl_interfaces.msg import ContactEvent, SrlCommand
 
 
 def common_specs(axis_names: tuple[str, ...], default_dofs: tuple[str, ...]) -> list[ParameterSpec]:
@@ -47,16 +48,16 @@ def common_specs(axis_names: tuple[str, ...], default_dofs: tuple[str, ...]) -> 
 
 
 class RobotNode(ManagedNode, abc.ABC):
-    """Base of the robot nodes; subclasses set ``joint_names`` and implement the hooks."""
+    """Base of the robot nodes; subclasses declare their parameters and build their runner."""
 
-    joint_names: tuple[str, ...] = ()
+    #: Whether the robot reports contacts on ``~/contacts``.
+    publishes_contacts = False
 
     def __init__(self, name: str, **kwargs: Any) -> None:
         super().__init__(name, **kwargs)
         self.params = declare_parameters(self, self.robot_specs())
-        self.robot: Any = None
         self._build()  # refuse a bad configuration at start (exit code 2), not at configure
-        self.robot = None
+        self.runner: RobotRunner | None = None
         declare_autostart(self)
 
     # Hooks ------------------------------------------------------------------------------
@@ -65,63 +66,45 @@ class RobotNode(ManagedNode, abc.ABC):
         ...
 
     @abc.abstractmethod
-    def make_robot(self, params: Any) -> Any:
+    def make_runner(self, params: Any) -> RobotRunner:
         ...
 
-    def advance(self, dt: float) -> None:
-        self.robot.step(dt)
-
-    @abc.abstractmethod
-    def joint_arrays(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        ...
-
-    @abc.abstractmethod
-    def end_effector(self, pose: PoseStamped) -> None:
-        ...
-
-    def after_command(self, msg: SrlCommand) -> None:
-        """Robot-specific use of a valid command (e.g. its target)."""
-
-    def after_step(self, stamp: Any) -> None:
-        """Robot-specific publishing after a control step (e.g. contacts)."""
+    @property
+    def joint_names(self) -> tuple[str, ...]:
+        return self.runner.joint_names
 
     # Lifecycle --------------------------------------------------------------------------
-    def _build(self) -> None:
-        p = self.params
+    def _build(self) -> RobotRunner:
         try:
-            self.robot = self.make_robot(p)
-            bindings = bindings_from_parameters(p.command_dofs, p.command_scales, p.command_signs,
-                                                len(self.robot.axis_names))
+            return self.make_runner(self.params)
         except ValueError as error:
             raise ConfigurationError(f'{self.get_name()}: {error}') from None
-        self.command_map = CommandMap(bindings, self.robot.lower, self.robot.upper, self.robot.max_speed)
 
     def on_configure(self, state: LifecycleState) -> TransitionCallbackReturn:
         p = self.params
-        self._build()
-        self.safety = SafetyLayer(p.watchdog_timeout)
-        self.axis_command = AxisCommand.empty(len(self.robot.axis_names))
+        self.runner = self._build()
         self.diagnostics = self.own(DiagnosticsReporter(self))
         self.joint_publisher = self.own(self.create_lifecycle_publisher(
             JointState, '~/joint_states', qos.SENSOR_PUBLICATION))
         self.pose_publisher = self.own(self.create_lifecycle_publisher(
             PoseStamped, '~/end_effector', qos.SENSOR_PUBLICATION))
+        self.contact_publisher = (self.own(self.create_lifecycle_publisher(
+            ContactEvent, '~/contacts', qos.COMMAND)) if self.publishes_contacts else None)
         self.own(self.create_subscription(SrlCommand, 'srl/command', self._on_command, qos.COMMAND))
         self.own(self.create_subscription(Bool, 'srl/estop', self._on_estop, qos.ESTOP))
-        self._last_time: float | None = None
         self._state = SafetyState.NO_COMMAND
         self.timer = self.own(self.create_timer(1.0 / p.control_rate, self._on_timer))
         self.timer.cancel()
         return TransitionCallbackReturn.SUCCESS
 
     def on_activate(self, state: LifecycleState) -> TransitionCallbackReturn:
-        self._last_time = None
+        self.runner.restart_timing()
         self.timer.reset()
         return super().on_activate(state)
 
     def on_deactivate(self, state: LifecycleState) -> TransitionCallbackReturn:
         self.timer.cancel()
-        self.robot.hold()
+        self.runner.hold()
         return super().on_deactivate(state)
 
     # Callbacks --------------------------------------------------------------------------
@@ -129,52 +112,37 @@ class RobotNode(ManagedNode, abc.ABC):
         return self.get_clock().now().nanoseconds * 1e-9
 
     def _on_command(self, msg: SrlCommand) -> None:
-        now = self.get_clock().now().nanoseconds
         try:
-            modes, values = checked_command(msg, now, self.params.max_command_age)
+            outcome = self.runner.command(msg, self.get_clock().now().nanoseconds)
         except InvalidMessage as error:
             self.diagnostics.problem(error.cause, f'rejected command from {msg.source!r}: {error}')
             return
-        self.safety.command_received(now * 1e-9, msg.valid)
-        if msg.valid:
-            if not self.command_map.pairs(msg.dof_names):
-                self.diagnostics.problem(
-                    'no_bound_dof', f'command from {msg.source!r} has DoFs {list(msg.dof_names)}, none of '
-                    f'command_dofs {self.params.command_dofs}: holding (remap or set command_dofs)')
-            self.axis_command = self.command_map.map(msg.dof_names, modes, values)
-            self.after_command(msg)
+        if outcome is CommandOutcome.UNBOUND:
+            self.diagnostics.problem(
+                'no_bound_dof', f'command from {msg.source!r} has DoFs {list(msg.dof_names)}, none of '
+                f'command_dofs {self.params.command_dofs}: holding (remap or set command_dofs)')
 
     def _on_estop(self, msg: Bool) -> None:
-        self.safety.estop(self.now_seconds(), bool(msg.data))
+        self.runner.estop(self.now_seconds(), bool(msg.data))
         if msg.data:
-            self.robot.hold()
             self.publish_state(self.get_clock().now().to_msg())
 
     def _on_timer(self) -> None:
-        now = self.now_seconds()
-        if self._last_time is None or now <= self._last_time:
-            # First tick, or the clock went back (bag loop): restart timing, hold still.
-            self._last_time = now
-            return
-        dt = min(now - self._last_time, 5.0 / self.params.control_rate)
-        self._last_time = now
-        state = self.safety.state(now)
-        if state is SafetyState.ACTIVE:
-            self.robot.command(self.axis_command, dt)
-        else:
-            self.robot.hold()
+        state = self.runner.step(self.now_seconds())
+        if state is None:
+            return  # first tick, or the clock went back (bag loop): timing restarted, still
         if state is not self._state:
             self._state = state
             self.diagnostics.set_value('safety_state', state.value)
             self.diagnostics.set_summary(OK if state is SafetyState.ACTIVE else WARN,
                                          f'safety state: {state.value}')
-        self.advance(dt)
         stamp = self.get_clock().now().to_msg()
         self.publish_state(stamp)
-        self.after_step(stamp)
+        if self.contact_publisher is not None:
+            self.publish_contacts(stamp)
 
     def publish_state(self, stamp: Any) -> None:
-        position, velocity, effort = self.joint_arrays()
+        position, velocity, effort = self.runner.joint_arrays()
         joints = JointState()
         joints.header.stamp = stamp
         joints.name = list(self.joint_names)
@@ -184,8 +152,19 @@ class RobotNode(ManagedNode, abc.ABC):
         self.joint_publisher.publish(joints)
         pose = PoseStamped()
         pose.header.stamp = stamp
-        self.end_effector(pose)
+        set_pose(pose, self.params.frame_id, *self.runner.tool())
         self.pose_publisher.publish(pose)
+
+    def publish_contacts(self, stamp: Any) -> None:
+        for change in self.runner.contact_changes():
+            event = ContactEvent()
+            event.header.stamp = stamp
+            event.header.frame_id = self.params.frame_id
+            event.kind = ContactEvent.KIND_MAKE if change.make else ContactEvent.KIND_BREAK
+            event.object_type = change.object_type
+            event.object_id = change.object_id
+            event.position.x, event.position.y, event.position.z = (float(v) for v in change.position)
+            self.contact_publisher.publish(event)
 
 
 def set_pose(pose: PoseStamped, frame: str, position: np.ndarray, quaternion_xyzw: np.ndarray) -> None:

@@ -1,16 +1,16 @@
 """Offline adapters of the cores that exist: the Panda simulator and the feedback session.
 
 Each adapter does what its node does between messages and timer ticks, on the bag's time
-base (as the node does with ``use_sim_time``): ``PandaCore`` mirrors
-``sim_robots.robot_node.RobotNode`` + ``PandaNode`` (command checks, safety layer, command
-map, whole internal steps with the remainder carried); ``FeedbackCore`` mirrors
-``vibrotactile_node``'s subscriptions and timer around ``FeedbackSession``. Parameters come
-from the packages' installed parameter files, with overrides as options.
+base (as the node does with ``use_sim_time``): the robot cores run the live nodes' own
+``sim_robots.core.robot_runner.RobotRunner``s (command checks, safety layer, command map,
+stepping; ``sim_robots.core.runners``) and only turn their state into messages;
+``FeedbackCore`` mirrors ``vibrotactile_node``'s subscriptions and timer around
+``FeedbackSession``. Parameters come from the packages' installed parameter files, with
+overrides as options.
 """
 
 from __future__ import annotations
 
-import abc
 import copy
 import functools
 from pathlib import Path
@@ -18,21 +18,13 @@ from types import SimpleNamespace
 from typing import Any
 
 import numpy as np
-import pinocchio as pin
 import yaml
 from rosbags.typesys.store import Typestore
 
-from sim_robots.command_checks import checked_command
-from sim_robots.core.command_map import AxisCommand, CommandMap, bindings_from_parameters
-from sim_robots.core.contacts import KIND_MAKE, ContactTracker, SphereTarget, targets_from_parameters
-from sim_robots.core.extra_finger import ExtraFinger, FingerParameters
-from sim_robots.core.panda import PandaParameters, PandaSimulator
-from sim_robots.core.planar_xra import PlanarXra, XraParameters
-from sim_robots.core.safety import SafetyLayer, SafetyState
-from sim_robots.core.singularity import DlsParameters
+from sim_robots.core.robot_runner import ContactChange, RobotRunner
+from sim_robots.core.runners import ExtraFingerRunner, PandaRunner, PlanarXraRunner
 from srl_bringup.offline import Output, register_core
 from srl_common.conversions import InvalidMessage, stamp_to_nanoseconds
-from srl_common.robot_models import PANDA_ARM_JOINTS, panda_arm_model
 
 
 @functools.lru_cache(maxsize=32)
@@ -66,14 +58,15 @@ class MessageFactory:
         return self.types['std_msgs/msg/Header'](stamp=self.time(time_ns), frame_id=frame_id)
 
 
-class RobotCore(abc.ABC):
-    """What ``RobotNode`` does around a simulator: command checks (incl. ``stale``), the safety
-    layer, the command map, a control step at ``control_rate``; ``<robot>/joint_states`` and
-    ``<robot>/end_effector`` out. Subclasses build the simulator and read its state."""
+class RobotCore:
+    """A robot node offline: its ``RobotRunner`` (``sim_robots.core.runners``, the same glue
+    as the live node: command checks incl. ``stale``, safety layer, command map, a control
+    step at ``control_rate``) fed with the bag's commands and ticks on the bag's time base;
+    ``<robot>/joint_states``, ``<robot>/end_effector`` and ``<robot>/contacts`` out."""
 
     name = ''
     node = ''
-    joint_names: tuple[str, ...] = ()
+    runner_class: type[RobotRunner]
 
     def __init__(
         self,
@@ -87,13 +80,7 @@ class RobotCore(abc.ABC):
             axes = len(overrides['command_dofs'])
             overrides = {'command_scales': [1.0] * axes, 'command_signs': [1.0] * axes, **overrides}
         p = self.params = package_parameters('sim_robots', 'sim_robots.yaml', self.node, overrides)
-        self.robot = r = self.make_robot(p)
-        bindings = bindings_from_parameters(
-            p.command_dofs, p.command_scales, p.command_signs, len(self.robot.axis_names)
-        )
-        self.command_map = CommandMap(bindings, r.lower, r.upper, r.max_speed)
-        self.safety = SafetyLayer(p.watchdog_timeout)
-        self.axis_command = AxisCommand.empty(len(r.axis_names))
+        self.runner = self.runner_class(p)
         robot_topic = robot_topic or f'/{self.node}'
         self.joint_topic, self.pose_topic = f'{robot_topic}/joint_states', f'{robot_topic}/end_effector'
         self.contact_topic = f'{robot_topic}/contacts'
@@ -105,68 +92,38 @@ class RobotCore(abc.ABC):
         }
         self.period_ns = round(1e9 / p.control_rate)
         self.rejected: dict[str, int] = {}
-        self._last_s: float | None = None
 
-    # Hooks ---------------------------------------------------------------------------
-    @abc.abstractmethod
-    def make_robot(self, p: SimpleNamespace) -> Any:
-        ...
-
-    def advance(self, dt: float) -> None:
-        self.robot.step(dt)
-
-    @abc.abstractmethod
-    def joint_arrays(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        ...
-
-    @abc.abstractmethod
-    def tool(self) -> tuple[np.ndarray, np.ndarray]:
-        """End-effector position (m) and orientation quaternion (x, y, z, w)."""
-
-    def after_command(self, msg: Any) -> None:
-        """Robot-specific use of a valid command (e.g. its target)."""
-
-    def contacts(self, time_ns: int) -> list[Output]:
-        return []
+    @property
+    def robot(self) -> Any:
+        """The simulator."""
+        return self.runner.robot
 
     # Engine interface ------------------------------------------------------------------
     def receive(self, topic: str, time_ns: int, msg: Any) -> list[Output]:
         try:
-            modes, values = checked_command(msg, time_ns, self.params.max_command_age)
+            self.runner.command(msg, time_ns)
         except InvalidMessage as error:
             self.rejected[error.cause] = self.rejected.get(error.cause, 0) + 1
-            return []
-        self.safety.command_received(time_ns * 1e-9, msg.valid)
-        if msg.valid:
-            self.axis_command = self.command_map.map(list(msg.dof_names), modes, values)
-            self.after_command(msg)
         return []
 
     def tick(self, time_ns: int) -> list[Output]:
-        now = time_ns * 1e-9
-        if self._last_s is None or now <= self._last_s:
-            self._last_s = now  # first tick: the node only starts its timing
-            return []
-        dt = min(now - self._last_s, 5.0 / self.params.control_rate)
-        self._last_s = now
-        if self.safety.state(now) is SafetyState.ACTIVE:
-            self.robot.command(self.axis_command, dt)
-        else:
-            self.robot.hold()
-        self.advance(dt)
-        return self.state_messages(time_ns) + self.contacts(time_ns)
+        if self.runner.step(time_ns * 1e-9) is None:
+            return []  # first tick: the node only starts its timing
+        return self.state_messages(time_ns) + [
+            self.contact_message(time_ns, change) for change in self.runner.contact_changes()
+        ]
 
     def state_messages(self, time_ns: int) -> list[Output]:
         t = self.make.types
-        position, velocity, effort = (np.array(a, dtype=float) for a in self.joint_arrays())
+        position, velocity, effort = (np.array(a, dtype=float) for a in self.runner.joint_arrays())
         joints = t['sensor_msgs/msg/JointState'](
             header=self.make.header(time_ns),
-            name=list(self.joint_names),
+            name=list(self.runner.joint_names),
             position=position,
             velocity=velocity,
             effort=effort,
         )
-        (x, y, z), (qx, qy, qz, qw) = (tuple(float(v) for v in a) for a in self.tool())
+        (x, y, z), (qx, qy, qz, qw) = (tuple(float(v) for v in a) for a in self.runner.tool())
         pose = t['geometry_msgs/msg/PoseStamped'](
             header=self.make.header(time_ns, self.params.frame_id),
             pose=t['geometry_msgs/msg/Pose'](
@@ -176,18 +133,16 @@ class RobotCore(abc.ABC):
         )
         return [(self.joint_topic, joints), (self.pose_topic, pose)]
 
-    def contact_message(
-        self, time_ns: int, make: bool, object_type: int, object_id: str, position: np.ndarray
-    ) -> Output:
+    def contact_message(self, time_ns: int, change: ContactChange) -> Output:
         t = self.make.types
-        x, y, z = (float(v) for v in position)
+        x, y, z = (float(v) for v in change.position)
         return (
             self.contact_topic,
             t['srl_interfaces/msg/ContactEvent'](
                 header=self.make.header(time_ns, self.params.frame_id),
-                kind=0 if make else 1,
-                object_type=object_type,
-                object_id=object_id,
+                kind=0 if change.make else 1,
+                object_type=change.object_type,
+                object_id=change.object_id,
                 position=t['geometry_msgs/msg/Point'](x=x, y=y, z=z),
             ),
         )
@@ -197,78 +152,14 @@ class PandaCore(RobotCore):
     """``panda`` offline (``PandaNode``: whole internal steps, the remainder carried over)."""
 
     name = node = 'panda'
-    joint_names = PANDA_ARM_JOINTS
-
-    def make_robot(self, p: SimpleNamespace) -> PandaSimulator:
-        self._carry = 0.0
-        return PandaSimulator(
-            panda_arm_model(),
-            PandaParameters(
-                mode=p.mode,
-                rate=p.internal_rate,
-                single_joint=p.single_joint,
-                single_joint_speed=np.deg2rad(p.single_joint_speed),
-                planar_speed=p.planar_speed,
-                move_duration=p.move_duration,
-                linear_speed=p.linear_speed,
-                angular_speed=p.angular_speed,
-                joint_limit_margin=p.joint_limit_margin,
-                initial_positions=tuple(p.initial_positions),
-                dls=DlsParameters(
-                    max_damping=p.damping,
-                    damping_threshold=p.damping_threshold,
-                    slow_condition=p.slow_condition,
-                    halt_condition=p.halt_condition,
-                ),
-            ),
-        )
-
-    def advance(self, dt: float) -> None:
-        self._carry += dt
-        self._carry -= self.robot.advance(self._carry) * self.robot.dt
-
-    def joint_arrays(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        return self.robot.q, self.robot.dq, self.robot.effort
-
-    def tool(self) -> tuple[np.ndarray, np.ndarray]:
-        placement = self.robot.tool_pose()
-        q = pin.Quaternion(placement.rotation)
-        return placement.translation, np.array([q.x, q.y, q.z, q.w])
+    runner_class = PandaRunner
 
 
 class ExtraFingerCore(RobotCore):
     """``extra_finger`` offline (``ExtraFingerNode``: grasp make/break on ``contacts``)."""
 
     name = node = 'extra_finger'
-    joint_names = ('extra_finger_closure',)
-
-    def make_robot(self, p: SimpleNamespace) -> ExtraFinger:
-        self._grasping = False
-        return ExtraFinger(
-            FingerParameters(
-                max_speed=p.max_speed,
-                time_constant=p.time_constant,
-                max_aperture=p.max_aperture,
-                object_width=p.object_width,
-                grasp_tolerance=p.grasp_tolerance,
-                finger_length=p.finger_length,
-            )
-        )
-
-    def joint_arrays(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        f = self.robot
-        return np.array([f.closure]), np.array([f.velocity]), np.array([f.grip_force])
-
-    def tool(self) -> tuple[np.ndarray, np.ndarray]:
-        tip, angle = self.robot.fingertip()
-        return tip, np.array([0.0, np.sin(angle / 2), 0.0, np.cos(angle / 2)])
-
-    def contacts(self, time_ns: int) -> list[Output]:
-        grasping = self.robot.grasping
-        if grasping == self._grasping:
-            return []
-        self._grasping = grasping
-        return [self.contact_message(time_ns, grasping, 2, 'object', self.robot.fingertip()[0])]
+    runner_class = ExtraFingerRunner
 
 
 class FeedbackCore:
@@ -366,59 +257,7 @@ class PlanarXraCore(RobotCore):
     """``planar_xra`` offline (``PlanarXraNode``: fixed and command targets, contacts, aiming)."""
 
     name = node = 'planar_xra'
-    joint_names = ('xra_rotation', 'xra_extension')
-
-    def make_robot(self, p: SimpleNamespace) -> PlanarXra:
-        ids = [i for i in p.target_ids if i]
-        self.fixed_targets = targets_from_parameters(
-            ids, p.target_positions if ids else [], p.target_radii if ids else []
-        )
-        self.tracker = ContactTracker()
-        self.command_target: SphereTarget | None = None
-        return PlanarXra(
-            XraParameters(
-                rotation_span=np.deg2rad(p.rotation_span),
-                rotation_speed=np.deg2rad(p.rotation_speed),
-                extension_range=p.extension_range,
-                extension_speed=p.extension_speed,
-                extension_resolution=p.extension_resolution,
-                base_position=tuple(p.base_position),
-                reach_offset=p.reach_offset,
-            )
-        )
-
-    def after_command(self, msg: Any) -> None:
-        if not msg.has_target:
-            return
-        point = (msg.target.x, msg.target.y, msg.target.z)
-        if self.params.command_target_radius > 0:
-            self.command_target = SphereTarget(
-                msg.target_id or 'command_target', point, self.params.command_target_radius
-            )
-        rotation_commanded = np.isfinite(self.axis_command.position[0]) or np.isfinite(
-            self.axis_command.velocity[0]
-        )
-        if self.params.aim_at_command_target and not rotation_commanded:
-            self.robot.aim_at(np.array(point))
-
-    def joint_arrays(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        return self.robot.position, self.robot.velocity, np.zeros(2)
-
-    def tool(self) -> tuple[np.ndarray, np.ndarray]:
-        position, heading = self.robot.end_effector()
-        return position, np.array([0.0, 0.0, np.sin(heading / 2), np.cos(heading / 2)])
-
-    def contacts(self, time_ns: int) -> list[Output]:
-        targets = list(self.fixed_targets)
-        if self.command_target is not None and all(
-            t.target_id != self.command_target.target_id for t in targets
-        ):
-            targets.append(self.command_target)
-        position, _ = self.robot.end_effector()
-        return [
-            self.contact_message(time_ns, kind == KIND_MAKE, 0, target_id, position)
-            for kind, target_id in self.tracker.update(position, targets)
-        ]
+    runner_class = PlanarXraRunner
 
 
 register_core('panda', PandaCore)

@@ -1,0 +1,146 @@
+"""The per-step glue every simulated robot runs around its simulator (no rclpy).
+
+The live robot nodes (``sim_robots.robot_node``) and the offline cores
+(``srl_bringup.offline_cores``) both drive a robot through a ``RobotRunner``, so the two
+cannot drift apart:
+
+- ``command(msg, now_ns)``: the SrlCommand checks (``checked_command``: causes length, mode,
+  non_finite, range, and stale against ``max_command_age``; raised as ``InvalidMessage``),
+  the safety layer's watchdog, and for a valid command the command map onto the robot's
+  axes and the robot's own use of the message (``after_command``, e.g. the XRA's target).
+- ``estop(now_s, engaged)``: the safety layer's latch; engaging it holds the robot at once.
+- ``step(now_s)``: one control tick. The time step is the time since the previous tick,
+  capped at five control periods (``control_rate``); the first tick, or a clock going back
+  (a bag loop), only restarts the timing. The axes follow the command while the safety
+  state is ACTIVE and hold otherwise; then the simulator advances (``advance``: the Panda
+  runs whole internal steps and carries the remainder to the next tick).
+- The state after a step: ``joint_arrays()``, ``tool()`` (position in m, quaternion
+  x y z w) and ``contact_changes()`` (contacts made or broken by this step).
+
+``params`` is any namespace holding the robot's parameter names (the node's declared
+parameters, or the installed parameter file's values offline).
+"""
+
+from __future__ import annotations
+
+import abc
+import enum
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from sim_robots.command_checks import checked_command
+from sim_robots.core.command_map import AxisCommand, CommandMap, bindings_from_parameters
+from sim_robots.core.safety import SafetyLayer, SafetyState
+
+#: ContactEvent.object_type values (srl_interfaces/msg/ContactEvent).
+OBJECT_TARGET = 0
+OBJECT_OTHER = 2
+
+
+class CommandOutcome(enum.Enum):
+    """What a well-formed command did."""
+
+    APPLIED = 'applied'  # valid and mapped onto the axes
+    UNBOUND = 'unbound'  # valid, but none of its DoFs drives an axis: the axes hold
+    NOT_VALID = 'not_valid'  # valid = false: counted by the watchdog, the axes keep their command
+
+
+@dataclass(frozen=True)
+class ContactChange:
+    """A contact made (``make``) or broken by the end effector, at ``position`` (m)."""
+
+    make: bool
+    object_type: int
+    object_id: str
+    position: np.ndarray
+
+
+class RobotRunner(abc.ABC):
+    """Command checks, safety layer, command map and stepping around one simulator.
+
+    Subclasses build the simulator from the parameters (``make_robot``, raising
+    ``ValueError`` for a bad configuration) and read its state.
+    """
+
+    joint_names: tuple[str, ...] = ()
+
+    def __init__(self, params: Any) -> None:
+        self.params = params
+        self.robot = self.make_robot(params)
+        bindings = bindings_from_parameters(params.command_dofs, params.command_scales, params.command_signs,
+                                            len(self.robot.axis_names))
+        self.command_map = CommandMap(bindings, self.robot.lower, self.robot.upper, self.robot.max_speed)
+        self.safety = SafetyLayer(params.watchdog_timeout)
+        self.axis_command = AxisCommand.empty(len(self.robot.axis_names))
+        self._last_s: float | None = None
+
+    # Hooks ------------------------------------------------------------------------------
+    @abc.abstractmethod
+    def make_robot(self, params: Any) -> Any:
+        ...
+
+    def advance(self, dt: float) -> None:
+        self.robot.step(dt)
+
+    @abc.abstractmethod
+    def joint_arrays(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Joint positions, velocities and efforts, in ``joint_names`` order."""
+
+    @abc.abstractmethod
+    def tool(self) -> tuple[np.ndarray, np.ndarray]:
+        """End-effector position (m) and orientation quaternion (x, y, z, w)."""
+
+    def after_command(self, msg: Any) -> None:
+        """Robot-specific use of a valid command (e.g. its target)."""
+
+    def contact_changes(self) -> list[ContactChange]:
+        """Contacts made or broken since the last call (after a step)."""
+        return []
+
+    # Glue -------------------------------------------------------------------------------
+    def command(self, msg: Any, now_ns: int) -> CommandOutcome:
+        """Check and apply an SrlCommand received at ``now_ns`` (the robot's clock).
+
+        Raises ``InvalidMessage`` for a command that may not be acted on (the watchdog does
+        not see it).
+        """
+        modes, values = checked_command(msg, now_ns, self.params.max_command_age)
+        self.safety.command_received(now_ns * 1e-9, msg.valid)
+        if not msg.valid:
+            return CommandOutcome.NOT_VALID
+        names = list(msg.dof_names)
+        outcome = CommandOutcome.APPLIED if self.command_map.pairs(names) else CommandOutcome.UNBOUND
+        self.axis_command = self.command_map.map(names, modes, values)
+        self.after_command(msg)
+        return outcome
+
+    def estop(self, now_s: float, engaged: bool) -> None:
+        self.safety.estop(now_s, engaged)
+        if engaged:
+            self.robot.hold()
+
+    def hold(self) -> None:
+        """Stop the axes where they are (e.g. when the node is deactivated)."""
+        self.robot.hold()
+
+    def restart_timing(self) -> None:
+        """The next ``step`` only starts the timing (e.g. after a pause)."""
+        self._last_s = None
+
+    def step(self, now_s: float) -> SafetyState | None:
+        """One control tick at ``now_s`` seconds; the safety state, or None when the tick
+        only (re)started the timing (nothing moved, no state to publish)."""
+        if self._last_s is None or now_s <= self._last_s:
+            self._last_s = now_s
+            return None
+        dt = min(now_s - self._last_s, 5.0 / self.params.control_rate)
+        self._last_s = now_s
+        state = self.safety.state(now_s)
+        if state is SafetyState.ACTIVE:
+            self.robot.command(self.axis_command, dt)
+        else:
+            self.robot.hold()
+        self.advance(dt)
+        return state

@@ -1,0 +1,134 @@
+"""The three simulated robots as ``RobotRunner``s: simulator from parameters, state, contacts.
+
+Shared by the live nodes (``panda_main``, ``extra_finger_main``, ``planar_xra_main``) and the
+offline cores, with the parameter names of ``config/sim_robots.yaml`` (no rclpy).
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+import pinocchio as pin
+
+from sim_robots.core.contacts import KIND_MAKE, ContactTracker, SphereTarget, targets_from_parameters
+from sim_robots.core.extra_finger import ExtraFinger, FingerParameters
+from sim_robots.core.panda import PandaParameters, PandaSimulator
+from sim_robots.core.planar_xra import PlanarXra, XraParameters
+from sim_robots.core.robot_runner import OBJECT_OTHER, OBJECT_TARGET, ContactChange, RobotRunner
+from sim_robots.core.singularity import DlsParameters
+from srl_common.robot_models import PANDA_ARM_JOINTS, ArmModel, panda_arm_model
+
+
+class PandaRunner(RobotRunner):
+    """Joints panda_joint1..7; efforts are the gravity torques (N m). ``mode`` defaults to
+    ``params.mode``; ``arm`` to a new ``panda_arm_model()``."""
+
+    joint_names = PANDA_ARM_JOINTS
+
+    def __init__(self, params: Any, mode: str | None = None, arm: ArmModel | None = None) -> None:
+        self.mode = params.mode if mode is None else mode
+        self.arm = panda_arm_model() if arm is None else arm
+        self._carry = 0.0
+        super().__init__(params)
+
+    def make_robot(self, p: Any) -> PandaSimulator:
+        return PandaSimulator(self.arm, PandaParameters(
+            mode=self.mode, rate=p.internal_rate, single_joint=p.single_joint,
+            single_joint_speed=np.deg2rad(p.single_joint_speed), planar_speed=p.planar_speed,
+            move_duration=p.move_duration, linear_speed=p.linear_speed, angular_speed=p.angular_speed,
+            joint_limit_margin=p.joint_limit_margin, initial_positions=tuple(p.initial_positions),
+            dls=DlsParameters(max_damping=p.damping, damping_threshold=p.damping_threshold,
+                              slow_condition=p.slow_condition, halt_condition=p.halt_condition)))
+
+    def advance(self, dt: float) -> None:
+        # Whole internal steps; the remainder carries to the next control period.
+        self._carry += dt
+        steps = self.robot.advance(self._carry)
+        self._carry -= steps * self.robot.dt
+
+    def joint_arrays(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        return self.robot.q, self.robot.dq, self.robot.effort
+
+    def tool(self) -> tuple[np.ndarray, np.ndarray]:
+        placement = self.robot.tool_pose()
+        q = pin.Quaternion(placement.rotation)
+        return placement.translation, np.array([q.x, q.y, q.z, q.w])
+
+
+class ExtraFingerRunner(RobotRunner):
+    """Closure 0 (open) .. 1 (closed); joint state position = closure, effort = grip force (N);
+    a contact with the object ('object') when a grasp is made or broken."""
+
+    joint_names = ('extra_finger_closure',)
+
+    def make_robot(self, p: Any) -> ExtraFinger:
+        self._grasping = False
+        return ExtraFinger(FingerParameters(
+            max_speed=p.max_speed, time_constant=p.time_constant, max_aperture=p.max_aperture,
+            object_width=p.object_width, grasp_tolerance=p.grasp_tolerance, finger_length=p.finger_length))
+
+    def joint_arrays(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        f = self.robot
+        return np.array([f.closure]), np.array([f.velocity]), np.array([f.grip_force])
+
+    def tool(self) -> tuple[np.ndarray, np.ndarray]:
+        tip, angle = self.robot.fingertip()
+        # Flexion is a rotation by +angle about y: the fingertip curls down towards -z.
+        return tip, np.array([0.0, np.sin(angle / 2), 0.0, np.cos(angle / 2)])
+
+    def contact_changes(self) -> list[ContactChange]:
+        grasping = self.robot.grasping
+        if grasping == self._grasping:
+            return []
+        self._grasping = grasping
+        return [ContactChange(grasping, OBJECT_OTHER, 'object', self.robot.fingertip()[0])]
+
+
+class PlanarXraRunner(RobotRunner):
+    """Joints xra_rotation (rad) and xra_extension (m), end effector in the chest frame;
+    contacts with the fixed targets and the latest command's target sphere."""
+
+    joint_names = ('xra_rotation', 'xra_extension')
+
+    def make_robot(self, p: Any) -> PlanarXra:
+        if len(p.base_position) != 3:
+            raise ValueError('base_position needs 3 values')
+        ids = [i for i in p.target_ids if i]
+        self.fixed_targets = targets_from_parameters(
+            ids, p.target_positions if ids else [], p.target_radii if ids else [])
+        self.tracker = ContactTracker()
+        self.command_target: SphereTarget | None = None
+        return PlanarXra(XraParameters(
+            rotation_span=np.deg2rad(p.rotation_span), rotation_speed=np.deg2rad(p.rotation_speed),
+            extension_range=p.extension_range, extension_speed=p.extension_speed,
+            extension_resolution=p.extension_resolution, base_position=tuple(p.base_position),
+            reach_offset=p.reach_offset))
+
+    def after_command(self, msg: Any) -> None:
+        if not msg.has_target:
+            return
+        point = (msg.target.x, msg.target.y, msg.target.z)
+        if self.params.command_target_radius > 0:
+            self.command_target = SphereTarget(msg.target_id or 'command_target', point,
+                                               self.params.command_target_radius)
+        rotation_commanded = np.isfinite(self.axis_command.position[0]) or np.isfinite(
+            self.axis_command.velocity[0])
+        if self.params.aim_at_command_target and not rotation_commanded:
+            self.robot.aim_at(np.array(point))
+
+    def joint_arrays(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        return self.robot.position, self.robot.velocity, np.zeros(2)
+
+    def tool(self) -> tuple[np.ndarray, np.ndarray]:
+        position, heading = self.robot.end_effector()
+        return position, np.array([0.0, 0.0, np.sin(heading / 2), np.cos(heading / 2)])
+
+    def contact_changes(self) -> list[ContactChange]:
+        targets = list(self.fixed_targets)
+        if self.command_target is not None and all(
+                t.target_id != self.command_target.target_id for t in targets):
+            targets.append(self.command_target)
+        position, _ = self.robot.end_effector()
+        return [ContactChange(kind == KIND_MAKE, OBJECT_TARGET, target_id, position)
+                for kind, target_id in self.tracker.update(position, targets)]
