@@ -6,7 +6,8 @@ time (median, p99 over repeats of a 9 s stretch: two trials) and the real-time f
 issue states speed targets for the decoders' sessions (IKNS and gaze/breath over 200x, EMG
 over 30x); none for this robot-only session, so the ratio is given against 30x.
 
-Then the decoders' sessions: the ``ikns`` core over 5 s of the IKNS trial, the
+Then the decoders' sessions: the ``ikns`` core over 5 s of the IKNS trial and over the
+whole IKNS session, the
 ``gaze_breath`` core over the whole gaze + belt session (alone, and with the planar XRA
 closing the loop), the ``emg`` core over 4 s of the HD-EMG session.
 """
@@ -78,7 +79,9 @@ def _factor_line(label: str, seconds: np.ndarray, target: float) -> None:
 
 
 def bench_ikns(typestore) -> None:
-    """The ikns core over 5 s of the IKNS session's decoding trial (250 joint states)."""
+    """The ikns core over 5 s of the IKNS session's decoding trial (250 joint states; the core
+    is built inside the timed call, as ``offline`` builds it), then over the whole session
+    (calibration phases and trials, 80 s)."""
     import tempfile
     from pathlib import Path
 
@@ -91,17 +94,24 @@ def bench_ikns(typestore) -> None:
 
     messages = ikns_session_messages(seed=0)
     trial_begin = next(t for topic, _, t, _ in messages if topic == SWIVEL_TOPIC)
-    joints = [(topic, t, m) for topic, _, t, m in messages if topic == JOINT_TOPIC and t >= trial_begin][:250]
+    session = [(topic, t, m) for topic, _, t, m in messages if topic == JOINT_TOPIC]
+    joints = [item for item in session if item[1] >= trial_begin][:250]
     arm = HumanArmModel()
     recording = simulate_calibration(arm, rate=RATE)
     calibration = calibrate(recording.positions, recording.velocities, recording.hand_positions,
                             arm.joint_names, CalibrationSettings(), arm_parameters=arm.parameters.as_dict())
     with tempfile.TemporaryDirectory() as folder:
         path = save_ikns(Path(folder) / 'ikns.npz', calibration)
-        bag_seconds = len(joints) / RATE
-        seconds = time_calls(lambda: run_cores(joints, [IknsCore(typestore, calibration_file=str(path))],
-                                               typestore, copy_inputs=False), REPEATS, warmup=0) / bag_seconds
-    _factor_line('ikns (decoder, eq. 2)', seconds, 200.0)
+
+        def run(stretch):
+            core = IknsCore(typestore, calibration_file=str(path))
+            run_cores(stretch, [core], typestore, copy_inputs=False)
+
+        seconds = time_calls(lambda: run(joints), 5, warmup=1) / (len(joints) / RATE)
+        _factor_line('ikns (decoder, eq. 2), 5 s of a trial', seconds, 200.0)
+        session_seconds = (session[-1][1] - session[0][1]) * 1e-9
+        seconds = time_calls(lambda: run(session), REPEATS, warmup=0) / session_seconds
+        _factor_line(f'ikns, whole session ({session_seconds:.0f} s)', seconds, 200.0)
 
 
 def bench_gaze_breath(typestore) -> None:
