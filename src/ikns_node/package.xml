@@ -17,7 +17,7 @@
   <exec_depend>python3-scipy</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
   <exec_depend>pinocchio</exec_depend>
-  <!-- filterpy (Kalman filter) and rosbags (ikns_calibrate) have no rosdep keys: pip install them -->
+  <!-- rosbags (ikns_calibrate) and filterpy (tests: the reference Kalman filter) have no rosdep keys: pip install them -->
 
   <test_depend>python3-pytest</test_depend>
   <test_depend>python3-hypothesis</test_depend>

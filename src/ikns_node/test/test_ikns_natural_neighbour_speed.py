@@ -2,7 +2,8 @@
 
 ``_reference_weights`` is the earlier implementation of ``NaturalNeighbourInterpolator.weights``
 (circumcentres of x and each cavity face built per query, based at x), kept here as the
-reference, generic over the float type so that it can also run in 80-bit extended precision.
+reference, generic over the float type so that it can also run in 80-bit extended precision
+(the module's closed-form helpers keep the input's float type).
 """
 
 from __future__ import annotations
@@ -10,27 +11,10 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from ikns_node.core.natural_neighbour import NaturalNeighbourInterpolator
+# The closed-form helpers the earlier implementation used (unchanged, pure numpy).
+from ikns_node.core.natural_neighbour import NaturalNeighbourInterpolator, _circumcentres, _cross, _triple
 
 _FACES = np.array([[1, 2, 3], [0, 2, 3], [0, 1, 3], [0, 1, 2]])
-
-
-def _cross(u, v):
-    nxt, prv = np.array([1, 2, 0]), np.array([2, 0, 1])
-    return u[..., nxt] * v[..., prv] - u[..., prv] * v[..., nxt]
-
-
-def _triple(u, v, w):
-    return np.sum(u * _cross(v, w), axis=-1)
-
-
-def _circumcentres(points):
-    base = points[:, 0, :]
-    u, v, w = (points[:, i, :] - base for i in (1, 2, 3))
-    vw, wu, uv = _cross(v, w), _cross(w, u), _cross(u, v)
-    numerator = (np.sum(u * u, axis=1)[:, None] * vw + np.sum(v * v, axis=1)[:, None] * wu
-                 + np.sum(w * w, axis=1)[:, None] * uv)
-    return base + numerator / (2.0 * np.sum(u * vw, axis=1))[:, None]
 
 
 def _reference_weights(interpolator, x, dtype=float):
