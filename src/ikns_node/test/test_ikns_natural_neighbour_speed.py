@@ -107,6 +107,25 @@ def test_fast_weights_are_at_least_as_accurate_as_the_reference():
     assert np.percentile(fast_errors, 99) <= 1e-12
 
 
+@pytest.mark.skipif(np.finfo(np.longdouble).eps > 1e-18, reason='needs 80-bit long double')
+def test_fast_weights_keep_the_reference_accuracy_on_box_corner_calibrations():
+    # The seed's calibration points for N = 10: a box's 8 corners and 2 face centres (here
+    # with 1 mm of jitter). Co-planar and co-spherical points give flat tetrahedra and face
+    # planes through the box, near which g is far away and the volumes cancel.
+    rng = np.random.default_rng(7)
+    corners = np.array([[x, y, z] for x in (0.24, 0.36) for y in (-0.13, 0.03) for z in (-0.26, -0.14)])
+    centres = np.array([[0.30, -0.05, -0.14], [0.30, -0.05, -0.26]])
+    interpolator = NaturalNeighbourInterpolator(np.concatenate([corners, centres])
+                                                + rng.normal(0.0, 0.001, size=(10, 3)))
+    fast_errors, reference_errors = [], []
+    for x in rng.uniform(corners.min(axis=0), corners.max(axis=0), size=(300, 3)):
+        exact, _ = _reference_weights(interpolator, x, np.longdouble)
+        fast_errors.append(np.abs(interpolator.weights(x) - exact).max())
+        reference_errors.append(np.abs(_reference_weights(interpolator, x)[0] - exact).max())
+    assert max(fast_errors) <= 2.0 * max(reference_errors) + 1e-12
+    assert np.median(fast_errors) <= 2.0 * np.median(reference_errors) + 1e-15
+
+
 def test_fast_weights_at_sites_and_on_faces_match_the_reference():
     # The degenerate branches: a query at a site, and one on a Delaunay face (nudged).
     interpolator = NaturalNeighbourInterpolator(np.random.default_rng(3).uniform(size=(12, 3)))

@@ -14,17 +14,16 @@ stolen volumes (the contributions of faces inside the cavity cancel). Per query 
 vectorised in-circumsphere test over all tetrahedra and a closed form per cavity face, with
 no Voronoi diagram built.
 
-Speed. Everything about a face that does not depend on x is computed once per
-triangulation: with the face's base vertex a, edges e1, e2 and normal n = e1 x e2, the
-circumcentre of (x, face) is g = a + (|d|^2 n + d x w) / (2 d . n), d = x - a,
-w = |e2|^2 e1 - |e1|^2 e2 (the circumcentre formula based at a), so a query costs about
+Speed. What does not depend on x is computed once per triangulation (circumcentres,
+radii, orientations, the corner arrays, index and coefficient tables), so a query is about
 twenty batched array operations over its cavity (8 to 15 tetrahedra for 10 sites), with no
-Python loop. The result equals the earlier per-query construction (circumcentres based at x)
-to rounding: against both evaluated in 80-bit precision, its worst error over random
-queries is 3e-11 (the earlier 2e-10), reached where x is within 1e-4 of the scale from a
-cavity face plane (g far away, the signed volumes cancel) or on the fallback points near
-the hull; where x is 1e-3 of the scale or more from every cavity face plane the two agree
-to 1e-12 (test_ikns_natural_neighbour_speed.py).
+Python loop: with q_v = v - x for the cavity's corners, the six cross products q_a x q_b of
+each tetrahedron give, for each face (a, b, c), g = x + (|q_a|^2 q_b x q_c + |q_b|^2 q_c x q_a
++ |q_c|^2 q_a x q_b) / (2 q_a . (q_b x q_c)), the circumcentre formula based at x of the
+earlier per-face construction, term for term. Based at x it keeps the accuracy of that
+construction where x is near a face plane (g far away), which calibrations on the corners
+and face centres of a box produce often; a formula based at a face vertex with the face's
+normal precomputed was faster but lost a factor 10-40 in accuracy there.
 
 Degenerate positions: at a site the weights are that site's indicator; when x lies within
 1e-9 (relative) of a cavity face's plane, g is at infinity and x is nudged by 1e-7 of the
@@ -59,6 +58,30 @@ _OTHERS = np.array([[1, 2, 3], [0, 2, 3], [0, 1, 3], [0, 1, 2]])
 _COFACTOR_ROWS = np.array([[2, 1, 3], [0, 2, 3], [1, 0, 3], [0, 1, 2]])
 _NEXT = np.array([1, 2, 0])
 _PREV = np.array([2, 0, 1])
+
+#: The six corner pairs (a, b), a < b, of a tetrahedron, and the flat indices of
+#: q_a x q_b = q_a[next] q_b[prev] - q_a[prev] q_b[next] into the (K, 12) corner array.
+_PAIRS = [(0, 1), (0, 2), (0, 3), (1, 2), (1, 3), (2, 3)]
+_CROSS_A, _CROSS_B, _CROSS_C, _CROSS_D = (
+    np.array([[3 * pair[side] + int(component[j]) for j in range(3)] for pair in _PAIRS])
+    for side, component in ((0, _NEXT), (1, _PREV), (0, _PREV), (1, _NEXT)))
+
+
+def _face_tables() -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """For each face (a, b, c) = _OTHERS[i]: its first corner a, the pair (b, c), and the
+    (4, 24) map from |q_v|^2 (q_p x q_p') over (corner v, pair) to the circumcentre's
+    numerator |q_a|^2 q_b x q_c + |q_b|^2 q_c x q_a + |q_c|^2 q_a x q_b."""
+    numerator = np.zeros((4, 4, 6))
+    for face, (a, b, c) in enumerate(_OTHERS):
+        numerator[face, a, _PAIRS.index((b, c))] = 1.0
+        numerator[face, b, _PAIRS.index((a, c))] = -1.0  # q_c x q_a = -(q_a x q_c)
+        numerator[face, c, _PAIRS.index((a, b))] = 1.0
+    first = _OTHERS[:, 0]
+    opposite = np.array([_PAIRS.index((int(b), int(c))) for _, b, c in _OTHERS])
+    return first, opposite, numerator.reshape(4, 24)
+
+
+_FIRST_CORNER, _OPPOSITE_PAIR, _NUMERATOR = _face_tables()
 
 
 def _cross(u: np.ndarray, v: np.ndarray) -> np.ndarray:
@@ -123,43 +146,27 @@ class NaturalNeighbourInterpolator:
         self._radius2 = np.sum((corners[:, 0, :] - self._circumcentre) ** 2, axis=1)
         # Sites and circumcentres together, so one pass gives both squared distances to x.
         self._points = np.concatenate([self.sites, self._circumcentre])
-        # Face i of a tetrahedron is opposite vertex i; _OTHERS[i] lists its vertices.
-        face_vertices = corners[:, _OTHERS, :]                    # (T, 4, 3, 3)
-        base = face_vertices[..., 0, :]
-        e1, e2 = face_vertices[..., 1, :] - base, face_vertices[..., 2, :] - base
-        # n and w as they are: normalising n would round n, w and d . n inconsistently, which
-        # costs digits where x is near the face's plane (g far away).
-        normal = _cross(e1, e2)
-        w = np.sum(e2 * e2, axis=-1)[..., None] * e1 - np.sum(e1 * e1, axis=-1)[..., None] * e2
+        face_vertices = corners[:, _OTHERS, :]                    # (T, 4, 3, 3), face i opposite v_i
+        normal = _cross(face_vertices[..., 1, :] - face_vertices[..., 0, :],
+                        face_vertices[..., 2, :] - face_vertices[..., 0, :])
+        # |2 q_a . (q_b x q_c)| = 12 |volume of x and the face| at the plane tolerance.
+        self._plane_limit = 2.0 * _PLANE_TOLERANCE * self.scale * np.linalg.norm(normal, axis=-1)
         edges = corners[:, 1:, :] - corners[:, :1, :]
         # Orientation s of each tetrahedron: the stolen volumes are -s times the cofactors of
-        # the rows g_i - c_T; scaling those rows by s (|d|^2 n, d x w and a - c_T, not the
-        # height) leaves the cofactors times s^3 = s, so one sign-free formula serves all.
-        s = np.sign(_triple(edges[:, 0], edges[:, 1], edges[:, 2]))[:, None, None]
-        zero = np.zeros_like(w[..., 0])
-        # Rows 2 n (2 d . n), then d x (s w) as a matrix acting on d, with rows
-        # (0, w_z, -w_y), (-w_z, 0, w_x), (w_y, -w_x, 0) for w = s w.
-        sw = s * w
-        operator = np.stack([2.0 * normal,
-                             np.stack([zero, sw[..., 2], -sw[..., 1]], axis=-1),
-                             np.stack([-sw[..., 2], zero, sw[..., 0]], axis=-1),
-                             np.stack([sw[..., 1], -sw[..., 0], zero], axis=-1)], axis=-2)   # (T, 4, 4, 3)
-        # |2 d . n| at the plane tolerance: 2 |n| times 1e-9 of the scale.
-        plane_limit = 2.0 * _PLANE_TOLERANCE * self.scale * np.linalg.norm(normal, axis=-1)
-        # One row of 22 numbers per face (a, the operator, s n, s (a - c_T), the plane limit),
-        # so a cavity is gathered in one indexing operation.
-        self._faces = np.concatenate([base, operator.reshape(*operator.shape[:2], 12), s * normal,
-                                      s * (base - self._circumcentre[:, None, :]), plane_limit[..., None]],
-                                     axis=-1)
-        self._cache: tuple[bytes, np.ndarray, np.ndarray] = (b'', self._faces[:0], self._tetrahedra[:0, 0])
+        # the rows g_i - c_T; scaling the rows by s leaves the cofactors times s^3 = s.
+        self._orientation = np.sign(_triple(edges[:, 0], edges[:, 1], edges[:, 2]))
+        self._corners = corners
+        self._cache: tuple = (b'',)
 
-    def _gathered(self, cavity: np.ndarray) -> tuple[np.ndarray, np.ndarray, int]:
-        """The cavity's face rows and vertex indices; the last cavity's are kept (a slowly
-        moving query keeps its cavity for many samples)."""
+    def _gathered(self, cavity: np.ndarray) -> tuple:
+        """The cavity's corners, circumcentres, orientations, plane limits and vertex
+        indices; the last cavity's are kept (a slowly moving query keeps its cavity)."""
         key = cavity.tobytes()
         if key != self._cache[0]:
-            self._cache = (key, self._faces[cavity], self._tetrahedra[cavity].ravel())
-        return self._cache[1], self._cache[2], len(cavity)
+            self._cache = (key, self._corners[cavity], self._circumcentre[cavity][:, None, :],
+                           self._orientation[cavity][:, None, None], self._plane_limit[cavity],
+                           self._tetrahedra[cavity].ravel())
+        return self._cache[1:]
 
     def inside(self, x: np.ndarray) -> bool:
         """True if x is inside the convex hull of the sites (boundary included)."""
@@ -199,25 +206,32 @@ class NaturalNeighbourInterpolator:
 
     def _stolen_volume_weights(self, x: np.ndarray, cavity: np.ndarray) -> np.ndarray:
         """Weights from the signed stolen volumes of the ``cavity`` tetrahedra (module doc)."""
-        faces, vertices, count = self._gathered(cavity)            # (K, 4, 22)
-        operator = faces[..., 3:15].reshape(count, 4, 4, 3)
-        d = x - faces[..., :3]
-        # 2 d . n (12 times the volume of x and the face), then d x (s w).
-        projected = np.einsum('kfij,kfj->kfi', operator, d)
-        if (np.abs(projected[..., 0]) <= faces[..., 21]).any():
-            centre = self.sites[vertices].mean(axis=0)
-            x = x + _NUDGE * self.scale * self._unit(centre - x)
-            d = x - faces[..., :3]
-            projected = np.einsum('kfij,kfj->kfi', operator, d)
+        corners, centre, orientation, plane_limit, vertices = self._gathered(cavity)
+        q, pairs, denominator = self._face_terms(x, corners)
+        if (np.abs(denominator) <= plane_limit).any():
+            x = x + _NUDGE * self.scale * self._unit(self.sites[vertices].mean(axis=0) - x)
+            q, pairs, denominator = self._face_terms(x, corners)
+        count = len(cavity)
+        squared = np.einsum('kvj,kvj->kv', q, q)
+        # sum over the face's corners v of +-|q_v|^2 times the cross product of the other two.
+        numerator = _NUMERATOR @ (squared[:, :, None, None] * pairs[:, None]).reshape(count, 24, 3)
         # s (g_i - c_T) for the face opposite v_i.
-        squared = np.matmul(d[..., None, :], d[..., :, None])[..., 0]        # |d|^2, (K, 4, 1)
-        numerator = squared * faces[..., 15:18] + projected[..., 1:]
-        relative = faces[..., 18:21] + numerator / projected[..., :1]
+        relative = orientation * ((x + numerator / denominator[..., None]) - centre)
         stolen = np.linalg.det(relative[:, _COFACTOR_ROWS, :])
         out = np.bincount(vertices, weights=stolen.ravel(), minlength=len(self.sites))
         # Exact volumes are >= 0; clipping only removes rounding residue of order 1e-15.
         out = np.maximum(out / out.sum(), 0.0)
         return out / out.sum()
+
+    @staticmethod
+    def _face_terms(x: np.ndarray, corners: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """q_v = v - x (K, 4, 3), the six q_a x q_b per tetrahedron (K, 6, 3), and each face's
+        2 q_a . (q_b x q_c) (K, 4)."""
+        q = corners - x
+        flat = q.reshape(len(corners), 12)
+        pairs = flat[:, _CROSS_A] * flat[:, _CROSS_B] - flat[:, _CROSS_C] * flat[:, _CROSS_D]
+        denominator = 2.0 * np.einsum('kfj,kfj->kf', q[:, _FIRST_CORNER], pairs[:, _OPPOSITE_PAIR])
+        return q, pairs, denominator
 
     @staticmethod
     def _unit(vector: np.ndarray) -> np.ndarray:
