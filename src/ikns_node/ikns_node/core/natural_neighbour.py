@@ -11,8 +11,19 @@ cell, lying on the old Voronoi edge dual to F_i). The part of T's Voronoi vertex
 neighbourhood that x takes from v_j is the tetrahedron (c_T, g_k, g_l, g_m) over the three
 faces that contain v_j; summing these signed volumes over the cavity gives exactly the
 stolen volumes (the contributions of faces inside the cavity cancel). Per query this is a
-vectorised in-circumsphere test over all tetrahedra and one batched 3x3 solve per cavity face,
-with no Voronoi diagram built.
+vectorised in-circumsphere test over all tetrahedra and a closed form per cavity face, with
+no Voronoi diagram built.
+
+Speed. What does not depend on x is computed once per triangulation (circumcentres,
+radii, orientations, the corner arrays, index and coefficient tables), so a query is about
+twenty batched array operations over its cavity (8 to 15 tetrahedra for 10 sites), with no
+Python loop: with q_v = v - x for the cavity's corners, the six cross products q_a x q_b of
+each tetrahedron give, for each face (a, b, c), g = x + (|q_a|^2 q_b x q_c + |q_b|^2 q_c x q_a
++ |q_c|^2 q_a x q_b) / (2 q_a . (q_b x q_c)), the circumcentre formula based at x of the
+earlier per-face construction, term for term. Based at x it keeps the accuracy of that
+construction where x is near a face plane (g far away), which calibrations on the corners
+and face centres of a box produce often; a formula based at a face vertex with the face's
+normal precomputed was faster but lost a factor 10-40 in accuracy there.
 
 Degenerate positions: at a site the weights are that site's indicator; when x lies within
 1e-9 (relative) of a cavity face's plane, g is at infinity and x is nudged by 1e-7 of the
@@ -39,8 +50,38 @@ class InterpolationError(ValueError):
     """Sites that cannot be triangulated; the message says what to do."""
 
 
+#: The other three of 0..3: the vertices of the face opposite vertex i, and the faces
+#: (new vertices g) that contain vertex i.
+_OTHERS = np.array([[1, 2, 3], [0, 2, 3], [0, 1, 3], [0, 1, 2]])
+#: Vertex j takes -(-1)^j times the determinant of the other three rows (a cofactor):
+#: the other rows, with the first two swapped where that sign is negative.
+_COFACTOR_ROWS = np.array([[2, 1, 3], [0, 2, 3], [1, 0, 3], [0, 1, 2]])
 _NEXT = np.array([1, 2, 0])
 _PREV = np.array([2, 0, 1])
+
+#: The six corner pairs (a, b), a < b, of a tetrahedron, and the flat indices of
+#: q_a x q_b = q_a[next] q_b[prev] - q_a[prev] q_b[next] into the (K, 12) corner array.
+_PAIRS = [(0, 1), (0, 2), (0, 3), (1, 2), (1, 3), (2, 3)]
+_CROSS_A, _CROSS_B, _CROSS_C, _CROSS_D = (
+    np.array([[3 * pair[side] + int(component[j]) for j in range(3)] for pair in _PAIRS])
+    for side, component in ((0, _NEXT), (1, _PREV), (0, _PREV), (1, _NEXT)))
+
+
+def _face_tables() -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """For each face (a, b, c) = _OTHERS[i]: its first corner a, the pair (b, c), and the
+    (4, 24) map from |q_v|^2 (q_p x q_p') over (corner v, pair) to the circumcentre's
+    numerator |q_a|^2 q_b x q_c + |q_b|^2 q_c x q_a + |q_c|^2 q_a x q_b."""
+    numerator = np.zeros((4, 4, 6))
+    for face, (a, b, c) in enumerate(_OTHERS):
+        numerator[face, a, _PAIRS.index((b, c))] = 1.0
+        numerator[face, b, _PAIRS.index((a, c))] = -1.0  # q_c x q_a = -(q_a x q_c)
+        numerator[face, c, _PAIRS.index((a, b))] = 1.0
+    first = _OTHERS[:, 0]
+    opposite = np.array([_PAIRS.index((int(b), int(c))) for _, b, c in _OTHERS])
+    return first, opposite, numerator.reshape(4, 24)
+
+
+_FIRST_CORNER, _OPPOSITE_PAIR, _NUMERATOR = _face_tables()
 
 
 def _cross(u: np.ndarray, v: np.ndarray) -> np.ndarray:
@@ -93,72 +134,104 @@ class NaturalNeighbourInterpolator:
         self._mean = sites.mean(axis=0)
         self._hull_normals = self._hull.equations[:, :3]
         self._hull_offsets = self._hull.equations[:, 3]
+        self._inside_tolerance = 1e-12 * self.scale
+        # Slack of the sites' mean to each hull plane (the fallback's ray starts there).
+        self._mean_slack = -(self._hull_normals @ self._mean + self._hull_offsets)
         self._tetrahedra = self.triangulation.simplices
-        corners = sites[self._tetrahedra]
+        self._precompute_faces(sites[self._tetrahedra])
+
+    def _precompute_faces(self, corners: np.ndarray) -> None:
+        """The query-independent parts of every tetrahedron and face (module docstring)."""
         self._circumcentre = _circumcentres(corners)
         self._radius2 = np.sum((corners[:, 0, :] - self._circumcentre) ** 2, axis=1)
-        # Face i of a tetrahedron is opposite vertex i; _faces[i] lists its vertices.
-        self._faces = np.array([[1, 2, 3], [0, 2, 3], [0, 1, 3], [0, 1, 2]])
+        # Sites and circumcentres together, so one pass gives both squared distances to x.
+        self._points = np.concatenate([self.sites, self._circumcentre])
+        face_vertices = corners[:, _OTHERS, :]                    # (T, 4, 3, 3), face i opposite v_i
+        normal = _cross(face_vertices[..., 1, :] - face_vertices[..., 0, :],
+                        face_vertices[..., 2, :] - face_vertices[..., 0, :])
+        # |2 q_a . (q_b x q_c)| = 12 |volume of x and the face| at the plane tolerance.
+        self._plane_limit = 2.0 * _PLANE_TOLERANCE * self.scale * np.linalg.norm(normal, axis=-1)
+        edges = corners[:, 1:, :] - corners[:, :1, :]
+        # Orientation s of each tetrahedron: the stolen volumes are -s times the cofactors of
+        # the rows g_i - c_T; scaling the rows by s leaves the cofactors times s^3 = s.
+        self._orientation = np.sign(_triple(edges[:, 0], edges[:, 1], edges[:, 2]))
+        self._corners = corners
+        self._cache: tuple = (b'',)
+
+    def _gathered(self, cavity: np.ndarray) -> tuple:
+        """The cavity's corners, circumcentres, orientations, plane limits and vertex
+        indices; the last cavity's are kept (a slowly moving query keeps its cavity)."""
+        key = cavity.tobytes()
+        if key != self._cache[0]:
+            self._cache = (key, self._corners[cavity], self._circumcentre[cavity][:, None, :],
+                           self._orientation[cavity][:, None, None], self._plane_limit[cavity],
+                           self._tetrahedra[cavity].ravel())
+        return self._cache[1:]
 
     def inside(self, x: np.ndarray) -> bool:
         """True if x is inside the convex hull of the sites (boundary included)."""
-        return bool(np.max(self._hull_normals @ x + self._hull_offsets) <= 1e-12 * self.scale)
+        return bool((self._hull_normals @ x + self._hull_offsets).max() <= self._inside_tolerance)
 
     def project_inside(self, x: np.ndarray) -> np.ndarray:
         """The fallback point for x outside the hull (see the module docstring)."""
         direction = x - self._mean
         heights = self._hull_normals @ direction
-        slack = -(self._hull_normals @ self._mean + self._hull_offsets)
-        with np.errstate(divide='ignore'):
-            limits = np.where(heights > 0, slack / np.where(heights > 0, heights, 1.0), np.inf)
-        t = float(np.min(limits))
+        positive = heights > 0
+        t = float(np.min(self._mean_slack[positive] / heights[positive])) if positive.any() else np.inf
         return self._mean + (1.0 - self.hull_margin) * t * direction
 
     def weights(self, x: np.ndarray) -> np.ndarray:
         """Sibson weights (N,) at x: non-negative, summing to 1; outside the hull, the fallback's."""
-        x = np.asarray(x, dtype=float)
-        if not self.inside(x):
-            x = self.project_inside(x)
-        distance2 = np.sum((self.sites - x) ** 2, axis=1)
-        nearest = int(np.argmin(distance2))
-        if distance2[nearest] <= (_SITE_TOLERANCE * self.scale) ** 2:
-            out = np.zeros(len(self.sites))
-            out[nearest] = 1.0
-            return out
-        conflict = np.sum((self._circumcentre - x) ** 2, axis=1) < self._radius2
-        if not conflict.any():
-            # Only possible on the hull boundary up to rounding: use the containing simplex.
-            conflict[max(int(self.triangulation.find_simplex(x)), 0)] = True
-        return self._stolen_volume_weights(x, self._tetrahedra[conflict], self._circumcentre[conflict])
+        return self.weights_and_inside(x)[0]
 
-    def _stolen_volume_weights(self, x: np.ndarray, tetrahedra: np.ndarray,
-                               old_vertex: np.ndarray) -> np.ndarray:
-        """Weights from the signed stolen volumes of the cavity ``tetrahedra`` (module doc)."""
-        corners = self.sites[tetrahedra]                       # (K, 4, 3)
-        face_vertices = corners[:, self._faces, :]              # (K, 4, 3, 3)
-        normals = _cross(face_vertices[..., 1, :] - face_vertices[..., 0, :],
-                         face_vertices[..., 2, :] - face_vertices[..., 0, :])
-        heights = np.einsum('kfj,kfj->kf', normals, x - face_vertices[..., 0, :])
-        norms = np.linalg.norm(normals, axis=-1)
-        if np.any(np.abs(heights) <= _PLANE_TOLERANCE * self.scale * norms):
-            x = x + _NUDGE * self.scale * self._unit(corners.reshape(-1, 3).mean(axis=0) - x)
-        k = len(tetrahedra)
-        simplex = np.concatenate(
-            [np.broadcast_to(x, (k, 4, 1, 3)), face_vertices], axis=2).reshape(k * 4, 4, 3)
-        new_vertices = _circumcentres(simplex).reshape(k, 4, 3)   # g_i, face i opposite v_i
-        relative = new_vertices - old_vertex[:, None, :]
-        # Orientation of each tetrahedron, so that every contribution has the same sign rule.
-        edges = corners[:, 1:, :] - corners[:, :1, :]
-        orientation = np.sign(_triple(edges[:, 0], edges[:, 1], edges[:, 2]))
-        r0, r1, r2, r3 = (relative[:, i, :] for i in range(4))
-        # Vertex j takes the tetrahedron (c_T, g over the three faces that contain v_j).
-        stolen = np.stack([_triple(r1, r2, r3), -_triple(r0, r2, r3),
-                           _triple(r0, r1, r3), -_triple(r0, r1, r2)], axis=1)
-        stolen *= -orientation[:, None]
-        out = np.bincount(tetrahedra.ravel(), weights=stolen.ravel(), minlength=len(self.sites))
+    def weights_and_inside(self, x: np.ndarray) -> tuple[np.ndarray, bool]:
+        """``weights(x)`` and ``inside(x)`` from one hull test."""
+        x = np.asarray(x, dtype=float)
+        inside = self.inside(x)
+        if not inside:
+            x = self.project_inside(x)
+        offset = self._points - x
+        distance2 = np.einsum('ij,ij->i', offset, offset)
+        sites = len(self.sites)
+        nearest = int(np.argmin(distance2[:sites]))
+        if distance2[nearest] <= (_SITE_TOLERANCE * self.scale) ** 2:
+            out = np.zeros(sites)
+            out[nearest] = 1.0
+            return out, inside
+        cavity = np.flatnonzero(distance2[sites:] < self._radius2)
+        if cavity.size == 0:
+            # Only possible on the hull boundary up to rounding: use the containing simplex.
+            cavity = np.array([max(int(self.triangulation.find_simplex(x)), 0)])
+        return self._stolen_volume_weights(x, cavity), inside
+
+    def _stolen_volume_weights(self, x: np.ndarray, cavity: np.ndarray) -> np.ndarray:
+        """Weights from the signed stolen volumes of the ``cavity`` tetrahedra (module doc)."""
+        corners, centre, orientation, plane_limit, vertices = self._gathered(cavity)
+        q, pairs, denominator = self._face_terms(x, corners)
+        if (np.abs(denominator) <= plane_limit).any():
+            x = x + _NUDGE * self.scale * self._unit(self.sites[vertices].mean(axis=0) - x)
+            q, pairs, denominator = self._face_terms(x, corners)
+        count = len(cavity)
+        squared = np.einsum('kvj,kvj->kv', q, q)
+        # sum over the face's corners v of +-|q_v|^2 times the cross product of the other two.
+        numerator = _NUMERATOR @ (squared[:, :, None, None] * pairs[:, None]).reshape(count, 24, 3)
+        # s (g_i - c_T) for the face opposite v_i.
+        relative = orientation * ((x + numerator / denominator[..., None]) - centre)
+        stolen = np.linalg.det(relative[:, _COFACTOR_ROWS, :])
+        out = np.bincount(vertices, weights=stolen.ravel(), minlength=len(self.sites))
         # Exact volumes are >= 0; clipping only removes rounding residue of order 1e-15.
-        out = np.clip(out / out.sum(), 0.0, None)
+        out = np.maximum(out / out.sum(), 0.0)
         return out / out.sum()
+
+    @staticmethod
+    def _face_terms(x: np.ndarray, corners: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """q_v = v - x (K, 4, 3), the six q_a x q_b per tetrahedron (K, 6, 3), and each face's
+        2 q_a . (q_b x q_c) (K, 4)."""
+        q = corners - x
+        flat = q.reshape(len(corners), 12)
+        pairs = flat[:, _CROSS_A] * flat[:, _CROSS_B] - flat[:, _CROSS_C] * flat[:, _CROSS_D]
+        denominator = 2.0 * np.einsum('kfj,kfj->kf', q[:, _FIRST_CORNER], pairs[:, _OPPOSITE_PAIR])
+        return q, pairs, denominator
 
     @staticmethod
     def _unit(vector: np.ndarray) -> np.ndarray:
