@@ -115,8 +115,9 @@ def run_subcommand(args: argparse.Namespace) -> int:
                 report=lambda line: print(line, file=sys.stderr, flush=True),
             )
         if name == 'offline':
-            from srl_bringup.offline import run_offline
+            from srl_bringup.offline import registered_cores, run_offline
 
+            registered_cores()  # imports every core: not part of the run's speed
             started = time.perf_counter()
             result = run_offline(
                 args.bag,
