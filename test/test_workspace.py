@@ -87,3 +87,16 @@ def test_node_packages_ship_their_parameter_file():
     for package, config in [('ikns_node', 'ikns'), ('gaze_breath_node', 'gaze_breath'),
                             ('emg_node', 'emg'), ('vibrotactile_node', 'vibrotactile')]:
         assert (SRC / package / 'config' / f'{config}.yaml').is_file()
+
+
+def test_the_umbrella_command_is_on_path_after_sourcing_the_workspace():
+    import subprocess
+
+    setup = SRC.parent / 'install' / 'setup.bash'
+    result = subprocess.run(['bash', '-c', f'source {setup} && command -v srl && srl --help'],
+                            capture_output=True, text=True, timeout=60)
+    assert result.returncode == 0, result.stderr
+    path, *help_text = result.stdout.splitlines()
+    assert path.endswith('install/srl_bringup/bin/srl')
+    for subcommand in ('demo', 'play', 'record', 'graph', 'calibrate', 'offline', 'evaluate', 'generate'):
+        assert subcommand in help_text[1], help_text[:3]

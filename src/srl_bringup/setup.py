@@ -13,6 +13,8 @@ setup(
         ('share/' + package_name, ['package.xml']),
         ('share/' + package_name + '/graphs', glob('graphs/*.yaml')),
         ('share/' + package_name + '/launch', glob('launch/*.launch.py')),
+        # The umbrella command: colcon's setup.bash puts <prefix>/bin on PATH.
+        ('bin', ['scripts/srl']),
     ],
     install_requires=['setuptools'],
     zip_safe=True,
