@@ -32,6 +32,7 @@ gaze_breath_node:
     command:
       speed: 1.0                    # 1 = full speed (8.5 cm/s on the XRA)
       arrival_tolerance: 0.002      # m
+      approach_distance: 0.01       # m: FORWARD slows linearly inside it (no chatter)
       require_end_effector: true
     input_timeout: 0.5              # s
     watchdog_period: 0.1            # s

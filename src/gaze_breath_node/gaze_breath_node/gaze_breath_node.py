@@ -317,7 +317,8 @@ class GazeBreathNode(ManagedNode):
         rotation, extension = 0.5, 0.0
         if reason is None:
             command = xra_command(state, end_effector, target.position, self.geometry,
-                                  self.params.command_speed, self.params.command_arrival_tolerance)
+                                  self.params.command_speed, self.params.command_arrival_tolerance,
+                                  self.params.command_approach_distance)
             rotation, extension = command.rotation, command.extension
             if command.rotation_clipped:
                 self.diagnostics.problem('target_outside_span', (

@@ -59,6 +59,9 @@ SPECS = [
                   '(1 = the robot\'s full speed, 8.5 cm/s on the XRA)', minimum=0.0, maximum=1.0),
     ParameterSpec('command.arrival_tolerance', 0.002, 'FORWARD stops this close to the target along '
                   'the band', unit='m', minimum=0.0, maximum=0.1),
+    ParameterSpec('command.approach_distance', 0.01, 'FORWARD slows linearly inside this distance '
+                  'of the target (0: full speed up to the tolerance; the loop then chatters)',
+                  unit='m', minimum=0.0, maximum=0.2),
     ParameterSpec('command.require_end_effector', True, 'invalid command without a fresh end-effector '
                   'pose (false: assume it lies between base and target)', read_only=True),
     ParameterSpec('input_timeout', 0.5, 'belt and end-effector inputs older than this are stale',

@@ -139,6 +139,38 @@ def test_extension_follows_state_along_end_effector_to_target():
     assert (command.rotation, command.extension) == (0.5, 1.0)
 
 
+def test_forward_slows_inside_the_approach_distance_and_backward_does_not():
+    target = np.array([0.2, 0.0, 0.0])
+    far, near, past = np.array([0.05, 0, 0]), np.array([0.195, 0, 0]), np.array([0.2075, 0, 0])
+    def extension(state, end_effector):
+        return extension_command(state, end_effector, target, GEOMETRY, approach_distance_m=0.01)
+
+    assert extension(STATE_FORWARD, far) == 1.0
+    # 5 mm short of the target with a 10 mm approach: half speed; 7.5 mm past: -0.75.
+    assert extension(STATE_FORWARD, near) == pytest.approx(0.5)
+    assert extension(STATE_FORWARD, past) == pytest.approx(-0.75)
+    assert extension(STATE_BACKWARD, near) == -1.0
+
+
+def test_with_a_delayed_end_effector_the_approach_ends_on_the_target_without_chatter():
+    # The XRA at 8.5 cm/s, one command per 62.5 ms belt block, the end effector seen 100 ms late.
+    target, dt, delay_blocks = np.array([0.2, 0.0, 0.0]), 0.0625, 2
+
+    def run(approach_m):
+        positions, commands = [0.0] * (delay_blocks + 1), []
+        for _ in range(160):
+            seen = np.array([positions[-1 - delay_blocks], 0.0, 0.0])
+            command = extension_command(STATE_FORWARD, seen, target, GEOMETRY, approach_distance_m=approach_m)
+            commands.append(command)
+            positions.append(positions[-1] + 0.085 * command * dt)
+        return np.array(positions), np.array(commands)
+
+    positions, commands = run(0.01)
+    assert abs(positions[-1] - 0.2) <= 0.002 and np.all(commands[-40:] == 0.0)
+    _, bang_bang = run(0.0)
+    assert np.count_nonzero(np.diff(np.sign(bang_bang[-40:]))) > 10  # full speed to the tolerance chatters
+
+
 # UR trials: the XRA moves along x from rest (0) towards a target 20 cm away at 8.5 cm/s.
 SPEED = 0.085
 SPEC = UrTrialSpec(target_position=np.array([0.2, 0.0, 0.0]), timeout_s=7.6)

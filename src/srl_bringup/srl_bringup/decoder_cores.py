@@ -277,7 +277,7 @@ class GazeBreathCore:
         values = np.array([0.5, 0.0])
         if not hold:
             command = xra_command(state, end_effector, target.position, self.geometry, p.command_speed,
-                                  p.command_arrival_tolerance)
+                                  p.command_arrival_tolerance, p.command_approach_distance)
             values = np.array([command.rotation, command.extension])
         msg = command_message(self.make, stamp_ns, 'gaze_breath', ['rotation', 'extension'],
                               [MODE_POSITION, MODE_VELOCITY], values, not hold)

@@ -9,8 +9,11 @@ extends a band along the rotated direction.
   so 0.5 is the centre and 1 the left (+y) end; clipped at the span's ends.
 - extension (MODE_VELOCITY, [-1, 1]): FORWARD moves along end effector -> target
   (+speed while the target lies further out along the band than the end effector, -speed
-  when the end effector is past it, 0 within ``arrival_tolerance``); BACKWARD moves the
-  other way (away from the target; retracts when at it); REST holds (0).
+  when the end effector is past it, 0 within ``arrival_tolerance``), slowing linearly inside
+  ``approach_distance`` of the target: a full-speed command held for a belt block (62.5 ms,
+  5 mm at 8.5 cm/s) plus the loop's latency would overshoot the tolerance and chatter around
+  the target; BACKWARD moves the other way at full speed (away from the target; retracts when
+  at it); REST holds (0).
 """
 
 from __future__ import annotations
@@ -66,28 +69,31 @@ def rotation_command(target: np.ndarray, geometry: XraGeometry) -> tuple[float, 
 
 def extension_command(state: int, end_effector: np.ndarray | None, target: np.ndarray,
                       geometry: XraGeometry, speed: float = 1.0,
-                      arrival_tolerance_m: float = 0.002) -> float:
+                      arrival_tolerance_m: float = 0.002, approach_distance_m: float = 0.0) -> float:
     """Normalised extension velocity for ``state`` (see the module docstring).
 
     ``end_effector`` None: the end effector is taken to lie between base and target.
+    ``approach_distance_m`` 0: FORWARD at full speed up to the tolerance.
     """
     if state not in (STATE_FORWARD, STATE_BACKWARD):
         return 0.0
     if end_effector is None:
-        towards = 1.0
+        towards, remaining = 1.0, math.inf
     else:
         remaining = float(np.dot(np.asarray(target, dtype=float) - end_effector,
                                  band_direction(target, geometry)))
         towards = 0.0 if abs(remaining) <= arrival_tolerance_m else math.copysign(1.0, remaining)
     if state == STATE_FORWARD:
-        return speed * towards
+        approach = 1.0 if approach_distance_m <= 0.0 else min(1.0, abs(remaining) / approach_distance_m)
+        return speed * towards * approach
     return -speed * (towards if towards != 0.0 else 1.0)
 
 
 def xra_command(state: int, end_effector: np.ndarray | None, target: np.ndarray,
                 geometry: XraGeometry, speed: float = 1.0,
-                arrival_tolerance_m: float = 0.002) -> XraCommand:
+                arrival_tolerance_m: float = 0.002, approach_distance_m: float = 0.0) -> XraCommand:
     """Rotation towards the target and extension from the breathing state."""
     rotation, clipped = rotation_command(target, geometry)
-    extension = extension_command(state, end_effector, target, geometry, speed, arrival_tolerance_m)
+    extension = extension_command(state, end_effector, target, geometry, speed, arrival_tolerance_m,
+                                  approach_distance_m)
     return XraCommand(rotation, extension, clipped)
