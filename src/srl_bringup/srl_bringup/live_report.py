@@ -196,9 +196,10 @@ def metric_line(hmi: str, result: dict[str, Any]) -> str:
 
 def agreement_line(agreement: dict[str, Any]) -> str:
     text = f"{agreement['identical']}/{agreement['identical'] + agreement['differing']} identical"
-    if agreement['differing'] and np.isfinite(agreement['max_shift_s']):
-        text += f", rest within {agreement['max_shift_s'] * 1e3:.0f} ms"
-    elif agreement['differing']:  # a lost input changed a stateful decoder's later commands
-        text += f", {agreement['differing']} differ"
+    shift = agreement['max_shift_s']
+    if agreement['differing'] and shift is not None and np.isfinite(shift):
+        text += f", rest within {shift * 1e3:.0f} ms"
+    elif agreement['differing']:  # no offline command equals them (a closed loop, a lost input)
+        text += f", {agreement['differing']} differ by <= {agreement['max_abs_difference']:.2f}"
     text += f", {agreement['live_only']} timer-only"
     return text + (f", {agreement['offline_only']} not live" if agreement['offline_only'] else '')
