@@ -43,7 +43,7 @@ LATCHED_QOS = QoSProfile(
 
 
 #: Pause after the subscribers matched, before the first message (s).
-SUBSCRIBER_SETTLE_S = 0.5
+SUBSCRIBER_SETTLE_S = 1.0
 
 def message_class(msgtype: str) -> type:
     """The rclpy message class of ``pkg/msg/Type``; ``BagError`` if it is not installed."""

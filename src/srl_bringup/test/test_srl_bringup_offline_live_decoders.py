@@ -58,21 +58,6 @@ def offline_messages(bag: Path, topic: str) -> dict[int, object]:
         return {stamp_to_nanoseconds(m.header.stamp): m for _, _, m in reader.messages()}
 
 
-def compared_stamps(offline: dict[int, object], live: dict[int, object]) -> list[int]:
-    """The offline stamps up to the first one the live node did not answer.
-
-    The nodes subscribe their sensor streams best effort (srl_common.qos): on a loaded machine
-    a block can be lost between the player and the node, and every later output of a
-    filtering decoder then legitimately differs. Up to that point both must agree, and that
-    point must come late (90 % of the session), so a systematic loss still fails.
-    """
-    stamps = sorted(offline)
-    lost = sorted(set(offline) - set(live))
-    compared = [s for s in stamps if not lost or s < lost[0]]
-    assert len(compared) >= 0.9 * len(stamps), f'live lost the output at {len(compared)} of {len(stamps)}'
-    return compared
-
-
 def gaze_breath_offline(bag: Path, out: Path) -> tuple[dict[int, object], dict[int, object]]:
     assert umbrella_main(['offline', str(bag), str(out), '--cores', 'gaze_breath', 'planar_xra',
                           '--no-inputs']) == 0
@@ -136,9 +121,10 @@ def test_live_gaze_breath_node_and_xra_on_the_played_session_match_the_offline_c
     # one integrates on /clock steps (play publishes /clock at its messages and at 100 Hz of wall
     # time, 25 Hz of bag time at rate 4) and its pose comes back over DDS, so on a loaded machine
     # the loop lags by tens of ms of wall time, 4x that in bag time; the offline core ticks every
-    # 10 ms of bag time with no lag. So the live end effector enters or leaves the band a few
-    # blocks apart: the extension may differ only within 0.25 s of bag time (4 blocks, a 60 ms
-    # wall-time lag) of a change of the offline extension, on at most 4 blocks per change.
+    # 10 ms of bag time with no lag. So the live end effector enters or leaves the band (or the
+    # approach zone, where the speed follows the remaining distance) a few blocks apart: the
+    # extension may differ only within 0.25 s of bag time (4 blocks, a 60 ms wall-time lag) of a
+    # change of the offline extension, on at most 4 blocks per change.
     extension = np.array([offline_commands[s].values[1] for s in compared])
     changes = np.array(compared)[1:][np.diff(extension) != 0]
     differing = 0
@@ -175,9 +161,23 @@ def test_live_emg_node_on_the_played_reaching_segment_matches_the_offline_core(r
     ros_node.spin_for(0.5)
     play(ros_node, tmp_path / 'reach', rate=2)  # 4 s of wall time
     ros_node.spin_until(lambda: set(offline) <= set(live), timeout=2.0)
+    # A block lost best effort on a loaded machine (196 kB each): the offline core runs again on
+    # exactly the blocks the node answered (one command per block), the same input.
+    lost = set(offline) - set(live)
+    assert len(lost) <= 0.1 * len(offline), f'live lost {len(lost)} of {len(offline)} blocks'
+    if lost:
+        with SessionBag(tmp_path / 'reach') as bag:  # a command carries its block's stamp
+            write_bag(tmp_path / 'received', [(topic, 'srl_interfaces/msg/SampleBlock', t, m)
+                                              for topic, t, m in bag.messages()
+                                              if stamp_to_nanoseconds(m.header.stamp) not in lost])
+        assert umbrella_main(['offline', str(tmp_path / 'received'), str(tmp_path / 'offline2'), '--cores',
+                              'emg', '--set', f'emg.calibration_file:={tmp_path / "emg.npz"}',
+                              '--no-inputs']) == 0
+        offline = offline_messages(tmp_path / 'offline2', '/srl/command')
     # The command is a function of the block sequence alone (EnvelopeStream, SynergyDecoder of
     # the same calibration; float64 samples passed unchanged): equal to 1e-12 (rounding only).
-    compared = compared_stamps(offline, live)
+    compared = sorted(offline)
+    assert set(compared) <= set(live)
     for stamp in compared:
         a, b = offline[stamp], live[stamp]
         assert a.valid and b.valid and list(b.dof_names) == ['dof1', 'dof2']
