@@ -121,10 +121,11 @@ def test_live_gaze_breath_node_and_xra_on_the_played_session_match_the_offline_c
     # one integrates on /clock steps (play publishes /clock at its messages and at 100 Hz of wall
     # time, 25 Hz of bag time at rate 4) and its pose comes back over DDS, so on a loaded machine
     # the loop lags by tens of ms of wall time, 4x that in bag time; the offline core ticks every
-    # 10 ms of bag time with no lag. So the live end effector enters or leaves the band (or the
-    # approach zone, where the speed follows the remaining distance) a few blocks apart: the
-    # extension may differ only within 0.25 s of bag time (4 blocks, a 60 ms wall-time lag) of a
-    # change of the offline extension, on at most 4 blocks per change.
+    # 10 ms of bag time with no lag. So the live end effector enters or leaves the band a few
+    # blocks apart, and inside the 10 mm approach zone the speed follows the lagged distance
+    # (a P approach: ~0.2 s from 10 mm into the 2 mm band): the extension may differ only
+    # within 0.5 s of bag time (8 blocks: a 60 ms wall-time lag plus the approach) of a change
+    # of the offline extension, on at most 8 blocks per change.
     extension = np.array([offline_commands[s].values[1] for s in compared])
     changes = np.array(compared)[1:][np.diff(extension) != 0]
     differing = 0
@@ -134,8 +135,8 @@ def test_live_gaze_breath_node_and_xra_on_the_played_session_match_the_offline_c
         assert abs(a.values[0] - b.values[0]) <= 1e-12
         if a.values[1] != b.values[1]:
             differing += 1
-            assert changes.size and np.abs(changes - stamp).min() <= 250_000_000, stamp
-    assert differing <= 4 * changes.size
+            assert changes.size and np.abs(changes - stamp).min() <= 500_000_000, stamp
+    assert differing <= 8 * changes.size
     moving = [s for s in compared if offline_commands[s].valid and offline_commands[s].values[1] != 0.0]
     assert len(moving) > 10 and {offline_commands[s].target_id for s in moving} == {'t1'}
 
