@@ -38,7 +38,7 @@ from srl_common.fuzzing import (
 FS = 2048.0
 BLOCK = 64
 CHANNELS = 4
-SMALL = {'grid_count': 1, 'grid_rows': 2, 'grid_cols': 2}  # 4 channels, as test_emg_runner
+SMALL = {'electrode_grids': ['2x2']}  # 4 channels, as test_emg_runner
 VARIANTS = ({}, {'publish_envelope': False, 'v_max': 0.5},
             {'calibrate_from_markers': False, 'input_timeout': 0.05})
 

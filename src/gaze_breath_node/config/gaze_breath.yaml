@@ -37,4 +37,3 @@ gaze_breath_node:
     input_timeout: 0.5              # s
     time_jump_tolerance: 1.0        # s
     watchdog_period: 0.1            # s
-    time_jump_tolerance: 1.0        # s: gaze rays stamped further ahead are dropped, further back restart

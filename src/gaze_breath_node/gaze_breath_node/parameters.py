@@ -68,14 +68,11 @@ SPECS = [
     ParameterSpec('input_timeout', 0.5, 'belt and end-effector inputs older than this are stale',
                   unit='s', minimum=0.01, maximum=10.0),
     ParameterSpec('time_jump_tolerance', TIME_JUMP_TOLERANCE_S,
-                  'a belt block stamped more than this ahead of the node clock is dropped; one more than '
-                  'this before the previous restarts the stream (a restarted source), one less is dropped',
+                  'a belt block or gaze ray stamped more than this ahead of the node clock is dropped; one '
+                  'more than this before the previous restarts its stream (a restarted source), one less is '
+                  'dropped',
                   unit='s', minimum=0.001, maximum=3600.0),
     ParameterSpec('watchdog_period', 0.1, 'period of the stale-input check', unit='s',
                   minimum=0.01, maximum=1.0, read_only=True),
-    ParameterSpec('time_jump_tolerance', TIME_JUMP_TOLERANCE_S, 'a gaze ray stamped more than this ahead '
-                  'of the node clock is dropped; one more than this before the previous restarts the dwell '
-                  'timer (a restarted tracker or bag), one less is dropped', unit='s', minimum=0.001,
-                  maximum=3600.0, read_only=True),
 ]
 

@@ -249,9 +249,6 @@ def test_an_absurd_finite_belt_block_never_publishes_nan_and_the_decoder_recover
     assert commands and all(c.valid for c in commands[-2:])
 
 
-@pytest.mark.xfail(strict=True, reason='belt_stream.py: a belt block stamped 2038 is accepted (it starts '
-                   'after the stream\'s end) and every later block is refused as "time_backwards" '
-                   '(issue 18 item 9 for the belt); reported, not fixed here')
 def test_a_belt_block_stamped_2038_does_not_lock_the_belt():
     r = runner({})
     session = Session(r, T0_NS)

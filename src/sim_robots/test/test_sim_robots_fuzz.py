@@ -112,9 +112,12 @@ class StateCheck:
             bound = np.asarray(MAX_ACCELERATION) * (self.stepped_s + internal_dt) * (1 + 1e-9) + 1e-12
             assert (np.abs(dq - self.velocity) <= bound).all(), (dq - self.velocity, bound)
 
-    def ExtraFingerRunner(self, closure: np.ndarray, speed: np.ndarray, force: np.ndarray, tip) -> None:
+    def ExtraFingerRunner(self, flexion: np.ndarray, rate: np.ndarray, torque: np.ndarray, tip) -> None:
+        # The joint is a flexion angle: closure x pi/2 rad, its rate in rad/s, grip torque in N m.
         p = self.runner.params
-        assert 0.0 <= closure[0] <= 1.0 and abs(speed[0]) <= p.max_speed * (1 + 1e-9) and force[0] >= 0.0
+        quarter = np.pi / 2
+        assert 0.0 <= flexion[0] <= quarter * (1 + 1e-9) and torque[0] >= 0.0
+        assert abs(rate[0]) <= p.max_speed * quarter * (1 + 1e-9)
         assert abs(np.linalg.norm(tip) - p.finger_length) < 1e-9, tip
 
     def PlanarXraRunner(self, position: np.ndarray, speed: np.ndarray, effort: np.ndarray, tool) -> None:
@@ -165,7 +168,7 @@ def good_run(name: str, runner: RobotRunner, check: StateCheck, now_ns: int) -> 
     runner.estop(now_ns * 1e-9, False)
     dofs = ROBOTS[name][2]
     modes, values = good_values(name, runner)
-    start = np.asarray(runner.joint_arrays()[0], dtype=float)
+    start = axis_position(runner)
     states = []
     for _ in range(60):
         now_ns += CONTROL_PERIOD_NS
@@ -179,6 +182,14 @@ def good_run(name: str, runner: RobotRunner, check: StateCheck, now_ns: int) -> 
     return now_ns
 
 
+def axis_position(runner: Any) -> np.ndarray:
+    """The robot's position in its command's units (the finger's closure, not its flexion in rad)."""
+    robot = getattr(runner, 'robot', None)
+    if hasattr(robot, 'setpoints'):
+        return np.array(robot.position, dtype=float)
+    return np.asarray(runner.joint_arrays()[0], dtype=float).copy()
+
+
 def following(name: str, runner: Any, start: np.ndarray, position: np.ndarray, velocity: np.ndarray,
               values: list[float]) -> None:
     if name == 'finger_object':
@@ -187,6 +198,7 @@ def following(name: str, runner: Any, start: np.ndarray, position: np.ndarray, v
         robot = runner.robot
         target = runner.axis_command.position
         bound = np.isfinite(target)
+        position = axis_position(runner)
         before, after = np.abs(start[bound] - target[bound]), np.abs(position[bound] - target[bound])
         assert (after <= np.maximum(before - robot.max_speed[bound] * 0.2, 0.0) + 0.01).all(), (before, after)
     elif name in ('panda_joint', 'panda_planar'):  # velocity commands away from the limits
