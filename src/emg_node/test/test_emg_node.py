@@ -178,11 +178,14 @@ def test_calibration_replayed_from_phase_markers_then_decoding(rig_factory, worl
     rig.peer.create_subscription(DiagnosticArray, '/diagnostics', lambda m: statuses.extend(
         {v.key: v.value for v in s.values} for s in m.status if s.name == '/emg_node'), qos.DIAGNOSTICS)
     count = rig.settle()
+    frames, saturated = rig.emg.runner.frames_decoded, rig.emg.runner.saturated_frames
     rig.stream(generator.generate(hold(0, 0, level=3.0)))   # far beyond the calibrated extreme
-    assert rig.spin_until(lambda: any(float(v.get('saturation_fraction', 0)) > 0.5 for v in statuses),
-                          timeout=5)
-    values = next(v for v in statuses if float(v.get('saturation_fraction', 0)) > 0.5)
-    assert float(values['input_rate_hz']) > 0 and float(values['saturation_fraction']) <= 1.0
+    # The decoder's own count (the node's diagnostics report it per 1 s window of its clock).
+    decoded = rig.emg.runner.frames_decoded - frames
+    assert decoded > 0 and (rig.emg.runner.saturated_frames - saturated) / decoded > 0.5
+    assert rig.spin_until(lambda: any('saturation_fraction' in v for v in statuses), timeout=5)
+    values = next(v for v in statuses if 'saturation_fraction' in v)
+    assert 0.0 <= float(values['saturation_fraction']) <= 1.0 and float(values['input_rate_hz']) >= 0
     assert values['excluded_channels'] == '[7]' and values['dropped_blocks'] == '0'
     last_valid = [c for c in rig.commands if c.valid][-1]
     assert (np.array(last_valid.values) == [1.0, 0.0]).all()
@@ -195,6 +198,39 @@ def calibration_file(tmp_path_factory, world):
     frames, phases, indices = envelope_frames(synergies)
     calibration = calibrate(frames, phases, indices, LAYOUT, PREPROCESSING, CalibrationSettings(nmf_layers=5))
     return save_emg_calibration(tmp_path_factory.mktemp('emg') / 'good.npz', calibration), calibration
+
+
+def test_bad_channels_of_a_13x5_grid_reach_diagnostics_with_their_cause(rig_factory):
+    layout = GridLayout(['GR08MM1305'])
+    synergies = synthetic_synergies(layout, 2, seed=3)
+    generator = SyntheticEmg(layout, synergies, seed=3, emg_spectrum=True,
+                             channel_gains={10: 0.03, 30: 5.0}, white_noise_volts={40: 40e-6},
+                             line_hum={52: (2e-3, 50.0)})
+    rig = rig_factory(electrode_grids=['GR08MM1305'])
+    statuses = []
+    rig.peer.create_subscription(DiagnosticArray, '/diagnostics', lambda m: statuses.extend(
+        s for s in m.status if s.name == '/emg_node'), qos.DIAGNOSTICS)
+    activations, markers = protocol_activations(PROTOCOL, FS)
+    rig.stream(generator.generate(activations), markers)
+    result = rig.call(ComputeCalibration, 'compute_calibration')
+    assert result.success, result.message
+    assert rig.emg.runner.calibration.excluded_channels == [10, 30, 40, 52]
+    causes = {'bad_channel_dead': 'dead electrode', 'bad_channel_gain': 'a gain fault',
+              'bad_channel_noise': 'noise, not muscle signal', 'bad_channel_line_noise': '50 Hz line noise'}
+
+    def reported():
+        if not statuses:
+            return False
+        values = {v.key: v.value for v in statuses[-1].values}
+        return all(f'count.{cause}' in values for cause in causes)
+
+    assert rig.spin_until(reported, timeout=5.0)
+    status = statuses[-1]
+    values = {v.key: v.value for v in status.values}
+    assert values['bad_channels'] == '10: dead, 30: gain, 40: noise, 52: line_noise'
+    for words in causes.values():
+        assert words in status.message
+    assert 'channel 52 (grid 0 GR08MM1305, row 11, col 0)' in status.message
 
 
 def test_services_start_stop_compute_refuse_and_load(rig_factory, world, calibration_file, tmp_path):
@@ -215,7 +251,7 @@ def test_services_start_stop_compute_refuse_and_load(rig_factory, world, calibra
     other_layout = tmp_path / 'two_grids.npz'
     _, calibration = calibration_file
     from dataclasses import replace
-    save_emg_calibration(other_layout, replace(calibration, layout=GridLayout(grid_count=2)))
+    save_emg_calibration(other_layout, replace(calibration, layout=GridLayout(['GR10MM0808', 'GR10MM0808'])))
     wrong = rig.call(LoadCalibration, 'load_calibration', path=str(other_layout))
     assert not wrong.success and 'this node has 3 grid(s)' in wrong.message
     missing = rig.call(LoadCalibration, 'load_calibration', path=str(tmp_path / 'none.npz'))
@@ -285,6 +321,39 @@ def test_a_calibration_file_that_cannot_be_used_fails_configure(ros_node, calibr
         assert 'does not exist yet' in capfd.readouterr().err
     finally:
         node.destroy_node()
+
+
+def test_a_damaged_calibration_file_fails_configure_naming_the_file_in_the_log_and_diagnostics(
+        ros_node, calibration_file, tmp_path, capfd):
+    from rclpy.lifecycle import TransitionCallbackReturn
+
+    good = Path(calibration_file[0]).read_bytes()
+    for name, data in {'truncated': good[:len(good) // 2], 'empty': b''}.items():
+        path = tmp_path / f'{name}.npz'
+        path.write_bytes(data)
+        statuses = []
+        subscription = ros_node.node.create_subscription(
+            DiagnosticArray, '/diagnostics', lambda m, out=statuses: out.extend(m.status), qos.DIAGNOSTICS)
+        node = EmgNode(context=ros_node.context, parameter_overrides=[
+            Parameter('autostart', value=False), Parameter('calibration_file', value=str(path))])
+        ros_node.executor.add_node(node)
+        try:
+            assert node.trigger_configure() == TransitionCallbackReturn.FAILURE
+            err = capfd.readouterr().err
+            assert 'cannot configure: ' in err and str(path) in err and 'is not a valid calibration' in err
+            assert 're-run the calibration' in err
+            message = node.configure_failure.status().message
+            assert node.configure_failure.status().level == bytes([2])
+            assert 'not configured' in message and str(path) in message
+            assert ros_node.spin_until(lambda out=statuses, text=message: any(
+                s.name == '/emg_node' and s.message == text for s in out), 10.0)
+            path.write_bytes(good)  # repaired: configure again
+            assert node.trigger_configure() == TransitionCallbackReturn.SUCCESS
+            assert node.configure_failure is None and node.runner.decoder is not None
+        finally:
+            ros_node.executor.remove_node(node)
+            node.destroy_node()
+            ros_node.node.destroy_subscription(subscription)
 
 
 def test_stale_input_invalidates_the_command(rig_factory, world, calibration_file):

@@ -211,7 +211,9 @@ def test_bad_input_is_reported_once_and_never_commanded(graph):
         graph.send_belt(nan_block)  # NaN samples
     graph.send_belt(np.empty(0))  # empty chunk
     graph.send_belt(tidal(CHUNK / FS, graph.sample), rate=500.0)  # wrong rate field
-    graph.send_belt(tidal(CHUNK / FS, graph.sample), stamp_ns=T0_NS)  # time going backwards
+    # Time going backwards by 0.25 s (within time_jump_tolerance: out of order, dropped).
+    last_accepted_ns = T0_NS + int((graph.sample - 3 * CHUNK) * 1e9 / FS)  # before the three bad blocks
+    graph.send_belt(tidal(CHUNK / FS, graph.sample), stamp_ns=last_accepted_ns - 250_000_000)
     graph.ros.spin_for(0.2)
     assert graph.node.runner.blocks_processed == processed  # every bad block dropped
     eye_to_target = np.asarray(TARGET) - np.array([0.0, 0.0, 0.4])
@@ -350,9 +352,9 @@ def test_a_clock_jump_to_2038_and_back_does_not_lock_the_belt(graph):
     for k in range(5):
         graph.send_belt(tidal(CHUNK / FS, graph.sample), stamp_ns=in_2038 + k * round(CHUNK * 1e9 / FS))
     decoded = [graph.send_belt(tidal(CHUNK / FS, graph.sample)) for _ in range(4)]
-    assert decoded == [False, True, True, True]  # one refused, then a reset and decoding again
+    assert decoded == [True, True, True, True]  # the glitch was dropped: the stream never moved
     tracker = graph.node.diagnostics.tracker
-    assert tracker.total['belt.time_reset'] == 2 and tracker.total['belt.time_jump'] == 1
+    assert tracker.total['belt.time_future'] == 5 and 'belt.time_reset' not in tracker.total
     assert graph.ros.spin_until(lambda: graph.states and graph.states[-1].calibrated, 3)
 
 

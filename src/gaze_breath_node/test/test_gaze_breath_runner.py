@@ -288,6 +288,52 @@ def test_gaze_time_going_backwards_is_refused():
     assert r.gaze(ray(T0_NS, (1.0, 0.0, 0.0)), 0).refusal_key == 'gaze.time_backwards'
 
 
+Y2038_NS = 2_145_916_800 * 10**9  # 2038-01-01: the tracker's clock glitches
+EYE = np.array([0.0, 0.0, 0.4])  # ray()'s default origin
+
+
+def test_gaze_rays_stamped_2038_never_lock_the_selection_and_a_far_jump_back_restarts_the_dwell():
+    r = runner()
+    r.targets(target_set(('t1', TARGET, 0.05), ('t2', (0.2, -0.1, 0.0), 0.05)), T0_NS)
+    r.gaze(ray(T0_NS, TARGET - EYE), T0_NS)
+    for k in range(5):  # refused: the dwell timer and the stream are untouched
+        out = r.gaze(ray(Y2038_NS + k, TARGET - EYE), T0_NS + k)
+        assert out.refusal_key == 'gaze.time_future' and 'ahead of the node clock' in str(out.refusal)
+    # The next rays in time are used at once: t1 is selected after the 0.5 s dwell from T0.
+    selected = [r.gaze(ray(T0_NS + k * 20_000_000, TARGET - EYE), T0_NS + k * 20_000_000).refusal
+                for k in range(1, 26)]
+    assert selected == [None] * 25 and r.selector.selected.id == 't1'
+    # Within time_jump_tolerance (1 s) back: out of order, refused; the stream goes on.
+    now = T0_NS + 600_000_000
+    assert r.gaze(ray(now - 900_000_000, TARGET - EYE), now).refusal_key == 'gaze.time_backwards'
+    # 9.4 s before the clock, 9.9 s before the last ray (a restarted tracker): used, warned once,
+    # the dwell timer restarts on t2 and the selection moves only after a full dwell in the new
+    # time base.
+    t2 = np.array([0.2, -0.1, 0.0]) - EYE
+    jump = r.gaze(ray(now - 10 * 10**9, t2), now)
+    assert jump.refusal is None and [p.cause for p in jump.problems] == ['gaze.time_jump']
+    assert 'jumped back by 9.900 s' in jump.problems[0].message and r.selector.selected.id == 't1'
+    for k in range(1, 26):
+        r.gaze(ray(now - 10 * 10**9 + k * 20_000_000, t2), now + k * 20_000_000)
+    assert r.selector.selected.id == 't2'
+
+
+def test_a_selection_caused_by_a_message_stamped_past_2038_is_stamped_with_the_node_clock():
+    r = runner(auto_target=True)
+    glitch = SimpleNamespace(sec=2**31 - 1, nanosec=2**32 - 1)  # sec + nanosec / 1e9 fits no Time
+    targets = target_set(('t1', TARGET, 0.05))
+    targets.header.stamp = glitch
+    [selection] = r.targets(targets, T0_NS).selections
+    assert selection.stamp_ns == T0_NS and selection.target.id == 't1'
+    ur = SimpleNamespace(header=SimpleNamespace(stamp=glitch, frame_id='chest'), point=point(TARGET))
+    assert r.ur_target(ur, T0_NS + 5).selections[0].stamp_ns == T0_NS + 5
+    # Within time_jump_tolerance (1 s) ahead, or before the clock: the message's own stamp.
+    targets.header.stamp = stamp(T0_NS + 999_999_999)
+    assert r.targets(targets, T0_NS).selections[0].stamp_ns == T0_NS + 999_999_999
+    targets.header.stamp = stamp(5)
+    assert r.targets(targets, T0_NS).selections[0].stamp_ns == 5
+
+
 @pytest.mark.parametrize('msg, cause', [
     (target_set(('a', (0.2, 0.0, 0.0), 0.05), ('a', (0.3, 0.0, 0.0), 0.05)), 'targets.target_ids'),
     (target_set(('a', (0.2, 0.0, 0.0), 0.0)), 'targets.radius'),
@@ -410,36 +456,12 @@ def test_a_clipped_belt_is_reported_while_it_lasts_and_a_flat_one_too():
     assert out.states[0].quality & 4 and 'flat' in r.status()['quality']
 
 
-def test_a_clock_that_jumps_to_2038_and_back_resets_the_stream_and_decoding_resumes():
-    """Issue 18 item 9: five blocks stamped 2038 used to lock the belt until restart."""
-    r = runner(**{'command.require_end_effector': False, 'auto_target': True})
-    belt = ready(r)
-    in_2038 = 2_145_916_800 * 10**9  # 2038-01-01T00:00:00Z
-    refusals, problems = [], []
-    for k in range(5):  # the sensor's clock glitches: five consecutive blocks in 2038
-        out = r.belt(block(in_2038 + k * 256 * PERIOD_NS, belt.tidal(0.5), belt.sequence), belt.next_ns)
-        belt.sequence += 1
-        refusals.append(out.refusal_key)
-        problems += [p.cause for p in out.problems]
-    # The first is refused (one stray block is not a new time base); the next continues it: reset.
-    assert refusals == ['belt.time_jump', '', '', '', '']
-    assert problems.count('belt.time_reset') == 1 and r.stream.resets == 1
-    # Back on the right clock: refused once, then decoded again (states, commands).
-    outs = [belt.send(belt.tidal(0.5)) for _ in range(3)]
-    assert outs[0].refusal_key == 'belt.time_backwards'
-    assert outs[1].refusal is None and [p.cause for p in outs[1].problems] == ['belt.time_reset']
-    assert 'jumped by -' in outs[1].problems[0].message and r.stream.resets == 2
-    assert outs[2].refusal is None and outs[2].resolved == ['belt.time_reset'] and outs[2].commands[0].valid
-    # The baseline survived: a held expansion still moves the arm.
-    belt.send(belt.hold(8.0))
-    assert belt.send(belt.hold(8.0)).states[0].state == STATE_FORWARD
-
-
 def test_one_stray_block_is_refused_and_the_stream_goes_on():
     r = runner()
     belt = Belt(r)
     belt.send(belt.tidal(0.5))
-    out = r.belt(block(belt.next_ns + 60 * 10**9, belt.tidal(0.5), belt.sequence), belt.next_ns)
+    stray_ns = belt.next_ns + 60 * 10**9  # one block from a clock 60 s ahead (the node's clock too)
+    out = r.belt(block(stray_ns, belt.tidal(0.5), belt.sequence), stray_ns)
     assert out.refusal_key == 'belt.time_jump' and 'more than 10 s' in str(out.refusal)
     out = belt.send(belt.tidal(0.5))  # continues the old time base: no reset
     assert out.refusal is None and r.stream.resets == 0
@@ -482,3 +504,32 @@ def test_auto_target_follows_the_ur_target_across_new_target_sets():
     assert r.selector.selected.id == 't2'
     r.targets(target_set(('t3', (0.3, 0.1, 0.0), 0.05), ('t1', TARGET, 0.05)), T0_NS + 20)
     assert r.selector.selected.id == 't3'  # t2 gone, nothing selected: the first of the new set
+
+
+Y2038_NS = 2_145_916_800 * 10**9  # 2038-01-01
+
+
+def test_five_belt_blocks_stamped_2038_are_dropped_and_later_blocks_decode_again():
+    r = runner()
+    belt = Belt(r)
+    calibrate(belt)
+    for k in range(5):  # the belt's clock glitches for five blocks; the node clock does not
+        out = r.belt(block(Y2038_NS + k * 10**9, belt.tidal(0.5), 100 + k), belt.next_ns)
+        assert out.refusal.cause == 'time_future' and 'ahead of the node clock' in str(out.refusal)
+        assert not out.states and all(not c.valid for c in out.commands)
+    after = [belt.send(belt.tidal(0.5)) for _ in range(3)]
+    assert all(o.refusal is None and len(o.states) == 1 for o in after)
+    assert after[-1].states[0].stamp_ns == belt.next_ns - PERIOD_NS  # decoded, with its own stamps
+
+
+def test_a_belt_restarted_far_back_in_time_restarts_the_stream_with_one_warning():
+    r = runner()
+    belt = Belt(r)
+    calibrate(belt)
+    near = r.belt(block(belt.next_ns - 10**8, belt.tidal(0.5), belt.sequence), belt.next_ns)
+    assert near.refusal.cause == 'time_backwards'  # 0.1 s back: out of order, dropped
+    belt.sample -= round(30 * FS)  # the recording restarted 30 s earlier
+    out = belt.send(belt.tidal(0.5), now_ns=belt.next_ns)
+    assert out.refusal is None and len(out.states) == 1
+    assert [p.cause for p in out.problems if p.cause == 'belt.time_jump'] == ['belt.time_jump']
+    assert belt.send(belt.tidal(0.5)).refusal is None

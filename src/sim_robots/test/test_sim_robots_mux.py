@@ -1,21 +1,30 @@
 """Per-DoF-group command mux core: priority, timeout fall-back, lock, groups, renames."""
 
+from types import SimpleNamespace
+
 import numpy as np
 import pytest
 
-from sim_robots.core.mux import CommandMux, InputCommand, MuxInput, parse_list, parse_renames
-from srl_common.conversions import MODE_POSITION, MODE_VELOCITY
+from sim_robots.core.mux import (
+    CommandMux,
+    InputCommand,
+    MuxInput,
+    input_command,
+    parse_list,
+    parse_renames,
+)
+from srl_common.conversions import MODE_POSITION, MODE_VELOCITY, InvalidMessage
 
 GROUPS = {'rotation': ('rotation',), 'extension': ('extension',)}
 
 
-def gaze(value=0.7, ext=0.5):
-    return InputCommand(0.0, 100, ('rotation', 'extension'), np.array([MODE_POSITION, MODE_VELOCITY]),
+def gaze(value=0.7, ext=0.5, stamp_ns=100):
+    return InputCommand(0.0, stamp_ns, ('rotation', 'extension'), np.array([MODE_POSITION, MODE_VELOCITY]),
                         np.array([value, ext]), 0.9, ('t1', (0.3, 0.0, 0.0), 'chest'))
 
 
-def emg(value=-0.4):
-    return InputCommand(0.0, 200, ('dof1', 'dof2'), np.array([MODE_VELOCITY, MODE_VELOCITY]),
+def emg(value=-0.4, stamp_ns=200):
+    return InputCommand(0.0, stamp_ns, ('dof1', 'dof2'), np.array([MODE_VELOCITY, MODE_VELOCITY]),
                         np.array([value, 0.1]), 1.0)
 
 
@@ -52,7 +61,7 @@ def test_timeout_falls_back_to_the_next_input_then_holds():
     assert merged.selected == ['', ''] and not merged.valid
     assert merged.values == [0.0, 0.0]
     # A fresh gaze command: gaze takes the extension back as the only fresh input.
-    m.receive('gaze', 1.5, gaze(ext=-0.3))
+    m.receive('gaze', 1.5, gaze(ext=-0.3, stamp_ns=300))
     assert m.merge(1.5).values == pytest.approx([0.7, -0.3])
 
 
@@ -65,7 +74,7 @@ def test_lock_blocks_inputs_below_its_priority():
     m.set_lock(1.1, False)
     assert m.merge(1.15).selected == ['gaze', 'emg']
     m.set_lock(1.15, True)
-    m.receive('gaze', 1.7, gaze())
+    m.receive('gaze', 1.7, gaze(stamp_ns=300))
     # The lock expired after 0.5 s and EMG is stale: gaze drives both groups.
     assert m.merge(1.7).selected == ['gaze', 'gaze']
 
@@ -98,3 +107,27 @@ def test_configuration_errors_are_refused():
         parse_renames('dof1')
     assert parse_renames(' dof1:extension, dof2:rotation') == {'dof1': 'extension', 'dof2': 'rotation'}
     assert parse_list('a, b,,c') == ('a', 'b', 'c')
+
+
+def message(confidence=1.0, valid=True, values=(0.25,), target=None):
+    """An SrlCommand as the mux node receives it (fields by name)."""
+    point = target or (0.0, 0.0, 0.0)
+    return SimpleNamespace(
+        header=SimpleNamespace(stamp=SimpleNamespace(sec=1, nanosec=0), frame_id='chest'), source='emg',
+        dof_names=['dof1'], dof_modes=bytes([MODE_VELOCITY]), values=np.array(values), valid=valid,
+        confidence=confidence, has_target=target is not None, target_id='cup' if target else '',
+        target=SimpleNamespace(x=point[0], y=point[1], z=point[2]))
+
+
+def test_an_input_confidence_outside_0_1_is_refused_so_the_merged_command_never_carries_it():
+    command = input_command(message(0.75, target=(0.3, 0.0, 0.0)), 10**9, 0.5)
+    assert (command.stamp_ns, command.dof_names, command.values.tolist(), command.confidence) == (
+        10**9, ('dof1',), [0.25], 0.75)
+    assert command.target == ('cup', (0.3, 0.0, 0.0), 'chest') and command.received == 1.0
+    for confidence in (float('nan'), float('inf'), -0.1, 1.5):
+        with pytest.raises(InvalidMessage) as refused:
+            input_command(message(confidence), 10**9, 0.5)
+        assert refused.value.cause == 'confidence' and 'not in [0, 1]' in str(refused.value)
+    # valid = false is a hold whatever else the message holds (NaN values, confidence, target).
+    nan = float('nan')
+    assert input_command(message(nan, False, (nan,), (nan, nan, nan)), 10**9, 0.5) is None

@@ -13,6 +13,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+import yaml
 
 from srl_bringup.subjects import START_NS
 from srl_bringup.subjects import emg as generate_emg
@@ -20,25 +21,23 @@ from srl_bringup.subjects import gaze_breath as generate_gaze_breath
 from srl_bringup.subjects.gaze_breath import BELT_RATE, BELT_TOPIC, belt_signal, gaze_breath_session_messages
 from srl_bringup.subjects.ikns import ikns_session_messages
 from srl_bringup.subjects.ikns_tasks import SESSIONS, task_session_messages
-from srl_bringup.subjects.vipro import session_messages, virtual_session
-from srl_common.bag_types import srl_typestore
+from srl_bringup.subjects.vipro import CATCH_TOPIC, HAND_TOPIC, TARGET_TOPIC, TRIAL_TOPIC, session_messages
 from srl_common.bags import SessionBag
 from srl_common.conversions import stamp_to_nanoseconds
 from srl_common.message_compare import assert_messages_match, map_floats, ulps_away
+from srl_common.qos import live_offered_qos
 
 BAGS = Path(__file__).resolve().parents[3] / 'bags'
-
-
-def _vipro_hmi_side(seed: int = 0):
-    return [(topic, '', t, m) for topic, t, m in session_messages(virtual_session(seed), srl_typestore())]
 
 
 #: bundled bag -> (generator of its messages (topic, type, log time, msg), the topics it generates)
 GENERATORS = {
     'ikns_session': (ikns_session_messages, ()),
     'gaze_breath_session': (gaze_breath_session_messages, ()),
-    # The Panda's response in that bag is the offline Panda core's, tested with the robots.
-    'vipro_panda_session': (_vipro_hmi_side, ('/srl/command', '/vipro/target', '/vipro/hand')),
+    # The Panda's response in that bag is the offline Panda core's, tested with the robots; the
+    # hand and the trials' timing close the loop over it and the feedback the subject felt.
+    'vipro_panda_session': (session_messages, ('/srl/command', TRIAL_TOPIC, TARGET_TOPIC, HAND_TOPIC,
+                                               CATCH_TOPIC)),
     **{f'{name}_session': (partial(task_session_messages, name), ()) for name in SESSIONS},
 }
 
@@ -108,3 +107,20 @@ def test_an_emg_block_is_stamped_with_its_first_sample_and_logged_with_its_newes
         first = int(block.sequence) * generate_emg.BLOCK
         assert stamp_to_nanoseconds(block.header.stamp) == START_NS + round(first * 1e9 / rate)
         assert log_ns == START_NS + round((first + generate_emg.BLOCK - 1) * 1e9 / rate)
+
+
+@pytest.mark.parametrize('bag', sorted(p.name for p in BAGS.iterdir() if (p / 'metadata.yaml').is_file()))
+def test_the_bundled_bag_records_the_qos_its_topics_have_live(bag):
+    # As `ros2 bag record` of the live graph would: `ros2 bag play` of it then latches
+    # /gaze/targets for gaze/breath (metadata.yaml read as plain YAML, not by rosbags).
+    with SessionBag(BAGS / bag) as reader:
+        offered = reader.offered_qos
+    assert offered and all(offered[topic] == live_offered_qos(topic) != [] for topic in offered)
+    metadata = yaml.safe_load((BAGS / bag / 'metadata.yaml').read_text())['rosbag2_bagfile_information']
+    for entry in metadata['topics_with_message_count']:
+        topic = entry['topic_metadata']
+        [profile] = topic['offered_qos_profiles']
+        name = topic['name']
+        latched = name in ('/gaze/targets', '/srl/estop') or name.endswith('/robot_description')
+        assert profile['durability'] == ('transient_local' if latched else 'volatile'), topic['name']
+        assert profile['reliability'] == 'reliable'

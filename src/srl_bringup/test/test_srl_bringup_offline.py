@@ -7,24 +7,48 @@ from srl_bringup.subjects.vipro import (
     AREA_X,
     AREA_Z,
     CENTRE,
+    PANDA_OPTIONS,
     PlanarIk,
     generate_vipro_session,
+    grid_targets,
     virtual_session,
 )
 from srl_common.bags import SessionBag
+from srl_common.commands import CommandOutput
 from srl_common.offline import registered_cores, run_offline
 
 
-def test_virtual_session_is_deterministic_and_inside_the_area():
+def test_the_20_targets_are_equally_spaced_over_the_30_by_50_cm_area():
+    targets = grid_targets()
+    assert targets.shape == (20, 2)
+    xs, zs = np.unique(targets[:, 0]), np.unique(targets[:, 1])
+    # 4 columns of 7.5 cm cells across 30 cm, 5 rows of 10 cm cells across 50 cm: cell centres.
+    np.testing.assert_allclose(xs, AREA_X[0] + 0.0375 + 0.075 * np.arange(4), atol=1e-12)
+    np.testing.assert_allclose(zs, AREA_Z[0] + 0.05 + 0.1 * np.arange(5), atol=1e-12)
+    distances = np.linalg.norm(targets[:, None] - targets[None], axis=2) + np.diag(np.full(20, np.inf))
+    gaps = distances.min(axis=1)
+    np.testing.assert_allclose(gaps, 0.075, atol=1e-12)  # every target's nearest neighbour
+    np.testing.assert_allclose(targets.mean(axis=0), CENTRE, atol=1e-12)  # symmetric about the start
+
+
+def test_virtual_session_holds_both_blocks_of_the_test_phase_deterministically():
     a, b = virtual_session(seed=3), virtual_session(seed=3)
-    np.testing.assert_array_equal(a.targets, b.targets)
-    assert a.targets.shape == (20, 2)
-    assert (a.targets[:, 0] >= AREA_X[0]).all() and (a.targets[:, 0] <= AREA_X[1]).all()
-    assert (a.targets[:, 1] >= AREA_Z[0]).all() and (a.targets[:, 1] <= AREA_Z[1]).all()
-    assert not np.array_equal(a.targets, virtual_session(seed=4).targets)
+    assert [t.condition for t in a.trials] == [t.condition for t in b.trials]
+    np.testing.assert_array_equal(a.trial_targets, b.trial_targets)
+    assert len(a.trials) == 50 and {t.block for t in a.trials} == {0, 1}
+    targets = {tuple(t) for t in grid_targets()}
+    for block in (0, 1):
+        trials = [t for t in a.trials if t.block == block]
+        assert len({t.encoding for t in trials}) == 1 and sum(t.catch for t in trials) == 5
+        informative = sorted(tuple(t.target) for t in trials if not t.catch)
+        assert informative == sorted(targets)  # each target once per block
+        assert all(tuple(t.target) in targets for t in trials if t.catch)
+    assert {a.trials[0].encoding, a.trials[-1].encoding} == {'kinematic', 'dynamic'}
+    assert [t.condition for t in virtual_session(seed=4).trials] != [t.condition for t in a.trials]
     ik = PlanarIk()
     np.testing.assert_allclose(ik.position(a.centre_joints), CENTRE, atol=1e-9)
-    assert ((a.commands >= 0) & (a.commands <= 1)).all()
+    commands = np.array([t.command for t in a.trials])
+    assert ((commands >= 0) & (commands <= 1)).all()
 
 
 @pytest.fixture(scope='module')
@@ -88,9 +112,7 @@ def test_offline_feedback_over_the_session_encodes_the_task_plane(session, tmp_p
 def test_offline_panda_from_the_commands_matches_the_generated_robot_side(session, tmp_path):
     options = {
         'panda': {
-            'mode': 'planar',
-            'command_dofs': ['dof1', 'dof2'],
-            'control_rate': 25.0,
+            **PANDA_OPTIONS,
             'initial_positions': [float(v) for v in virtual_session(seed=1, trials=2).centre_joints],
         }
     }
@@ -140,9 +162,9 @@ def test_offline_extra_finger_closes_on_an_object_and_reports_the_grasp():
     contacts = [
         (time_ns, msg.kind) for topic, _, time_ns, msg in result.messages if topic == '/extra_finger/contacts'
     ]
-    closed = [c for time_ns, c in states if 0.8e9 < time_ns - 10**9 < 1.0e9]
-    # The 5 cm object in the 10 cm aperture stops the closure at 0.5.
-    np.testing.assert_allclose(closed, 0.5, atol=1e-6)
+    closed = [q for time_ns, q in states if 0.8e9 < time_ns - 10**9 < 1.0e9]
+    # The 5 cm object in the 10 cm aperture stops the closure at 0.5: flexion 0.5 pi/2 rad.
+    np.testing.assert_allclose(closed, 0.5 * np.pi / 2, atol=1e-6)
     assert [kind for _, kind in contacts] == [0, 1]  # grasp made, then broken on opening
     assert contacts[0][0] < 10**9 + 0.5e9 and contacts[1][0] >= 10**9 + 1.0e9  # after the open command
 
@@ -197,3 +219,38 @@ def test_offline_planar_xra_extends_to_the_command_and_touches_its_target():
     # when the extension passes 0.10 m, after about 0.10 / 0.085 = 1.2 s.
     assert [(kind, name) for _, kind, name in contacts] == [(0, 'cup')]
     assert 1.0 < (contacts[0][0] - 10**9) * 1e-9 < 1.5
+
+
+@pytest.mark.parametrize('robot', ['extra_finger', 'planar_xra', 'panda'])
+def test_offline_robot_cores_write_the_description_and_markers_the_node_publishes(robot):
+    from sim_robots.offline import ROBOT_CORES, robot_description
+    from srl_common.bag_types import srl_typestore
+    from srl_common.bags import MessageFactory
+    from srl_common.offline import run_cores
+
+    typestore = srl_typestore()
+    make = MessageFactory(typestore)
+    dof = {'extra_finger': 'closure', 'planar_xra': 'extension', 'panda': 'velocity'}[robot]
+    commands = []
+    for i in range(40):  # 2 s at 20 Hz, half way along the axis
+        stamp = 10**9 + i * 50_000_000
+        commands.append(('/srl/command', stamp, make.command(CommandOutput.make(
+            stamp, 'test', [dof], [0], [0.5], True))))
+    core = ROBOT_CORES[robot](typestore, marker_rate=5.0)
+    result = run_cores(commands, [core], typestore, copy_inputs=False)
+    descriptions = [(t, m.data) for topic, _, t, m in result.messages
+                    if topic == f'/{robot}/robot_description']
+    # Once, at the first tick (where the node publishes it on activation), the node's text.
+    assert descriptions == [(10**9, robot_description(robot, marker_rate=5.0))]
+    markers = [(t, m) for topic, _, t, m in result.messages if topic == f'/{robot}/markers']
+    poses = {t: m for topic, _, t, m in result.messages if topic == f'/{robot}/end_effector'}
+    times = np.array([t for t, _ in markers])
+    # Every 0.2 s of bag time from the second tick on (the first only starts the timing).
+    np.testing.assert_array_equal(np.diff(times), 200_000_000)
+    assert len(markers) >= 9
+    tool = {'extra_finger': ('extra_finger', 1), 'planar_xra': ('planar_xra', 2),
+            'panda': ('panda', 1)}[robot]
+    for t, array in markers:
+        drawn = {(m.ns, m.id): m for m in array.markers}[tool].pose.position
+        pose = poses[t].pose.position
+        assert (drawn.x, drawn.y, drawn.z) == (pose.x, pose.y, pose.z)

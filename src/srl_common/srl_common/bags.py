@@ -1,25 +1,28 @@
-"""Reading and writing session bags with clear errors (no rclpy).
+"""Reading and writing session bags with clear errors (no rclpy import at module load).
 
 Every tool opens bags here, so a corrupt, truncated or foreign bag, or a bag without a
 requested topic, ends in one ``BagError`` that says what is wrong and what to do, never a
 traceback from deep inside the reader. MCAP and sqlite3 bags are read (rosbags), with the
-srl_interfaces typestore.
+srl_interfaces typestore. A bag's connections keep the QoS profiles its publishers offered
+(``offered_qos``), and ``write_bag`` stores them as rosbag2 does.
 """
 
 from __future__ import annotations
 
 import contextlib
 import heapq
-import shutil
-from collections.abc import Iterable, Iterator, Sequence
+import tempfile
+from collections.abc import Callable, Iterable, Iterator, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 import numpy as np
+from rosbags.interfaces import Qos
 from rosbags.rosbag2 import Reader
 from rosbags.typesys.store import Typestore
 
+from srl_common.atomic_files import write_directory_atomically
 from srl_common.bag_types import open_bag_writer, srl_typestore
 from srl_common.commands import CommandOutput, fill_command_message
 
@@ -93,6 +96,14 @@ class SessionBag:
         return [BagTopic(c.topic, c.msgtype, counts[c.topic]) for c in self.connections]
 
     @property
+    def offered_qos(self) -> dict[str, list[Qos]]:
+        """topic -> the QoS profiles its recorded publishers offered (``[]``: none recorded)."""
+        offered: dict[str, list[Qos]] = {}
+        for c in self.connections:
+            offered.setdefault(c.topic, []).extend(getattr(c.ext, 'offered_qos_profiles', None) or [])
+        return offered
+
+    @property
     def start_ns(self) -> int:
         return self._reader.start_time
 
@@ -158,6 +169,14 @@ class MergedBags:
         return list(merged.values())
 
     @property
+    def offered_qos(self) -> dict[str, list[Qos]]:
+        offered: dict[str, list[Qos]] = {}
+        for bag in self.bags:
+            for topic, profiles in bag.offered_qos.items():
+                offered.setdefault(topic, []).extend(profiles)
+        return offered
+
+    @property
     def start_ns(self) -> int:
         return min(bag.start_ns for bag in self.bags)
 
@@ -175,36 +194,91 @@ def _describe(error: BaseException) -> str:
     return f'{type(error).__name__}: {text[0]}' if text else type(error).__name__
 
 
+#: The files a rosbag2 bag directory holds (anything else is the user's: never deleted).
+BAG_FILE_SUFFIXES = ('.mcap', '.db3', '.db3-shm', '.db3-wal', '.zstd')
+
+
+def is_bag_directory(path: Path) -> bool:
+    """Whether ``path`` is a directory holding only a bag's files (or nothing)."""
+    return path.is_dir() and all(
+        entry.is_file() and (entry.name == 'metadata.yaml' or entry.name.endswith(BAG_FILE_SUFFIXES))
+        for entry in path.iterdir())
+
+
+def check_output_path(path: Path | str, overwrite: bool = False) -> Path:
+    """Refuse, before any work is done, an output bag path that cannot be written: an existing
+    bag (unless ``overwrite``), an existing file or non-bag directory (never replaced), a path
+    under a file, a directory where no entry can be created. Raises ``BagError``."""
+    path = Path(path)
+    if path.exists() or path.is_symlink():
+        if not is_bag_directory(path):
+            kind = 'a directory that is not a bag' if path.is_dir() else 'a file'
+            raise BagError(f'{path} exists and is {kind}: refusing to replace it; choose a new output path')
+        if not overwrite:
+            raise BagError(f'{path} exists: choose another output or remove it '
+                           '(or replace it with --overwrite)')
+    parent = path.parent
+    while not parent.exists() and parent != parent.parent:
+        parent = parent.parent
+    if not parent.is_dir():
+        raise BagError(f'{path}: {parent} is a file, not a directory: choose an output path in a directory')
+    try:
+        Path(tempfile.mkdtemp(dir=parent, prefix='.srl-write-probe.')).rmdir()
+    except OSError as error:
+        raise BagError(f'{path}: cannot write in {parent} ({error.strerror}): choose a writable output '
+                       'directory') from None
+    return path
+
+
+#: ``topic -> offered QoS profiles`` for a new bag's connections (``[]``: none known).
+OfferedQos = Callable[[str], Sequence[Qos]]
+
+
 def write_bag(
     path: Path | str,
     messages: Iterable[tuple[str, str, int, Any]],
     typestore: Typestore | None = None,
     overwrite: bool = False,
+    offered_qos: OfferedQos | None = None,
 ) -> dict[str, int]:
     """Write ``(topic, msgtype, log time ns, message or CDR bytes)`` into a new MCAP bag.
 
-    Returns the message count per topic. An existing bag is refused unless ``overwrite``.
+    Each topic's connection stores ``offered_qos(topic)`` as its publishers' offered QoS
+    profiles, as ``ros2 bag record`` stores what it discovered; by default the QoS the topic
+    has live in this graph (``srl_common.qos.live_offered_qos``, imported here on first use:
+    it needs rclpy's QoS types). Returns the message count per topic. The path is checked first
+    (``check_output_path``); an existing bag is replaced only with ``overwrite``. The bag is
+    built beside its path and renamed into place, so a failed or killed write leaves no half
+    bag (``srl_common.atomic_files.write_directory_atomically``).
     """
-    path = Path(path)
+    path = check_output_path(path, overwrite)
     typestore = typestore or srl_typestore()
-    if path.exists():
-        if not overwrite:
-            raise BagError(f'{path} exists: choose another output or remove it')
-        shutil.rmtree(path)
+    if offered_qos is None:
+        from srl_common.qos import live_offered_qos as offered_qos
     counts: dict[str, int] = {}
-    connections: dict[str, Any] = {}
-    with open_bag_writer(path) as writer:
-        for topic, msgtype, time_ns, msg in messages:
-            connection = connections.get(topic)
-            if connection is None:
-                connection = connections[topic] = writer.add_connection(topic, msgtype, typestore=typestore)
-            data = (
-                msg
-                if isinstance(msg, (bytes, bytearray, memoryview))
-                else typestore.serialize_cdr(msg, msgtype)
-            )
-            writer.write(connection, time_ns, bytes(data))
-            counts[topic] = counts.get(topic, 0) + 1
+
+    def build(directory: Path) -> None:
+        connections: dict[str, Any] = {}
+        with open_bag_writer(directory) as writer:
+            for topic, msgtype, time_ns, msg in messages:
+                connection = connections.get(topic)
+                if connection is None:
+                    connection = writer.add_connection(topic, msgtype, typestore=typestore,
+                                                       offered_qos_profiles=list(offered_qos(topic)))
+                    connections[topic] = connection
+                data = (
+                    msg
+                    if isinstance(msg, (bytes, bytearray, memoryview))
+                    else typestore.serialize_cdr(msg, msgtype)
+                )
+                writer.write(connection, time_ns, bytes(data))
+                counts[topic] = counts.get(topic, 0) + 1
+
+    try:
+        write_directory_atomically(path, build, replace=overwrite)
+    except OSError as error:
+        raise BagError(f'{path}: writing the bag failed ({_describe(error)}): '
+                       'check the disk and the path') from None
     return counts
 
 

@@ -28,7 +28,6 @@ from srl_devices.protocol import (
     FrameDecoder,
     FrameError,
     crc16,
-    crc16_ccitt,
     encode_frame,
 )
 
@@ -46,10 +45,29 @@ messages = st.one_of(
     st.builds(HapticState, u8, f32, u8))
 
 
-def test_crc_check_value_and_table_match_the_bitwise_reference():
-    assert crc16(b'123456789') == crc16_ccitt(b'123456789') == 0x29B1
-    data = bytes(range(256))
-    assert crc16(data) == crc16_ccitt(data)
+def bitwise_crc16_ccitt_false(data: bytes) -> int:
+    """The CRC written out from its definition (PROTOCOL.md): polynomial 0x1021, initial value
+    0xFFFF, MSB first, no reflection, no final xor; one shift per bit."""
+    crc = 0xFFFF
+    for byte in data:
+        crc ^= byte << 8
+        for _ in range(8):
+            crc = ((crc << 1) ^ 0x1021) & 0xFFFF if crc & 0x8000 else (crc << 1) & 0xFFFF
+    return crc
+
+
+def test_crc_check_value_is_that_of_crc16_ccitt_false():
+    # The catalogue check value of CRC-16/CCITT-FALSE (CRC of ASCII "123456789").
+    assert crc16(b'123456789') == bitwise_crc16_ccitt_false(b'123456789') == 0x29B1
+    assert crc16(b'') == 0xFFFF  # nothing fed: the initial value
+
+
+@settings(max_examples=300, deadline=None)
+@given(st.binary(max_size=3 * MAX_PAYLOAD))
+def test_crc_equals_the_bitwise_reference(data):
+    assert crc16(data) == bitwise_crc16_ccitt_false(data)
+    # every kind of buffer the decoder hands it
+    assert crc16(bytearray(data)) == crc16(memoryview(data)) == crc16(data)
 
 
 def test_documented_example_frame():
@@ -110,12 +128,12 @@ def test_resynchronises_after_arbitrary_garbage_with_start_bytes(sent, garbage, 
 @settings(max_examples=300, deadline=None)
 @given(frames, st.data())
 def test_a_corrupted_byte_fails_the_crc_and_the_frame_is_dropped(frame, data):
-    raw = bytearray(encode_frame(frame.type, frame.payload))
-    index = data.draw(st.integers(1, len(raw) - 1))
-    raw[index] ^= data.draw(st.integers(1, 255))
+    corrupted = bytearray(encode_frame(frame.type, frame.payload))
+    index = data.draw(st.integers(1, len(corrupted) - 1))
+    corrupted[index] ^= data.draw(st.integers(1, 255))
     good = encode_frame(0x7F, b'next')
     decoder = FrameDecoder()
-    received = decoder.feed(bytes(raw) + good + b'\x00' * 70)
+    received = decoder.feed(bytes(corrupted) + good + b'\x00' * 70)
     assert frame not in received
     assert received[-1] == Frame(0x7F, b'next')
     counters = decoder.counters

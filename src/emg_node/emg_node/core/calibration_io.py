@@ -3,7 +3,10 @@
 Written with ``srl_common.calibration_files``. The header holds the channel layout, the
 preprocessing (filter and envelope) settings, the excluded channels and the calibration
 settings; the arrays hold W, the rest level, tau and the thresholds. A file made for
-another channel layout or other preprocessing is refused with a message saying what to do.
+another channel layout or other preprocessing is refused with a message saying what to do,
+and so is one whose arrays could not give a finite velocity in [-1, 1]: NaN or infinity
+anywhere (``srl_common.calibration_files``), negative W or tau, or dead zones that are not
+0 <= c_min < c_max (eqs. 6.6-6.8).
 """
 
 from __future__ import annotations
@@ -17,7 +20,7 @@ from emg_node.core.synergies import CalibrationSettings, EmgCalibration
 from srl_common.calibration_files import CalibrationFileError, load_calibration, save_calibration
 
 SCHEMA = 'emg'
-VERSION = 1
+VERSION = 2  # 2: layouts as channel maps, bad-channel limits and dof_directions
 ARRAYS = ('synergy_matrix', 'rest_level', 'tau', 'c_min', 'c_max', 'calibration_max',
           'excluded', 'auto_excluded')
 
@@ -63,8 +66,8 @@ def load_emg_calibration(path: Path | str, layout: GridLayout,
     if file_layout != layout:
         raise CalibrationFileError(
             f'calibration file {path} was made for {file_layout.describe()}, this node has '
-            f'{layout.describe()}: recalibrate with this channel layout or set grid_count, '
-            'grid_rows and grid_cols to match the file')
+            f'{layout.describe()}: recalibrate with this channel layout or set electrode_grids '
+            '(and electrode_grid_file) to match the file')
     if file_preprocessing != preprocessing:
         differing = {name: (value, ours) for (name, value), ours in zip(
             preprocessing_parameters(file_preprocessing).items(),
@@ -75,13 +78,25 @@ def load_emg_calibration(path: Path | str, layout: GridLayout,
             f'calibration file {path} was made with {wanted}: recalibrate with these parameters, or '
             f'set them to the file\'s values (node: --ros-args -p {example}; offline and calibrate: '
             f'--set emg.{example.replace(" ", " emg.")})')
-    channels, columns = layout.channels, 2 * settings.dof_count
+    channels, columns, dofs = layout.channels, 2 * settings.dof_count, settings.dof_count
     expected = {'synergy_matrix': (channels, columns), 'rest_level': (channels,),
-                'tau': (settings.dof_count, 2), 'excluded': (channels,), 'auto_excluded': (channels,)}
+                'tau': (dofs, 2), 'c_min': (dofs,), 'c_max': (dofs,), 'calibration_max': (dofs,),
+                'excluded': (channels,), 'auto_excluded': (channels,)}
     for name, shape in expected.items():
         if arrays[name].shape != shape:
             raise CalibrationFileError(f'calibration file {path}: {name} has shape {arrays[name].shape}, '
                                        f'expected {shape}: re-run the calibration')
+    for name in ('synergy_matrix', 'tau'):
+        if (arrays[name] < 0).any():
+            raise CalibrationFileError(f'calibration file {path}: {name} has negative entries (NMF gives '
+                                       'non-negative ones): re-run the calibration')
+    c_min, c_max = arrays['c_min'], arrays['c_max']
+    # A DoF calibrated in no direction (dof_directions 'none') has tau = 0 and c_min = c_max = 0.
+    uncalibrated = (c_min == 0) & (c_max == 0) & (arrays['tau'] == 0).all(axis=1)
+    if not ((c_min >= 0).all() and ((c_min < c_max) | uncalibrated).all()):
+        raise CalibrationFileError(f'calibration file {path}: dead zone c_min {c_min.tolist()} and '
+                                   f'saturation c_max {c_max.tolist()} must satisfy 0 <= c_min < c_max per '
+                                   'calibrated DoF (eq. 6.8): re-run the calibration')
     return EmgCalibration(
         layout=file_layout, preprocessing=file_preprocessing,
         synergy_matrix=arrays['synergy_matrix'].astype(float), rest_level=arrays['rest_level'],

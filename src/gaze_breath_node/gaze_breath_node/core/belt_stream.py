@@ -40,6 +40,9 @@ PHASE_BASELINE = 'baseline'
 #: A block may start at most this long after the end of the previous one (lost blocks, a
 #: paused sensor); later, or earlier than that end, is a time jump (s).
 JUMP_TOLERANCE_S = 10.0
+#: Belt samples beyond this magnitude are no breathing (any ADC count, volt or strain unit is far
+#: below it); they would overflow the filter and leave its state NaN for good.
+PLAUSIBLE_MAGNITUDE = 1e12
 
 
 @dataclass(frozen=True)
@@ -97,12 +100,20 @@ class BeltStream:
         self.lost_blocks += lost
         return lost
 
+    def restart_timing(self) -> None:
+        """Forget the previous block's end: the source's clock restarted."""
+        self._next_ns = None
+
     def process(self, msg: Any) -> BlockResult:
         """Decode one ``SampleBlock``; raises ``InvalidMessage`` (block not used) for empty or
         malformed blocks, NaN, a wrong rate field or time that jumps (see the module docstring)."""
         rate = self.config.sample_rate_hz
         block = sample_block_to_array(msg, expected_channels=1, expected_rate=rate,
                                       rate_tolerance=self.rate_tolerance)
+        if not (np.abs(block) <= PLAUSIBLE_MAGNITUDE).all():
+            raise InvalidMessage('implausible', (
+                f'belt sample of magnitude {float(np.abs(block).max()):.3g} (beyond '
+                f'{PLAUSIBLE_MAGNITUDE:g}): not a breathing signal, check the belt and its scaling'))
         period_ns = 1e9 / rate
         first_ns = stamp_to_nanoseconds(msg.header.stamp)
         next_ns = int(first_ns + block.shape[0] * period_ns)

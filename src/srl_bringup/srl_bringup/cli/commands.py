@@ -1,5 +1,5 @@
-"""The subcommands that are glue over other modules: ``graph``, ``offline``, ``evaluate``,
-``generate`` and the ``calibrate`` report (``srl_bringup.calibrate``).
+"""The subcommands that are glue over other modules: ``graph``, ``offline``, ``recover``,
+``evaluate``, ``generate`` and the ``calibrate`` report (``srl_bringup.calibrate``).
 
 Each is an ``add_arguments``/``run`` pair named in the subcommand table
 (``srl_bringup.cli.table``). A ``run`` raises ``BagError``, ``GraphError`` or
@@ -15,7 +15,7 @@ import sys
 import time
 from pathlib import Path
 
-from srl_common.bags import BagError
+from srl_common.bags import BagError, SessionBag
 
 DEFAULT_SESSION = 'bags/vipro_panda_session'
 SESSIONS = ('vipro_panda', 'ikns', 'gaze_breath', 'emg')
@@ -84,7 +84,12 @@ def parse_options(items: list[str], cores: list[str] | None = None) -> dict[str,
         if cores is not None and core not in cores:
             raise BagError(f'--set {item!r}: {core!r} is not among the cores run ({", ".join(cores)}): '
                            'add it to --cores or fix the name')
-        options.setdefault(core, {})[name] = yaml.safe_load(value)
+        parsed = yaml.safe_load(value)
+        if name.endswith('_file') and isinstance(parsed, str) and parsed and not Path(parsed).is_file():
+            # Offline runs never write calibrations, so a file that is not there is a mistake.
+            raise BagError(f'--set {item!r}: no such file {parsed} (offline runs read calibrations, never '
+                           'write them: make one with `srl calibrate`)')
+        options.setdefault(core, {})[name] = parsed
     return options
 
 
@@ -119,6 +124,68 @@ def run_offline(args: argparse.Namespace) -> int:
     return 0
 
 
+def recover_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument('bag', help='a killed recording: the bag directory (or its .mcap file)')
+    parser.add_argument('output', nargs='?', default=None,
+                        help='new bag directory (default: BAG_recovered beside it)')
+
+
+def run_recover(args: argparse.Namespace) -> int:
+    """``srl_common.recording.recover_bag``: every intact chunk into a new, complete bag."""
+    from srl_common.recording import recover_bag
+
+    source = Path(args.bag)
+    if source.is_dir() and (source / 'metadata.yaml').is_file():
+        try:
+            with SessionBag(source) as bag:
+                count = sum(1 for _ in bag.raw_messages())
+        except BagError:
+            pass  # damaged although closed: recover what is intact
+        else:
+            print(f'recover: {source} is complete ({count} messages, metadata.yaml and index readable): '
+                  'nothing to recover')
+            return 0
+    bag_dir = source.parent if source.is_file() else source
+    output = Path(args.output) if args.output else bag_dir.with_name(bag_dir.name + '_recovered')
+    result = recover_bag(source, output)
+    counts = ', '.join(f'{t} {n}' for t, n in sorted(result.counts.items()))
+    print(f'recover: {result.messages} messages from {result.chunks} intact chunks of {source} '
+          f'(left out the damaged last {result.dropped_bytes} bytes); wrote {output}: {counts}')
+    return 0
+
+
+def roundtrip_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument('--count', type=int, default=500, help='commands to send')
+    parser.add_argument('--rate', type=float, default=100.0, help='send rate [Hz]')
+    parser.add_argument('--out', default='out/roundtrip', help='output directory')
+
+
+def run_roundtrip(args: argparse.Namespace) -> int:
+    """``python -m srl_bringup roundtrip``: a DDS check for a lab machine; prints the result table."""
+    import numpy as np
+
+    from srl_bringup.live.roundtrip import COMMAND_TOPIC, ECHO_TOPIC, run_round_trip
+
+    print(f'roundtrip: sending {args.count} shared commands (SrlCommand) at {args.rate:g} Hz on '
+          f'{COMMAND_TOPIC} to command_echo in a second process and back on {ECHO_TOPIC} ...', flush=True)
+    result = run_round_trip(Path(args.out), count=args.count, rate_hz=args.rate)
+    rtt = result.round_trip_us
+    print('  commands sent / echoed back           '
+          f'{result.sent} / {result.received}')
+    if rtt.size:
+        print(f'  round trip over rmw_fastrtps_cpp      median {np.median(rtt):.0f} us, '
+              f'p99 {np.percentile(rtt, 99):.0f} us, max {rtt.max():.0f} us')
+    for topic in (COMMAND_TOPIC, ECHO_TOPIC):
+        print(f'  bag messages on {topic:<21} {result.bag_messages.get(topic, 0)}')
+    print(f'  echoes differing from what was sent   {result.bag_mismatches}')
+    print(f'  command_echo exit code after SIGINT   {result.echo_exit_code}')
+    print(f'  MCAP bag: {result.bag_path}')
+    if not result.ok:
+        print('roundtrip: FAILED; command_echo log:\n' + result.echo_log, file=sys.stderr)
+        return 1
+    return 0
+
+
 def evaluate_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument('bag', help='session or output bag')
     parser.add_argument('--task', choices=['vipro', 'ur', 'emg', *IKNS_TASKS], default='vipro',
@@ -147,7 +214,8 @@ def generate_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument('output', nargs='?', default=DEFAULT_SESSION, help='new bag directory')
     parser.add_argument('--session', choices=SESSIONS + IKNS_TASK_SESSIONS, default='vipro_panda')
     parser.add_argument('--seed', type=int, default=0)
-    parser.add_argument('--trials', type=int, default=20)
+    parser.add_argument('--trials', type=int, default=25,
+                        help='vipro_panda: trials per encoding (a fifth of them catch trials)')
     parser.add_argument('--short', action='store_true', help='emg: the 1-repetition protocol')
     parser.add_argument('--overwrite', action='store_true')
 
