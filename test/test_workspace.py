@@ -64,10 +64,10 @@ IMPORT_KEYS = {'numpy': 'python3-numpy', 'scipy': 'python3-scipy', 'sklearn': 'p
                'pytest': 'python3-pytest', 'hypothesis': 'python3-hypothesis', 'pinocchio': 'pinocchio',
                'rosbags': 'python3-rosbags-pip', 'filterpy': 'python3-filterpy-pip'}
 #: Modules with no rosdep key -> the pip package README's apt section installs.
-PIP_ONLY = {'pylsl': 'pylsl', 'mcap': 'mcap', 'mcap_ros2': 'mcap-ros2-support'}
+PIP_ONLY = {'pylsl': 'pylsl', 'mcap': 'mcap', 'mcap_ros2': 'mcap-ros2-support', 'neurokit2': 'neurokit2'}
 #: Test imports a test_depend cannot declare: the other package depends on this one, and colcon
 #: cannot order a dependency cycle (test dependencies included).
-UNDECLARABLE_TEST_IMPORTS = {('ikns_node', 'srl_bringup')}
+UNDECLARABLE_TEST_IMPORTS = {('ikns_node', 'srl_bringup'), ('gaze_breath_node', 'srl_bringup')}
 DEPENDENCY_TAGS = ('depend', 'build_depend', 'buildtool_depend', 'build_export_depend', 'exec_depend',
                    'test_depend', 'doc_depend')
 

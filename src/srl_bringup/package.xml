@@ -25,10 +25,11 @@
   <exec_depend>emg_node</exec_depend>
   <exec_depend>launch</exec_depend>
   <exec_depend>launch_ros</exec_depend>
-  <!-- tests also import mcap-ros2-support (no rosdep key: pip, see README) -->
+  <exec_depend>python3-scipy</exec_depend>
+  <!-- tests also import mcap-ros2-support, the neurokit2 breathing subject imports neurokit2
+       (no rosdep keys: pip, see README) -->
 
   <test_depend>python3-pytest</test_depend>
-  <test_depend>python3-scipy</test_depend>
   <test_depend>python3-hypothesis</test_depend>
   <test_depend>python3-rosbags-pip</test_depend>
   <test_depend>geometry_msgs</test_depend>

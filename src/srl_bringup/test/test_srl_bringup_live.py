@@ -88,15 +88,66 @@ def test_play_keeps_the_original_timing_at_a_rate_factor_and_publishes_clock(ros
     _, err = player.communicate(timeout=10)
     assert player.returncode == 0, err
     assert len(received) == 40
-    # The schedule is t0 + bag offset / rate: never early, so the 40 messages of a 1.95 s bag
-    # take at least 0.975 s at rate 2 (how late each one is, is the latency bench's to measure).
-    wall = np.array([t for t, _ in received]) - received[0][0]
-    assert wall[-1] >= 39 * 0.025 - 0.002 and (np.diff(wall) >= 0).all()
+    # The schedule itself is checked on a stepped clock (below): wall times here depend on the load.
     assert [m.values[0] for _, m in received] == pytest.approx([i / 40 for i in range(40)])
     clock_ns = np.array([c.clock.sec * 1_000_000_000 + c.clock.nanosec for c in clocks])
     assert clock_ns.size >= 40 and (np.diff(clock_ns) >= 0).all()
     assert clock_ns[0] >= 5_000_000_000 and clock_ns[-1] == 5_000_000_000 + 39 * 50_000_000
     assert 'play [' in err  # the progress indicator
+
+
+class SteppedTime:
+    """``time.monotonic`` and ``time.sleep`` of the player on a clock that moves only when it sleeps."""
+
+    def __init__(self) -> None:
+        self.now = 100.0
+
+    def monotonic(self) -> float:
+        return self.now
+
+    def sleep(self, seconds: float) -> None:
+        assert seconds >= 0.0
+        self.now += seconds
+
+
+class RecordingNode:
+    """What the player needs of a node: publishers that note the (stepped) time of each message."""
+
+    def __init__(self, clock: SteppedTime) -> None:
+        self.clock, self.published = clock, []
+
+    def create_publisher(self, msg_type, topic, qos_profile):
+        node = self
+
+        class Publisher:
+            def publish(self, data) -> None:
+                node.published.append((topic, node.clock.now, data))
+
+        return Publisher()
+
+
+@pytest.mark.parametrize('rate', [0.5, 1.0, 2.0])
+def test_play_publishes_each_message_at_t0_plus_its_bag_offset_over_the_rate(tmp_path, monkeypatch, rate):
+    from srl_bringup.live import play
+
+    command_bag(tmp_path / 'bag', count=40, period_ns=50_000_000)
+    clock = SteppedTime()
+    monkeypatch.setattr(play, 'time', clock)
+    node = RecordingNode(clock)
+    with SessionBag(tmp_path / 'bag') as bag:
+        result = play.Player(node, bag, rate=rate, remaps={'/bag/command': '/played'}, clock=True,
+                             clock_rate=100.0).play()
+    commands = [(t, data) for topic, t, data in node.published if topic == '/played']
+    clocks = [(t, data) for topic, t, data in node.published if topic == '/clock']
+    assert len(commands) == 40 and result.published == {'/bag/command': 40}
+    # Never early, never late on a clock that is not loaded: message k at t0 + k x 50 ms / rate.
+    offsets = np.array([t for t, _ in commands]) - 100.0
+    np.testing.assert_allclose(offsets, np.arange(40) * 0.05 / rate, rtol=0, atol=1e-9)
+    assert result.max_lateness_s == pytest.approx(0.0, abs=1e-9)
+    # /clock between messages at about --clock-rate.
+    between = [t for t, _ in clocks if t < 100.0 + 39 * 0.05 / rate]
+    assert len(between) >= 0.9 * 100.0 * (39 * 0.05 / rate)
+    assert result.clock_messages == len(clocks)
 
 
 @pytest.mark.graph

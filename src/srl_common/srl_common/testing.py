@@ -24,8 +24,15 @@ from pathlib import Path
 from typing import Any
 
 import pytest
+from hypothesis import settings as hypothesis_settings
 
 from srl_common.processes import NodeProcess, executable_path, ros_args
+
+# Every property-based test draws the same examples on every machine and run: derandomized (from
+# a hash of the test), no example database carried between runs, no deadline (no wall clock).
+# A test's own @settings override only what it names.
+hypothesis_settings.register_profile('srl', derandomize=True, database=None, deadline=None, print_blob=False)
+hypothesis_settings.load_profile('srl')
 
 DOMAIN_LOCK_DIR = Path(tempfile.gettempdir()) / 'srl_ros_domain_locks'
 #: Domain ids this harness may claim (0 is left to interactive use).
