@@ -31,11 +31,12 @@ from srl_common.parameters import ParameterError
 
 
 def parse(argv: list[str]) -> argparse.Namespace:
-    parser = argparse.ArgumentParser(prog='emg_calibrate', description=__doc__.splitlines()[0])
+    parser = argparse.ArgumentParser(prog='emg_calibrate', description=__doc__.splitlines()[0],
+                                     formatter_class=argparse.ArgumentDefaultsHelpFormatter)
     parser.add_argument('bag', help='rosbag2 directory of the calibration session')
     parser.add_argument('output', help='calibration file to write (.npz)')
-    parser.add_argument('--raw-topic', default=RAW_TOPIC)
-    parser.add_argument('--phase-topic', default=PHASE_TOPIC)
+    parser.add_argument('--raw-topic', default=RAW_TOPIC, help='the HD-EMG SampleBlock topic')
+    parser.add_argument('--phase-topic', default=PHASE_TOPIC, help='the calibration phase markers')
     parser.add_argument('--params-file', action='append', default=[], help="emg_node's parameter file")
     parser.add_argument('--set', nargs='+', action='extend', default=[], metavar='NAME:=YAML',
                         help='an emg_node parameter, e.g. rms_hop_s:=0.03125')

@@ -101,10 +101,12 @@ def calibrate_recording(bag: Path, mode: str, params: Any, topic: str = '', sour
 
 
 def parse_arguments(argv: Sequence[str]) -> argparse.Namespace:
-    parser = argparse.ArgumentParser(prog='ikns_calibrate', description=__doc__.splitlines()[0])
+    parser = argparse.ArgumentParser(prog='ikns_calibrate', description=__doc__.splitlines()[0],
+                                     formatter_class=argparse.ArgumentDefaultsHelpFormatter)
     parser.add_argument('bag', type=Path, help='rosbag2 directory of the calibration session')
     parser.add_argument('output', type=Path, help='calibration file to write (.npz)')
-    parser.add_argument('--mode', choices=MODES, default='ikns')
+    parser.add_argument('--mode', choices=MODES, default='ikns',
+                        help='ikns: the arm null space (seed 000 sec. 4); ekns: the foot (eq. 4)')
     parser.add_argument('--topic', default='', help='joint state topic (default by mode)')
     parser.add_argument('--params-file', action='append', default=[],
                         help="the node's ROS 2 parameter file (its section or /**); repeatable")

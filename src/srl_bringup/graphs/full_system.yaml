@@ -4,15 +4,17 @@ description: >-
   HD-EMG -> Panda (planar, dof1/dof2 on J2/J4) with ViPro feedback, EKNS foot -> a second Panda
   (last-joint velocity, the pouring task of seed 000 eq. 4). Each HMI drives its robot on its
   own command topic (/srl/command/<hmi>), so the four pairs run side by side without the mux.
-  The decoders load calibration files from out/fullrun/ (write them first with
-  `python -m srl_bringup calibrate ikns|emg|ekns SESSION out/fullrun/<hmi>.npz`; a missing file
-  starts the decoder uncalibrated, holding). The sessions come in with `play`.
+  The decoders load calibration files from out/demo/calibration/ (relative to the working
+  directory), where `make demo` writes them (this file is the one place that path is defined:
+  the demo reads it from here); by hand: `srl calibrate ikns|emg|ekns SESSION
+  out/demo/calibration/<hmi>.npz`. A missing file starts the decoder uncalibrated, holding. The
+  sessions come in with `play`.
 nodes:
   - package: ikns_node
     executable: ikns_node
     name: ikns_node
     params_files: [pkg://ikns_node/config/ikns.yaml]
-    parameters: {calibration_file: out/fullrun/ikns.npz, output_mapping: closure}
+    parameters: {calibration_file: out/demo/calibration/ikns.npz, output_mapping: closure}
     remappings: {srl/command: /srl/command/ikns}
   - package: sim_robots
     executable: extra_finger
@@ -51,7 +53,7 @@ nodes:
     executable: emg_node
     name: emg_node
     params_files: [pkg://emg_node/config/emg.yaml]
-    parameters: {calibration_file: out/fullrun/emg.npz}
+    parameters: {calibration_file: out/demo/calibration/emg.npz}
     remappings: {srl/command: /srl/command/emg}
   - package: sim_robots
     executable: panda
@@ -75,7 +77,7 @@ nodes:
   - package: ikns_node
     executable: ekns_node
     name: ekns_node
-    parameters: {calibration_file: out/fullrun/ekns.npz, output_mapping: velocity}
+    parameters: {calibration_file: out/demo/calibration/ekns.npz, output_mapping: velocity}
     remappings: {srl/command: /srl/command/ekns}
   - package: sim_robots
     executable: panda

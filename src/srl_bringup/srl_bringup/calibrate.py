@@ -13,6 +13,7 @@ from __future__ import annotations
 import argparse
 import contextlib
 import io
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -22,11 +23,20 @@ from srl_common.bags import BagError, SessionBag
 HMIS = ('ikns', 'ekns', 'emg')
 
 
+class ToolExit(Exception):
+    """The HMI tool's argparse ended it (help, or a usage error): ``code`` is its exit code."""
+
+    def __init__(self, code: int) -> None:
+        super().__init__(code)
+        self.code = code
+
+
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument('hmi', choices=HMIS, help='whose calibration to compute')
     parser.add_argument('bag', help='recorded calibration session (sensor topics + phase markers)')
     parser.add_argument('output', help='calibration file to write (.npz)')
-    parser.add_argument('options', nargs=argparse.REMAINDER, help="the HMI tool's own options, after --")
+    parser.add_argument('options', nargs=argparse.REMAINDER,
+                        help="the HMI tool's own options, after -- (-- --help lists them)")
 
 
 def _tool_arguments(args: argparse.Namespace) -> list[str]:
@@ -55,8 +65,15 @@ def run(args: argparse.Namespace) -> tuple[int, list[str]]:
     else:
         from ikns_node.offline_calibration import main as tool_main
     output, errors = io.StringIO(), io.StringIO()
-    with contextlib.redirect_stdout(output), contextlib.redirect_stderr(errors):
-        code = tool_main(_tool_arguments(args))
+    try:
+        with contextlib.redirect_stdout(output), contextlib.redirect_stderr(errors):
+            code = tool_main(_tool_arguments(args))
+    except SystemExit as stop:
+        # The tool's argparse: ``-- --help`` (exit 0) or a wrong option (exit 2). Its text is
+        # what the user asked for (help) or the fix (usage + error): shown as it is.
+        sys.stdout.write(output.getvalue())
+        sys.stderr.write(errors.getvalue())
+        raise ToolExit(stop.code if isinstance(stop.code, int) else 2) from None
     if code != 0:
         reason = ' '.join(errors.getvalue().split()) or f'exit code {code}'
         raise BagError(f'the {args.hmi} calibration was refused: {reason}')

@@ -53,6 +53,8 @@ def test_an_executable_parses_its_row_under_the_subcommand_name(name, capsys):
 def test_an_unusable_input_is_one_line_named_after_the_tool(tmp_path, capsys):
     assert executable_main('run_graph', [str(tmp_path / 'missing.yaml')]) == 1
     missing = tmp_path / 'missing.yaml'
-    assert capsys.readouterr().err == f'graph: {missing}: cannot read (No such file or directory)\n'
+    error = capsys.readouterr().err
+    assert error.startswith(f'graph: {missing}: no such graph file, nor an installed graph of that name')
+    assert len(error.splitlines()) == 1
     assert umbrella_main(['evaluate', str(tmp_path / 'missing')]) == 1
     assert capsys.readouterr().err.startswith(f'evaluate: {tmp_path / "missing"}: no such bag')

@@ -107,7 +107,7 @@ def test_an_unknown_package_gives_a_one_line_error(tmp_path, composed):
 def test_the_full_graph_composed_runs_its_ten_nodes_pairs_them_and_stops_on_sigint(ros_node, tmp_path):
     # The graph's IKNS calibration file (relative to the working directory), from the bundled session.
     assert umbrella_main(['calibrate', 'ikns', str(BAGS / 'ikns_session'),
-                          str(tmp_path / 'out' / 'fullrun' / 'ikns.npz')]) == 0
+                          str(tmp_path / 'out' / 'demo' / 'calibration' / 'ikns.npz')]) == 0
     process = subprocess.Popen(
         [sys.executable, '-m', 'srl_bringup', 'graph', str(FULL), '--composed'],
         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd=tmp_path)

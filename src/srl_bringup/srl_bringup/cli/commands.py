@@ -29,7 +29,8 @@ def _report(line: str) -> None:
 
 
 def graph_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument('graph_file', help='graph YAML (see srl_bringup.graph.runner)')
+    parser.add_argument('graph_file', help='graph YAML: a path, or an installed graph by name '
+                        '(full_system or full_system.yaml: share/srl_bringup/graphs/)')
     parser.add_argument('--logs', default='out/graph/logs', help='directory for the node logs')
     parser.add_argument(
         '--duration', type=float, default=0.0, help='stop after this many seconds (0: Ctrl-C)'
@@ -44,8 +45,10 @@ def run_graph(args: argparse.Namespace) -> int:
     if args.composed:
         from srl_bringup.graph.composed import run_composed
 
-        return run_composed(load_graph(args.graph_file), args.duration, report=_report)
-    return run_graph(load_graph(args.graph_file), Path(args.logs), args.duration, report=_report)
+        return run_composed(load_graph(args.graph_file), args.duration, report=_report,
+                            ros_args=args.ros_args or None)
+    return run_graph(load_graph(args.graph_file), Path(args.logs), args.duration, report=_report,
+                     ros_args=args.ros_args[1:])
 
 
 def offline_arguments(parser: argparse.ArgumentParser) -> None:
@@ -55,7 +58,8 @@ def offline_arguments(parser: argparse.ArgumentParser) -> None:
 
     cores = registered_cores()
     parser.add_argument('--cores', nargs='+', default=['panda', 'feedback'], choices=cores, metavar='CORE',
-                        help=f'cores to run, in order (choices: {", ".join(cores)}; default: %(default)s)')
+                        help=f'cores to run, in order (choices: {", ".join(cores)}; the default is the '
+                        'ViPro Panda session\'s)')
     parser.add_argument(
         '--set',
         nargs='+',
@@ -94,7 +98,12 @@ def parse_options(items: list[str], cores: list[str] | None = None) -> dict[str,
 
 
 def run_offline(args: argparse.Namespace) -> int:
+    from srl_bringup.cli.hints import bag_topics, offline_hint
     from srl_common.offline import core_factory, run_offline
+
+    hint = offline_hint(args.bag, args.cores, bag_topics(args.bag))
+    if hint:
+        raise BagError(hint)
 
     for core in args.cores:
         core_factory(core)  # imports the cores: not part of the run's speed
@@ -168,7 +177,8 @@ def run_roundtrip(args: argparse.Namespace) -> int:
 
     print(f'roundtrip: sending {args.count} shared commands (SrlCommand) at {args.rate:g} Hz on '
           f'{COMMAND_TOPIC} to command_echo in a second process and back on {ECHO_TOPIC} ...', flush=True)
-    result = run_round_trip(Path(args.out), count=args.count, rate_hz=args.rate)
+    result = run_round_trip(Path(args.out), count=args.count, rate_hz=args.rate,
+                            rclpy_args=getattr(args, 'ros_args', None))
     rtt = result.round_trip_us
     print('  commands sent / echoed back           '
           f'{result.sent} / {result.received}')
@@ -190,13 +200,20 @@ def evaluate_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument('bag', help='session or output bag')
     parser.add_argument('--task', choices=['vipro', 'ur', 'emg', *IKNS_TASKS], default='vipro',
                         help='vipro (ViPro Panda), ur (gaze/breath UR trials), emg (2D reaching); '
-                        'seed 000: radius (exp. 1), reaching (exp. 2), pick_place (exp. 3), pouring (exp. 4)')
+                        'seed 000: radius (exp. 1), reaching (exp. 2), pick_place (exp. 3), '
+                        "pouring (exp. 4); a bag without the task's topics is refused with the tasks "
+                        '(or offline cores) that fit it')
     parser.add_argument('--out', default='out/evaluate', help='directory for the JSON and PNG')
 
 
 def run_evaluate(args: argparse.Namespace) -> int:
+    from srl_bringup.cli.hints import bag_topics, evaluate_hint
     from srl_bringup.evaluation import tasks
     from srl_bringup.evaluation.vipro import evaluate_vipro
+
+    hint = evaluate_hint(args.bag, args.task, bag_topics(args.bag))
+    if hint:
+        raise BagError(hint)
 
     task = {'vipro': evaluate_vipro, 'ur': tasks.evaluate_ur,
             'emg': tasks.evaluate_emg_reaching}.get(args.task)
@@ -212,17 +229,21 @@ def run_evaluate(args: argparse.Namespace) -> int:
 
 def generate_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument('output', nargs='?', default=DEFAULT_SESSION, help='new bag directory')
-    parser.add_argument('--session', choices=SESSIONS + IKNS_TASK_SESSIONS, default='vipro_panda')
-    parser.add_argument('--seed', type=int, default=0)
+    parser.add_argument('--session', choices=SESSIONS + IKNS_TASK_SESSIONS, default='vipro_panda',
+                        help='which virtual subject and protocol')
+    parser.add_argument('--seed', type=int, default=0, help="the virtual subject's random seed")
     parser.add_argument('--trials', type=int, default=25,
                         help='vipro_panda: trials per encoding (a fifth of them catch trials)')
     parser.add_argument('--short', action='store_true', help='emg: the 1-repetition protocol')
-    parser.add_argument('--overwrite', action='store_true')
+    parser.add_argument('--overwrite', action='store_true', help='replace an existing output bag')
 
 
 def run_generate(args: argparse.Namespace) -> int:
     from srl_bringup.subjects.ikns import generate_ikns_session
     from srl_bringup.subjects.vipro import generate_vipro_session
+    from srl_common.bags import check_output_path
+
+    check_output_path(args.output, args.overwrite)  # before the seconds of generating, not after
 
     if args.session in IKNS_TASK_SESSIONS:
         from srl_bringup.subjects.ikns_tasks import generate_task_session
@@ -249,6 +270,9 @@ def run_calibrate(args: argparse.Namespace) -> int:
     """``srl_bringup.calibrate.run`` with its report lines printed as ``calibrate: <line>``."""
     from srl_bringup import calibrate
 
-    code, lines = calibrate.run(args)
+    try:
+        code, lines = calibrate.run(args)
+    except calibrate.ToolExit as stop:
+        return stop.code  # the tool's help or usage error, already printed
     print('\n'.join(f'calibrate: {line}' for line in lines))
     return code

@@ -18,7 +18,9 @@ def split_arguments(argv: Sequence[str]) -> tuple[list[str], list[str]]:
     the program name and those sections (markers kept), ``own`` everything else. This is
     ``rclpy.utilities.remove_ros_args`` except for one thing the tools need: rcl still takes a
     bare ``a:=b`` outside the sections for a (deprecated) remap rule and removes it, while
-    ``play --remap /a:=/b`` and ``record --types /t:=pkg/msg/T`` are the tool's own arguments.
+    ``play --remap /a:=/b`` and ``record --types /t:=pkg/msg/T`` are the tool's own arguments
+    (``remove_ros_args`` leaves ``['play', 'bag', '--remap']`` of ``play bag --remap /a:=/b``;
+    test_srl_bringup_ros_args checks the split equals it everywhere else). So it is not used.
     """
     own: list[str] = []
     ros: list[str] = [argv[0]] if argv else []
@@ -45,8 +47,10 @@ def own_arguments() -> list[str]:
     return split_arguments(sys.argv)[0]
 
 
-def run_ros_tool(name: str, body: Callable[[object, list], int]) -> int:
-    """Run ``body(context, stop_requests)`` in its own rclpy context.
+def run_ros_tool(name: str, body: Callable[[object, list], int],
+                 ros_args: Sequence[str] | None = None) -> int:
+    """Run ``body(context, stop_requests)`` in its own rclpy context, initialised with ``ros_args``
+    (the command line's ``--ros-args`` sections, program name first; default: ``sys.argv``'s).
 
     SIGINT appends to ``stop_requests`` (the tool finishes its work and closes its files)
     instead of raising; a ``BagError`` ends in one ``<name>: <message>`` line and exit code 1.
@@ -57,7 +61,8 @@ def run_ros_tool(name: str, body: Callable[[object, list], int]) -> int:
     from srl_common.bags import BagError
 
     context = rclpy.Context()
-    rclpy.init(args=ros_arguments(), context=context, signal_handler_options=SignalHandlerOptions.NO)
+    rclpy.init(args=list(ros_args) if ros_args is not None else ros_arguments(), context=context,
+               signal_handler_options=SignalHandlerOptions.NO)
     stop_requests: list = []
     previous = signal.signal(signal.SIGINT, lambda *_: stop_requests.append(True))
     try:

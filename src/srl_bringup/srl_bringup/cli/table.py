@@ -22,20 +22,22 @@ class Subcommand:
     run: str  # 'module:attribute'
     executable: str | None = None  # ros2 run srl_bringup <executable>; None: the umbrella only
     describe: bool = False  # the executable's --help shows the docstring of add_arguments' module
+    ros_args: bool = False  # starts ROS nodes: takes ``--ros-args ...`` (passed to rclpy / its nodes)
 
 
 SUBCOMMANDS = (
     Subcommand('demo', 'run the main job on bundled defaults',
-               'srl_bringup.live.demo:add_arguments', 'srl_bringup.live.demo:run', 'demo'),
+               'srl_bringup.live.demo:add_arguments', 'srl_bringup.live.demo:run', 'demo', ros_args=True),
     Subcommand('roundtrip', 'command round trip between two processes',
-               f'{COMMANDS}:roundtrip_arguments', f'{COMMANDS}:run_roundtrip'),
+               f'{COMMANDS}:roundtrip_arguments', f'{COMMANDS}:run_roundtrip', ros_args=True),
     Subcommand('play', 'publish a bag into the live graph',
-               'srl_bringup.live.play:add_arguments', 'srl_bringup.live.play:run', 'play', describe=True),
+               'srl_bringup.live.play:add_arguments', 'srl_bringup.live.play:run', 'play', describe=True,
+               ros_args=True),
     Subcommand('record', 'record live topics into an MCAP bag',
                'srl_bringup.live.record:add_arguments', 'srl_bringup.live.record:run', 'record',
-               describe=True),
+               describe=True, ros_args=True),
     Subcommand('graph', 'run a graph file as processes',
-               f'{COMMANDS}:graph_arguments', f'{COMMANDS}:run_graph', 'run_graph'),
+               f'{COMMANDS}:graph_arguments', f'{COMMANDS}:run_graph', 'run_graph', ros_args=True),
     Subcommand('offline', 'run cores over a bag, no DDS',
                f'{COMMANDS}:offline_arguments', f'{COMMANDS}:run_offline', 'offline'),
     Subcommand('recover', 'a complete bag from a killed recording',
@@ -48,5 +50,7 @@ SUBCOMMANDS = (
                'srl_bringup.calibrate:add_arguments', f'{COMMANDS}:run_calibrate', 'calibrate'),
 )
 
+#: The subcommands that start ROS nodes and so take ``--ros-args``.
+ROS_SUBCOMMANDS = tuple(row.name for row in SUBCOMMANDS if row.ros_args)
 #: executable name -> its row
 EXECUTABLES = {row.executable: row for row in SUBCOMMANDS if row.executable}

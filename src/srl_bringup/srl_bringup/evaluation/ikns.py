@@ -59,6 +59,13 @@ COMMAND_TOPIC = '/srl/command'
 JOINT_TOPIC = '/human/joint_states'
 CONTACT_TOPIC = '/extra_finger/contacts'
 PANDA_TOPIC = '/panda/joint_states'
+#: The topics each task's evaluation needs (an output bag of the task: session + cores).
+REQUIRED_TOPICS = {
+    'radius': (TRIAL_TOPIC, TARGET_VALUE_TOPIC, COMMAND_TOPIC, JOINT_TOPIC),
+    'reaching': (TRIAL_TOPIC, TARGET_TOPIC, REST_TOPIC, COMMAND_TOPIC, JOINT_TOPIC),
+    'pick_place': (TARGET_TOPIC, TRIAL_TOPIC, CONTACT_TOPIC, JOINT_TOPIC),
+    'pouring': (TRIAL_TOPIC, TARGET_VALUE_TOPIC, PANDA_TOPIC, JOINT_TOPIC),
+}
 
 INITIAL_PHASE_S = 5.0  # exp. 1: alignment phase, excluded
 RADIUS_PHASE_S = 5.0  # exp. 1: each target radius lasts 5 s
@@ -172,8 +179,7 @@ def swivel_tracking(times_s: np.ndarray, radius_m: np.ndarray, truth_times_s: np
 
 def evaluate_radius(bag_path: Path | str, out_dir: Path | str) -> dict:
     """Exp. 1 radius RMSE (cm) per trial and, in dual-task trials, position RMSE (cm)."""
-    series = read_topics(bag_path, (TRIAL_TOPIC, TARGET_VALUE_TOPIC, COMMAND_TOPIC, JOINT_TOPIC),
-                         (TARGET_TOPIC, SWIVEL_TOPIC))
+    series = read_topics(bag_path, REQUIRED_TOPICS['radius'], (TARGET_TOPIC, SWIVEL_TOPIC))
     cmd_t, value = _commands(series)
     radius = value * RADIUS_FULL_SCALE_M
     change_t = np.array([t for t, _ in series[TARGET_VALUE_TOPIC]])
@@ -275,7 +281,7 @@ def reaching_trial(times_s: np.ndarray, positions: np.ndarray, orientations_deg:
 
 def evaluate_reaching(bag_path: Path | str, out_dir: Path | str) -> dict:
     """Exp. 2 reaching/holding success rates, holding time, angular error and throughput."""
-    series = read_topics(bag_path, (TRIAL_TOPIC, TARGET_TOPIC, REST_TOPIC, COMMAND_TOPIC, JOINT_TOPIC))
+    series = read_topics(bag_path, REQUIRED_TOPICS['reaching'])
     # Both stamps are the same integer nanoseconds times 1e-9, so equal floats.
     hand_by_stamp = dict(zip(*hand_track(series[JOINT_TOPIC]), strict=True))
     rows = [(t, v, hand_by_stamp[t]) for t, v in zip(*_commands(series), strict=True) if t in hand_by_stamp]
@@ -378,7 +384,7 @@ def count_placements(events: list[tuple[float, bool]], hand_t: np.ndarray, hand:
 def evaluate_pick_place(bag_path: Path | str, out_dir: Path | str,
                         time_limit_s: float = TIME_LIMIT_S) -> dict:
     """Exp. 3: the number of successfully reached target positions within the time limit."""
-    series = read_topics(bag_path, (TARGET_TOPIC, TRIAL_TOPIC, CONTACT_TOPIC, JOINT_TOPIC))
+    series = read_topics(bag_path, REQUIRED_TOPICS['pick_place'])
     corners = np.array([_position(m) for _, m in series[TARGET_TOPIC]])
     begin = series[TRIAL_TOPIC][0][0]
     hand_t, hand = hand_track(series[JOINT_TOPIC])
@@ -432,8 +438,7 @@ def pouring_trial(times_s: np.ndarray, joint_rad: np.ndarray, hand_t: np.ndarray
 
 def evaluate_pouring(bag_path: Path | str, out_dir: Path | str) -> dict:
     """Exp. 4 pouring error and completion time per trial (IKNS or EKNS output bag)."""
-    series = read_topics(bag_path, (TRIAL_TOPIC, TARGET_VALUE_TOPIC, PANDA_TOPIC, JOINT_TOPIC),
-                         (COMMAND_TOPIC,))
+    series = read_topics(bag_path, REQUIRED_TOPICS['pouring'], (COMMAND_TOPIC,))
     names = JointNameMap([POUR_JOINT])
     joint_t = np.array([t for t, _ in series[PANDA_TOPIC]])
     joint = np.array([names.read(m, 'position')[0] for _, m in series[PANDA_TOPIC]])

@@ -36,6 +36,8 @@ from srl_common.conversions import stamp_to_nanoseconds
 
 UR_TOPICS = ('/ur/target', '/planar_xra/end_effector', '/breath/state', '/srl/command', '/subject/manoeuvre')
 EMG_TOPICS = ('/emg/reach/target', '/srl/command')
+#: What the UR evaluation needs (the rest of UR_TOPICS it uses when present).
+UR_REQUIRED = ('/ur/target', '/planar_xra/end_effector')
 
 
 def _point(msg) -> np.ndarray:
@@ -117,7 +119,7 @@ def evaluate_ur(bag_path: Path | str, out_dir: Path | str, timeout_s: float = TI
     """UR success rate and NE/TE/WE breakdown of a gaze/breath -> planar XRA output bag."""
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
-    series = _read(bag_path, UR_TOPICS, ('/ur/target', '/planar_xra/end_effector'))
+    series = _read(bag_path, UR_TOPICS, UR_REQUIRED)
     target_t = np.array([t for t, _ in series['/ur/target']])
     targets = np.array([_point(m) for _, m in series['/ur/target']])
     ee_t = np.array([t for t, _ in series['/planar_xra/end_effector']])
@@ -152,7 +154,7 @@ def plot_ur(path: Path, series: dict, target_t, targets, ee_t, ee) -> None:
         twin.step(t, [m.state for _, m in states], 'k', lw=0.5, where='post')
         twin.set(ylabel='state (0 rest, 1 fwd, 2 back)', yticks=[0, 1, 2])
         signal.legend(fontsize=8, loc='upper left')
-    signal.set(ylabel='belt', title='respiration: signal, thresholds, states')
+    signal.set(ylabel='belt stretch [belt units, a.u.]', title='respiration: signal, thresholds, states')
     commands = series['/srl/command']
     if commands:
         t = np.array([s for s, _ in commands]) - origin
@@ -160,7 +162,7 @@ def plot_ur(path: Path, series: dict, target_t, targets, ee_t, ee) -> None:
             command.plot(t, [m.values[i] if len(m.values) > i else np.nan for _, m in commands], lw=0.8,
                          label=name)
         command.legend(fontsize=8)
-    command.set(ylabel='command', title='commands')
+    command.set(ylabel='command [unitless, -1..1]', title='commands')
     ends = np.append(target_t[1:], ee_t[-1] if ee_t.size else origin)
     for begin, end, target in zip(target_t, ends, targets, strict=True):
         inside = (ee_t >= begin) & (ee_t < end)
@@ -216,7 +218,8 @@ def plot_emg(path: Path, times, velocities, cursor, targets, radius) -> None:
     plane.set(xlabel='dof1', ylabel='dof2', title='cursor and targets', aspect='equal')
     over_time.plot(times, velocities[:, 0], label='velocity dof1')
     over_time.plot(times, velocities[:, 1], label='velocity dof2')
-    over_time.set(xlabel='time [s]', ylabel='command', title='decoded velocity commands')
+    over_time.set(xlabel='time since the first target [s]', ylabel='velocity command [unitless, -1..1]',
+                  title='decoded velocity commands')
     over_time.legend(fontsize=8)
     figure.tight_layout()
     figure.savefig(path, dpi=80)

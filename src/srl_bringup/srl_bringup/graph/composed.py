@@ -125,14 +125,17 @@ class ComposedGraph:
         self.stop()
 
 
-def run_composed(graph: Graph, duration: float = 0.0, report: Callable[[str], None] = lambda line: None
-                 ) -> int:
+def run_composed(graph: Graph, duration: float = 0.0, report: Callable[[str], None] = lambda line: None,
+                 ros_args: list[str] | None = None) -> int:
     """Run ``graph`` in this process until SIGINT/SIGTERM or ``duration`` s (0: no limit); 0 when
-    every node was built and stopped cleanly."""
+    every node was built and stopped cleanly. ``ros_args`` (the command line's ``--ros-args``
+    sections, program name first; default ``sys.argv``'s) are the context's global arguments:
+    they apply to every node, as they would to each node's process."""
     from srl_bringup.cli.ros import ros_arguments
 
     context = Context()
-    rclpy.init(args=ros_arguments(), context=context, signal_handler_options=SignalHandlerOptions.NO)
+    rclpy.init(args=ros_args if ros_args is not None else ros_arguments(), context=context,
+               signal_handler_options=SignalHandlerOptions.NO)
     stop: list[bool] = []
     handlers = {s: signal.signal(s, lambda *_: stop.append(True)) for s in (signal.SIGINT, signal.SIGTERM)}
     try:

@@ -22,6 +22,9 @@ parameter ``robot_description``, the URDF that robot publishes with its params f
 parameters (``sim_robots.offline.robot_description``), as robot_state_publisher needs it at
 start (in Jazzy it takes the description as a parameter only).
 
+A graph is given as a path or by the name of an installed graph (``full_system`` or
+``full_system.yaml``: ``share/srl_bringup/graphs/``, ``find_graph``).
+
 The runner (``run_graph``) starts every node as a separate process
 (``srl_common.processes.NodeProcess``) in the file's order and stops them all with SIGINT
 in reverse order. ``srl_bringup.graph.composed`` runs the same file in one process instead.
@@ -33,7 +36,7 @@ from __future__ import annotations
 import json
 import signal
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -91,9 +94,35 @@ def resolve_params_file(entry: str, graph_dir: Path, share: Callable[[str], Path
     return path if path.is_absolute() else graph_dir / path
 
 
+def installed_graphs(share: Callable[[str], Path] = share_directory) -> dict[str, Path]:
+    """The graphs srl_bringup installs (``share/srl_bringup/graphs/*.yaml``), by name (no suffix)."""
+    try:
+        folder = share('srl_bringup') / 'graphs'
+    except Exception:
+        return {}
+    return {p.stem: p for p in sorted(folder.glob('*.yaml'))}
+
+
+def find_graph(name: Path | str, share: Callable[[str], Path] = share_directory) -> Path:
+    """``name`` if it is a file, else the installed graph of that name (with or without
+    ``.yaml``); ``GraphError`` listing the installed graphs when neither exists."""
+    path = Path(name)
+    if path.is_file():
+        return path
+    graphs = installed_graphs(share)
+    if len(path.parts) == 1:
+        stem = path.name[:-5] if path.name.endswith('.yaml') else path.name
+        if stem in graphs:
+            return graphs[stem]
+    known = ', '.join(graphs) or 'none (build the workspace and source install/setup.bash)'
+    raise GraphError(f'{path}: no such graph file, nor an installed graph of that name; give a path '
+                     f'or one of the installed graphs: {known}')
+
+
 def load_graph(path: Path | str) -> Graph:
-    """Read and check a graph file; ``GraphError`` for anything that does not fit the format."""
-    path = Path(path)
+    """Read and check a graph file (a path or an installed graph's name, ``find_graph``);
+    ``GraphError`` for anything that does not fit the format."""
+    path = find_graph(path) if not Path(path).exists() else Path(path)
     try:
         document = yaml.safe_load(path.read_text())
     except OSError as error:
@@ -213,10 +242,13 @@ def unknown_package(graph: Graph, node: GraphNode) -> GraphError:
 
 
 class GraphRunner:
-    """Starts a graph's nodes as processes; ``stop()`` SIGINTs them all (reverse order)."""
+    """Starts a graph's nodes as processes; ``stop()`` SIGINTs them all (reverse order).
 
-    def __init__(self, graph: Graph, log_dir: Path) -> None:
-        self.graph, self.log_dir = graph, Path(log_dir)
+    ``ros_args`` (``--ros-args`` sections, e.g. ``['--ros-args', '--log-level', 'debug']``) end
+    every node's command line, after the graph's own: rcl reads every section, later wins."""
+
+    def __init__(self, graph: Graph, log_dir: Path, ros_args: Sequence[str] = ()) -> None:
+        self.graph, self.log_dir, self.ros_args = graph, Path(log_dir), list(ros_args)
         self.processes: list[tuple[GraphNode, NodeProcess]] = []
 
     def start(self) -> None:
@@ -224,7 +256,7 @@ class GraphRunner:
 
         for node in self.graph.nodes:
             try:
-                command = node_command(node, self.graph.path.parent, graph=self.graph)
+                command = [*node_command(node, self.graph.path.parent, graph=self.graph), *self.ros_args]
             except PackageNotFoundError:
                 self.stop()
                 raise unknown_package(self.graph, node) from None
@@ -259,13 +291,14 @@ class GraphRunner:
 
 
 def run_graph(
-    graph: Graph, log_dir: Path, duration: float = 0.0, report: Callable[[str], None] = lambda line: None
+    graph: Graph, log_dir: Path, duration: float = 0.0, report: Callable[[str], None] = lambda line: None,
+    ros_args: Sequence[str] = ()
 ) -> int:
     """Run until SIGINT/SIGTERM, ``duration`` s (0: no limit) or a node exits; 0 when every
-    node then stops with exit code 0."""
+    node then stops with exit code 0. ``ros_args``: see ``GraphRunner``."""
     stop = []
     handlers = {s: signal.signal(s, lambda *_: stop.append(True)) for s in (signal.SIGINT, signal.SIGTERM)}
-    runner = GraphRunner(graph, log_dir)
+    runner = GraphRunner(graph, log_dir, ros_args)
     try:
         runner.start()
         report(

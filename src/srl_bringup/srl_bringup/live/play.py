@@ -5,7 +5,9 @@ re-encoded. Message k is published at wall time t0 + (log_time_k - log_time_0) /
 With ``--clock`` the bag's time is published on ``/clock`` (rosgraph_msgs/Clock) at
 ``--clock-rate`` and just before every message, so nodes with ``use_sim_time`` run on the
 bag's time base. Several bags play as one, merged in log-time order on their shared time
-base (one ``/clock``), e.g. one session per HMI for the full graph. Progress goes to stderr.
+base (one ``/clock``), e.g. one session per HMI for the full graph. Progress (bag time
+played of total, messages published) goes to stderr: a bar on a terminal, else a line every
+``--progress-period`` s (``srl_bringup.live.progress``).
 
 Each topic is published with the QoS its recorded publishers offered (``offered_qos_profiles``
 in the bag, ``srl_common.qos.player_qos``), under its own name or a ``--remap``ped one: a
@@ -126,6 +128,11 @@ class Player:
     def stop(self) -> None:
         self.stop_requests.append(True)
 
+    @property
+    def published_count(self) -> int:
+        """Messages published so far (not counting /clock)."""
+        return sum(self.result.published.values())
+
     def publish_clock(self, bag_ns: int) -> None:
         if self.clock_publisher is None:
             return
@@ -140,6 +147,10 @@ class Player:
             if not self.loop:
                 break
         if self.progress:
+            if self.result.published:  # the last line says it all (100 %)
+                self.progress.update((self.bag.end_ns - self.bag.start_ns) * 1e-9,
+                                     (self.bag.end_ns - self.bag.start_ns) * 1e-9, self.published_count,
+                                     force=True)
             self.progress.finish()
         return self.result
 
@@ -167,7 +178,7 @@ class Player:
             self.publishers[connection.topic].publish(data)
             self.result.published[connection.topic] = self.result.published.get(connection.topic, 0) + 1
             if self.progress:
-                self.progress.update((time_ns - start_ns) * 1e-9, duration_s)
+                self.progress.update((time_ns - start_ns) * 1e-9, duration_s, self.published_count)
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -182,6 +193,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument('--clock', action='store_true', help='publish the bag time on /clock (use_sim_time)')
     parser.add_argument('--clock-rate', type=float, default=100.0, help='/clock rate between messages [Hz]')
     parser.add_argument('--quiet', action='store_true', help='no progress on stderr')
+    parser.add_argument('--progress-period', type=float, default=0.25, metavar='S',
+                        help='progress every S s: redrawn in place on a terminal, a line (at least 2 s '
+                        'apart) into a log or pipe')
     parser.add_argument(
         '--wait-subscribers',
         type=float,
@@ -199,7 +213,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 def run(args: argparse.Namespace) -> int:
     """Play as the arguments say; 0 when done, 1 with one error line for an unusable bag."""
     Player.check_rates(args.rate, args.clock_rate)  # before ROS starts and the bags are opened
-    return run_ros_tool('play', lambda context, stop: _play(args, context, stop))
+    return run_ros_tool('play', lambda context, stop: _play(args, context, stop),
+                        getattr(args, 'ros_args', None))
 
 
 def open_bags(
@@ -256,7 +271,7 @@ def _play(args: argparse.Namespace, context, stop: list) -> int:
             remaps=remaps,
             clock=args.clock,
             clock_rate=args.clock_rate,
-            progress=None if args.quiet else Progress('play'),
+            progress=None if args.quiet else Progress('play', period=args.progress_period),
         )
         player.stop_requests = stop
         wait_for_graph(node, player, args.wait_subscribers, args.wait_nodes, stop)

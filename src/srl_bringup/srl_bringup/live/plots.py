@@ -25,6 +25,24 @@ def _series(bag_path: Path, topics: list[str]) -> dict[str, list]:
     return rows
 
 
+#: The robots' joint states in their units (sim_robots.core.descriptions): the finger's
+#: flexion is its closure x pi/2 rad, the XRA's rotation rad and its extension m.
+JOINT_UNITS = {'extra_finger': 'finger flexion [rad] (= closure x pi/2)',
+               'planar_xra': 'xra_rotation [rad], xra_extension [m]', 'panda': 'joint angle [rad]'}
+
+
+def joint_axis_label(robot: str) -> str:
+    """The robot plot's y label, with the unit of its joints (``pouring_panda`` is a Panda)."""
+    kind = next((k for k in JOINT_UNITS if robot == k or robot.endswith(f'_{k}')), None)
+    return f'{JOINT_UNITS[kind]}' if kind else 'joint position [rad or m]'
+
+
+def time_span(*series: list) -> tuple[float, float] | None:
+    """``(first, last)`` stamp (s) over non-empty ``[(stamp s, msg)]`` series; None if all empty."""
+    stamps = [s for rows in series if rows for s in (rows[0][0], rows[-1][0])]
+    return (min(stamps), max(stamps)) if stamps else None
+
+
 def plot_pair(pair: Pair, live_bag: Path, offline_bag: Path, path: Path) -> Path:
     """``path`` (PNG): the pair's commands and robot joints, live against offline."""
     import matplotlib
@@ -35,8 +53,10 @@ def plot_pair(pair: Pair, live_bag: Path, offline_bag: Path, path: Path) -> Path
     joints = pair.renames.get(f'/{pair.robot}/joint_states', f'/{pair.robot}/joint_states')
     topics = ['/srl/command', joints, '/ikns/true_swivel']
     live, offline = _series(live_bag, topics), _series(offline_bag, topics)
-    starts = [rows[0][0] for rows in (live['/srl/command'], offline['/srl/command']) if rows]
-    origin = min(starts) if starts else 0.0
+    # The time axis spans the commands (the session's data): robots publish their state from
+    # the graph's start to its end, long before and after one session's input.
+    span = time_span(live['/srl/command'], offline['/srl/command'])
+    origin = span[0] if span else 0.0
     figure, (command_axes, robot_axes) = plt.subplots(2, 1, figsize=(12, 7), sharex=True)
     for series, style, side in ((live, '-', 'live'), (offline, '--', 'offline')):
         commands = series['/srl/command']
@@ -57,10 +77,13 @@ def plot_pair(pair: Pair, live_bag: Path, offline_bag: Path, path: Path) -> Path
         twin = command_axes.twinx()
         twin.plot(np.array([s for s, _ in truth]) - origin, [m.data for _, m in truth], 'k:', lw=0.8)
         twin.set(ylabel='true elbow swivel [rad] (dotted)')
-    command_axes.set(ylabel='command (normalised)', title=f'{pair.decoder} -> {pair.robot}: commands, '
+    command_axes.set(ylabel='command [unitless, -1..1 or 0..1]',
+                     title=f'{pair.decoder} -> {pair.robot}: commands, '
                      'live (solid) and offline (dashed); invalid commands left out')
-    robot_axes.set(xlabel='session time [s]', ylabel='joint position [rad or m]',
+    robot_axes.set(xlabel='session time [s] (since the first command)', ylabel=joint_axis_label(pair.robot),
                    title=f'{pair.robot} response')
+    if span:
+        robot_axes.set_xlim(0.0, max(span[1] - origin, 1e-3))
     for axes in (command_axes, robot_axes):
         axes.legend(fontsize=7, loc='upper right', ncol=2)
     figure.tight_layout()

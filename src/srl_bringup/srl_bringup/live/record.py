@@ -170,7 +170,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    return run_ros_tool('record', lambda context, stop: _record(args, context, stop))
+    return run_ros_tool('record', lambda context, stop: _record(args, context, stop),
+                        getattr(args, 'ros_args', None))
 
 
 def _record(args: argparse.Namespace, context, stop: list) -> int:

@@ -90,6 +90,10 @@ class CommandAgreement:
     offline_only: int  # offline commands with no live command of their stamp (input lost live)
     max_shift_s: float  # largest distance of a differing command to an identical offline one
     max_abs_difference: float  # largest value difference of matched commands valid in both
+    first_difference_s: float | None = None  # session time (since the first offline command) of
+    last_difference_s: float | None = None  # the first and last differing command
+    first_lost_s: float | None = None  # session time of the first and last offline command
+    last_lost_s: float | None = None  # with no live command of its stamp
 
     @property
     def identical_fraction(self) -> float:
@@ -125,6 +129,7 @@ def compare_commands(live_bag: Path, offline_bag: Path, tolerance: float = 1e-9)
     stamps = np.array(sorted(by_stamp))
     identical = differing = live_only = 0
     shift = difference = 0.0
+    differences: list[float] = []
     for stamp, command in live.items():
         reference = by_stamp.get(stamp)
         if reference is None:
@@ -136,12 +141,14 @@ def compare_commands(live_bag: Path, offline_bag: Path, tolerance: float = 1e-9)
             identical += 1
             continue
         differing += 1
+        differences.append((stamp - first) * 1e-9)
         order = np.argsort(np.abs(stamps - stamp))
         nearest = next((s for s in stamps[order] if same(command, by_stamp[int(s)])), None)
         shift = float('inf') if nearest is None else max(shift, abs(int(nearest) - stamp) * 1e-9)
-    offline_only = sum(stamp not in live for stamp in by_stamp)
-    return CommandAgreement(len(live), len(by_stamp), identical, differing, live_only, offline_only, shift,
-                            difference)
+    lost = [(stamp - first) * 1e-9 for stamp in by_stamp if stamp not in live]
+    return CommandAgreement(len(live), len(by_stamp), identical, differing, live_only, len(lost), shift,
+                            difference, min(differences, default=None), max(differences, default=None),
+                            min(lost, default=None), max(lost, default=None))
 
 
 def ikns_tracking(bag_path: Path) -> dict[str, Any]:
@@ -188,15 +195,20 @@ def evaluate_pair(pair: Pair, live_bag: Path, offline_bag: Path, out_dir: Path) 
     report: dict[str, Any] = {'pair': f'{pair.decoder} -> {pair.robot}', 'plot': str(plot),
                               'agreement': compare_commands(live_bag, offline_bag).as_dict()}
     for side, bag in (('live', live_bag), ('offline', offline_bag)):
+        # The summary, and per trial what the verdict (srl_bringup.live.verdict) names where
+        # live and offline differ.
         if pair.hmi == 'ikns':
             report[side] = ikns_tracking(bag)
         elif pair.hmi == 'gaze_breath':
-            report[side] = {**evaluate_ur(bag, out_dir / f'{side}_evaluation')['summary'],
+            ur = evaluate_ur(bag, out_dir / f'{side}_evaluation')
+            report[side] = {**ur['summary'], 'outcomes': [t['outcome'] for t in ur['trials']],
                             'display': evaluate_display(bag)}
         elif pair.hmi == 'ekns':
-            report[side] = evaluate_pouring(bag, out_dir / f'{side}_evaluation')['summary']
+            pouring = evaluate_pouring(bag, out_dir / f'{side}_evaluation')
+            report[side] = {**pouring['summary'], 'errors_g': [t['error_g'] for t in pouring['trials']]}
         else:
-            report[side] = {**evaluate_emg_reaching(bag, out_dir / f'{side}_evaluation')['summary'],
+            reaching = evaluate_emg_reaching(bag, out_dir / f'{side}_evaluation')
+            report[side] = {**reaching['summary'], 'trial_times_s': reaching['trial_times_s'],
                             'feedback': feedback_summary(bag)}
     return report
 

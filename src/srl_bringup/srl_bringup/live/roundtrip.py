@@ -69,8 +69,9 @@ def closure_command(index: int, rate_hz: float, stamp_ns: int, frame_id: str = '
 
 
 def run_round_trip(out_dir: Path, count: int = 500, rate_hz: float = 100.0,
-                   timeout: float = 30.0) -> RoundTripResult:
-    """Send ``count`` commands through ``command_echo`` and a bag; see the module docstring."""
+                   timeout: float = 30.0, rclpy_args: list[str] | None = None) -> RoundTripResult:
+    """Send ``count`` commands through ``command_echo`` and a bag; see the module docstring.
+    ``rclpy_args`` (``--ros-args`` sections, program name first) initialise this process's rclpy."""
     out_dir.mkdir(parents=True, exist_ok=True)
     result = RoundTripResult()
     echo = NodeProcess(
@@ -80,7 +81,7 @@ def run_round_trip(out_dir: Path, count: int = 500, rate_hz: float = 100.0,
     sent: list[tuple[int, bytes]] = []
     echoed: list[tuple[int, bytes]] = []
     context = rclpy.Context()
-    rclpy.init(context=context)
+    rclpy.init(args=rclpy_args, context=context)
     try:
         node = rclpy.create_node('srl_demo', context=context)
         executor = EventsExecutor(context=context)

@@ -144,10 +144,38 @@ def _tool(*args: str, timeout: float = 300) -> str:
     return done.stdout + done.stderr
 
 
-def prepare(bags: Path, out: Path, report: Callable[[str], None]) -> LiveRun:
-    """Step 1: the input sessions and calibration files (EMG session generated once)."""
+def graph_calibration_files(graph: Graph | None = None) -> dict[str, Path]:
+    """``hmi -> calibration file`` the full graph's decoders load (their ``calibration_file``
+    parameters): the one definition of where the full graph's calibration lives. The demo
+    writes them there (its default ``--out`` is the folder above, ``default_out``), so
+    ``srl graph full_system`` after ``make demo`` starts calibrated."""
+    graph = graph or load_graph(full_system_graph())
+    files = {}
+    for pair in PAIRS:
+        node = next((n for n in graph.nodes if n.label == pair.decoder), None)
+        if node is not None and node.parameters.get('calibration_file'):
+            files[pair.hmi] = Path(str(node.parameters['calibration_file']))
+    folders = {path.parent for path in files.values()}
+    if len(folders) != 1:
+        raise BagError(f'{graph.path}: the decoders\' calibration_file parameters must share one folder '
+                       f'(they name {sorted(map(str, folders))})')
+    return files
+
+
+def default_out(graph: Graph | None = None) -> Path:
+    """The demo's default output folder: the one holding the full graph's calibration folder."""
+    return next(iter(graph_calibration_files(graph).values())).parent.parent
+
+
+def prepare(bags: Path, out: Path, report: Callable[[str], None],
+            calibration_files: dict[str, Path] | None = None) -> LiveRun:
+    """Step 1: the input sessions and calibration files (EMG session generated once). The
+    calibration files go to ``out/<the graph's calibration folder>/`` under the graph's file
+    names (``graph_calibration_files``): with the default ``out``, exactly where the graph reads them."""
     run = LiveRun(out)
-    (out / 'calibration').mkdir(parents=True, exist_ok=True)
+    files = calibration_files or graph_calibration_files()
+    folder = out / next(iter(files.values())).parent.name
+    folder.mkdir(parents=True, exist_ok=True)
     for pair in PAIRS:
         run.sessions[pair.hmi] = run.played[pair.hmi] = bags / pair.session
     emg = run.sessions['emg'] = run.played['emg'] = out / 'emg_session'
@@ -159,10 +187,10 @@ def prepare(bags: Path, out: Path, report: Callable[[str], None]) -> LiveRun:
             run.played[pair.hmi] = played_copy(run.sessions[pair.hmi], pair.played_topics,
                                                out / f'{pair.hmi}_played')
     for hmi in ('ikns', 'emg', 'ekns'):
-        path = run.calibration[hmi] = out / 'calibration' / f'{hmi}.npz'
+        path = run.calibration[hmi] = folder / files[hmi].name
         _tool('calibrate', hmi, str(run.sessions[hmi]), str(path))
     report('calibrated IKNS (bags/ikns_session), EKNS (bags/ekns_pouring_session) and HD-EMG '
-           f'(generated session) into {out / "calibration"}')
+           f'(generated session) into {folder}')
     return run
 
 
@@ -200,14 +228,25 @@ def recorded_topics() -> list[str]:
     return topics
 
 
+#: The player's progress lines (``srl_bringup.live.progress``) relayed every this many s.
+PROGRESS_PERIOD_S = 10.0
+
+
+def progress_lines(log: str) -> list[str]:
+    """The player's progress lines in its log (``play [###...] 12.3 / 113.0 s ...``)."""
+    return [line.strip() for line in log.splitlines() if line.startswith('play [')]
+
+
 def run_live(run: LiveRun, graph: Graph, rate: float, report: Callable[[str], None],
-             timeout_s: float = 600.0) -> LiveRun:
-    """Steps 2-4: graph up, recorder up, the sessions played merged on ``/clock``, all stopped."""
+             timeout_s: float = 600.0, ros_args: list[str] | tuple[str, ...] = ()) -> LiveRun:
+    """Steps 2-4: graph up, recorder up, the sessions played merged on ``/clock``, all stopped.
+    The player's progress is reported every ``PROGRESS_PERIOD_S``; ``ros_args`` (``--ros-args``
+    sections) end every graph node's command line."""
     run.logs = run.out / 'logs'
     run.recording = run.out / 'live'
     if run.recording.exists():
         shutil.rmtree(run.recording)
-    runner = GraphRunner(graph, run.logs)
+    runner = GraphRunner(graph, run.logs, ros_args)
     recorder = player = None
     try:
         runner.start()
@@ -221,12 +260,18 @@ def run_live(run: LiveRun, graph: Graph, rate: float, report: Callable[[str], No
         sessions = [str(run.played[p.hmi]) for p in PAIRS]
         player = NodeProcess(
             [str(executable_path('srl_bringup', 'play')), *sessions, '--clock', '--rate', f'{rate:g}',
-             '--quiet', '--wait-subscribers', '60', '--wait-nodes', 'srl_record',
+             '--progress-period', f'{PROGRESS_PERIOD_S:g}', '--wait-subscribers', '60', '--wait-nodes',
+             'srl_record',
              *(n.label for n in graph.nodes)], run.logs)
         report(f'play: {len(sessions)} sessions merged on one /clock at rate {rate:g} ...')
         started = time.monotonic()
         deadline = started + timeout_s
+        relayed = 0
         while player.running() and time.monotonic() < deadline:
+            lines = progress_lines(player.output())
+            for line in lines[relayed:]:
+                report(line)
+            relayed = len(lines)
             dead = runner.exited()
             if dead or not recorder.running():
                 names = [n.label for n, _ in dead] + ([] if recorder.running() else ['record'])
@@ -234,6 +279,8 @@ def run_live(run: LiveRun, graph: Graph, rate: float, report: Callable[[str], No
             time.sleep(0.1)
         run.play_seconds = time.monotonic() - started
         run.exit_codes['play'] = player.stop()
+        for line in progress_lines(player.output())[relayed:]:
+            report(line)
         time.sleep(0.5)  # the last robot states and feedback reach the recorder
         run.exit_codes['record'] = recorder.stop(timeout=20)
         recorder = None
