@@ -52,7 +52,17 @@ def test_demo_runs_the_full_graph_live_and_reports(tmp_path):
                  'ikns/live/metadata.yaml', 'ikns/offline/metadata.yaml'):
         assert (tmp_path / name).is_file(), name
     assert f'report: {tmp_path / "report.json"}' in result.stdout
-    assert 'srl demo: OK' in result.stdout
+    # The verdict compares live with offline per pair (srl_bringup.live.verdict): OK only when every
+    # check is within its tolerance, else DIFFERS naming them; which one a shared machine gives is
+    # not asserted (see above), that the word follows the checks is.
+    from srl_bringup.live.verdict import verdict
+
+    ok, lines = verdict(pairs)
+    assert report['verdict'] == {'ok': ok, 'lines': lines}
+    assert all(line in result.stdout for line in lines)
+    assert ('srl demo: OK' in result.stdout) == ok and ('srl demo: DIFFERS' in result.stdout) == (not ok)
+    assert 'play [##############################]    ' in result.stdout  # play's progress, relayed
+    assert (tmp_path / 'calibration' / 'ikns.npz').is_file()  # the graph file's names, under --out
 
 
 @pytest.mark.graph

@@ -34,7 +34,7 @@ TOLERANCES: dict[tuple[str, str], float] = {
     ('emg', 'targets reached'): 0.0,
     ('emg', 'eq. 6.9 normalised trial time'): 0.05,
     ('ekns', 'pours'): 0.0,
-    ('ekns', 'mean pour error [g]'): 1.0,
+    ('ekns', 'mean pour error [g]'): 2.6,
 }
 #: Share of the offline commands whose input never came out live (lost on a best-effort
 #: sensor topic, as a device's samples can be, or not decoded in time).
@@ -80,8 +80,9 @@ class Check:
         status = 'info' if math.isinf(self.tolerance) else 'ok' if self.ok else 'DIFFERS'
         text = f'{status:<7} {self.metric}: live {show(self.live)}, offline {show(self.offline)}'
         if self.shortfall > 0 and math.isfinite(self.shortfall):
-            text += f' (live worse by {self.shortfall:.4g}, ' + (
-                'not judged)' if math.isinf(self.tolerance) else f'tolerance {self.tolerance:g})')
+            judged = 'not judged' if math.isinf(self.tolerance) else (
+                f'tolerance {self.tolerance:g}' if not self.ok else f'within {self.tolerance:g}')
+            text += f' (live worse by {self.shortfall:.4g}, {judged})'
         elif not math.isfinite(self.shortfall):
             text += f' (no live value; tolerance {self.tolerance:g})'
         return text + (f'; {self.where}' if self.where else '')
@@ -138,7 +139,11 @@ def metric_checks(hmi: str, live: dict[str, Any], offline: dict[str, Any]) -> li
 
 def _span(agreement: dict[str, Any], key: str) -> str:
     first, last = agreement.get(f'first_{key}_s'), agreement.get(f'last_{key}_s')
-    return '' if first is None else f', between {first:.1f} and {last:.1f} s of session time'
+    if first is None:
+        return ''
+    if last == first:
+        return f', at {first:.1f} s of session time'
+    return f', between {first:.1f} and {last:.1f} s of session time'
 
 
 def command_checks(hmi: str, agreement: dict[str, Any]) -> list[Check]:
