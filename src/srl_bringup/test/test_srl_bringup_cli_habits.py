@@ -234,3 +234,26 @@ def test_offline_help_lists_every_core(capsys):
         umbrella_main(['offline', '--help'])
     text = ' '.join(capsys.readouterr().out.split())
     assert f'choices: {", ".join(registered_cores())}' in text and '(default: panda feedback)' in text
+
+
+@pytest.mark.graph
+@pytest.mark.parametrize('composed', [False, True], ids=['processes', 'composed'])
+def test_graph_ros_args_reach_every_node(ros_node, tmp_path, composed):
+    # A namespace for the whole graph, as `--ros-args -r __ns:=` does for one node: every node of
+    # the file moves under it (processes: each command line ends with the sections; composed:
+    # the context's global arguments).
+    graph = tmp_path / 'two.yaml'
+    graph.write_text('nodes:\n'
+                     '  - {package: sim_robots, executable: extra_finger, name: finger_a}\n'
+                     '  - {package: sim_robots, executable: extra_finger, name: finger_b}\n')
+    process = subprocess.Popen(
+        [sys.executable, '-m', 'srl_bringup', 'graph', str(graph), '--logs', str(tmp_path / 'logs'),
+         *(['--composed'] if composed else []), '--ros-args', '-r', '__ns:=/habits'],
+        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        for name in ('finger_a', 'finger_b'):
+            assert ros_node.wait_for_node(f'/habits/{name}', timeout=40), name
+    finally:
+        process.send_signal(2)
+        _, err = process.communicate(timeout=30)
+    assert process.returncode == 0, err

@@ -102,8 +102,6 @@ def run_offline(args: argparse.Namespace) -> int:
     from srl_common.offline import core_factory, run_offline
 
     hint = offline_hint(args.bag, args.cores, bag_topics(args.bag))
-    if hint:
-        raise BagError(hint)
 
     for core in args.cores:
         core_factory(core)  # imports the cores: not part of the run's speed
@@ -115,14 +113,21 @@ def run_offline(args: argparse.Namespace) -> int:
     if args.params_file:
         options = {core: {'params_files': list(args.params_file), **options.get(core, {})}
                    for core in args.cores}
-    result = run_offline(
-        args.bag,
-        args.output,
-        args.cores,
-        options,
-        copy_inputs=not args.no_inputs,
-        overwrite=args.overwrite,
-    )
+    try:
+        result = run_offline(
+            args.bag,
+            args.output,
+            args.cores,
+            options,
+            copy_inputs=not args.no_inputs,
+            overwrite=args.overwrite,
+        )
+    except BagError as error:
+        # The engine refuses a bag none of the cores reads once the cores are built (a bad
+        # calibration file says so first); the hint adds the --cores that fit the bag.
+        if hint and 'none of the topics the cores consume' in str(error):
+            raise BagError(hint) from None
+        raise
     elapsed = time.perf_counter() - started
     counts = ', '.join(f'{t} {n}' for t, n in sorted(result.output_counts.items()))
     print(
