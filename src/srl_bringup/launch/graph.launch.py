@@ -1,6 +1,7 @@
 """Launch a graph file on a ROS machine: ros2 launch srl_bringup graph.launch.py graph:=<file>.
 
-Reads the same YAML as ``python -m srl_bringup graph`` (srl_bringup.graph.runner.load_graph).
+Reads the same YAML as ``python -m srl_bringup graph`` (srl_bringup.graph.runner.load_graph):
+``graph:=`` is a path or an installed graph's name (``full_system`` or ``full_system.yaml``).
 """
 
 from launch import LaunchDescription
@@ -30,5 +31,6 @@ def nodes(context):
 
 def generate_launch_description():
     return LaunchDescription(
-        [DeclareLaunchArgument('graph', description='graph YAML file'), OpaqueFunction(function=nodes)]
+        [DeclareLaunchArgument('graph', description='graph YAML file, or an installed graph by name'),
+         OpaqueFunction(function=nodes)]
     )

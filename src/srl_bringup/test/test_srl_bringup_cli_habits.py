@@ -257,3 +257,10 @@ def test_graph_ros_args_reach_every_node(ros_node, tmp_path, composed):
         process.send_signal(2)
         _, err = process.communicate(timeout=30)
     assert process.returncode == 0, err
+
+
+@pytest.mark.parametrize('name', sorted(EXECUTABLES))
+def test_the_help_of_a_node_starting_tool_explains_ros_args(name, capsys):
+    with pytest.raises(SystemExit):
+        executable_main(name, ['--help'])
+    assert ('--ros-args ... [--]: ROS arguments' in capsys.readouterr().out) == EXECUTABLES[name].ros_args

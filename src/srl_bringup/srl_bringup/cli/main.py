@@ -65,6 +65,11 @@ def check_ros_args(row: Subcommand, parser: argparse.ArgumentParser, ros: list[s
     return ros
 
 
+#: The epilog of the subcommands that start ROS nodes (``--ros-args`` is not argparse's).
+ROS_ARGS_EPILOG = ('--ros-args ... [--]: ROS arguments (rcl syntax, e.g. -p use_sim_time:=true,\n'
+                   '  -r __ns:=/lab, --log-level debug) for the ROS nodes this starts, anywhere\n'
+                   '  on the command line')
+
 #: Where a refused ``--ros-args`` item belongs instead.
 ROS_ARGS_HINTS = {
     'offline': "a core's parameters go in --set CORE.PARAM:=VALUE or --params-file YAML",
@@ -96,7 +101,8 @@ def main(argv: list[str] | None = None) -> int:
     commands = parser.add_subparsers(dest='command', required=True)
     rows, parsers = {}, {}
     for row in SUBCOMMANDS:
-        parsers[row.name] = commands.add_parser(row.name, help=row.help, formatter_class=HelpFormatter)
+        parsers[row.name] = commands.add_parser(row.name, help=row.help, formatter_class=HelpFormatter,
+                                                epilog=ROS_ARGS_EPILOG if row.ros_args else None)
         resolve(row.add_arguments)(parsers[row.name])
         rows[row.name] = row
     own, ros = split_arguments([parser.prog, *(sys.argv[1:] if argv is None else argv)])
@@ -112,7 +118,8 @@ def executable_main(executable: str, argv: list[str] | None = None) -> int:
     row = EXECUTABLES[executable]
     add_arguments = resolve(row.add_arguments)
     description = sys.modules[add_arguments.__module__].__doc__ if row.describe else None
-    parser = argparse.ArgumentParser(prog=row.name, description=description, formatter_class=HelpFormatter)
+    parser = argparse.ArgumentParser(prog=row.name, description=description, formatter_class=HelpFormatter,
+                                     epilog=ROS_ARGS_EPILOG if row.ros_args else None)
     add_arguments(parser)
     own, ros = split_arguments([row.name, *(sys.argv[1:] if argv is None else argv)])
     args = parser.parse_args(own)

@@ -147,7 +147,7 @@ class Player:
             if not self.loop:
                 break
         if self.progress:
-            if self.result.published:  # the last line says it all (100 %)
+            if self.result.published and not self.stop_requests:  # played to the end: 100 %
                 self.progress.update((self.bag.end_ns - self.bag.start_ns) * 1e-9,
                                      (self.bag.end_ns - self.bag.start_ns) * 1e-9, self.published_count,
                                      force=True)
