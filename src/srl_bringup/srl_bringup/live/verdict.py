@@ -11,7 +11,7 @@ score than offline and still be "as offline"; better is never a failure. The tol
 * a trial, a target or a pour that offline completes and live does not is never small: the
   count tolerances are 0;
 * inputs lost live (offline commands whose stamp never came out live: the sensor topics are
-  best effort, as a device's are) may be 1 % of them, spread samples the robots' rate limits
+  best effort, as a device's are) may be 2 % of them, spread samples the robots' rate limits
   smooth; more is a transport that cannot keep up, whatever the metrics say;
 * continuous measures get the spread that timing alone produces, well below what a lost
   segment or a wrong calibration does (README gives the figures).
@@ -37,8 +37,10 @@ TOLERANCES: dict[tuple[str, str], float] = {
     ('ekns', 'mean pour error [g]'): 2.6,
 }
 #: Share of the offline commands whose input never came out live (lost on a best-effort
-#: sensor topic, as a device's samples can be, or not decoded in time).
-LOST_INPUTS_TOLERANCE = 0.01
+#: sensor topic, as a device's samples can be, or not decoded in time). Measured here: 0-1.1 %
+#: in runs where every task metric held, 5.6-11 % in the run that lost a trial and 22 g of pour
+#: accuracy; 2 % lies between (README, "The demo's verdict").
+LOST_INPUTS_TOLERANCE = 0.02
 #: Share of matched commands that may differ from offline, per pair: open-loop decoders
 #: (IKNS, EMG, EKNS: a command depends on its input only) differ only where a live timer
 #: fires between inputs. The gaze/breath loop closes over the robot (its reach feedback), so
