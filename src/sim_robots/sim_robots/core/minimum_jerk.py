@@ -19,6 +19,8 @@ class MinimumJerkMove:
         self.goal = np.asarray(goal, dtype=float).copy()
         self.duration = float(duration)
         self.elapsed = 0.0
+        self._start_values = self.start.tolist()
+        self._span_values = (self.goal - self.start).tolist()
 
     def sample(self, t: float) -> tuple[np.ndarray, np.ndarray]:
         """Position and velocity ``t`` seconds after the start (held at the goal after T)."""
@@ -32,6 +34,15 @@ class MinimumJerkMove:
         """Advance by ``dt`` and return position and velocity at the new time."""
         self.elapsed += dt
         return self.sample(self.elapsed)
+
+    def advance_values(self, dt: float) -> tuple[list[float], list[float]]:
+        """``advance`` on Python floats (the same operations per element, no array overhead)."""
+        self.elapsed += dt
+        s = min(max(self.elapsed / self.duration, 0.0), 1.0)
+        shape = s**3 * (10.0 - 15.0 * s + 6.0 * s * s)
+        rate = 30.0 * s * s * (1.0 - s) ** 2 / self.duration
+        return ([a + span * shape for a, span in zip(self._start_values, self._span_values, strict=True)],
+                [span * rate for span in self._span_values])
 
     @property
     def finished(self) -> bool:

@@ -33,6 +33,7 @@ the URDF top speeds); then the arm holds the position where it stopped.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -40,7 +41,7 @@ import pinocchio as pin
 
 from sim_robots.core.command_map import AxisCommand
 from sim_robots.core.minimum_jerk import MinimumJerkMove
-from sim_robots.core.safety import rate_limit, rate_limit_whole
+from sim_robots.core.safety import rate_limit_whole
 from sim_robots.core.singularity import DlsParameters, dls_velocity, slow_down_scale
 from srl_common.robot_models import ArmModel
 
@@ -96,7 +97,6 @@ class PandaSimulator:
         self.tool_frame = arm.tool_frame_id
         self.q = np.clip(np.array(p.initial_positions, dtype=float), self.q_lower, self.q_upper)
         self.dq = np.zeros(7)
-        self.effort = np.zeros(7)
         self.condition = 1.0
         self.speed_scale = 1.0    # MoveIt Servo's singularity slow-down of the twist
         self.twist_scale = 1.0    # sigma: the fraction of the commanded twist followed (on line)
@@ -108,7 +108,26 @@ class PandaSimulator:
         self._twist = np.zeros(6)
         self._move: MinimumJerkMove | None = None
         self._set_axes()
+        self._joint_step_constants()
+        self._kinematics_q: np.ndarray | None = None  # q of the tool pose and efforts computed
+        self._effort = np.zeros(7)
         self.update_kinematics()
+
+    def _joint_step_constants(self) -> None:
+        """Per-joint constants of ``_joint_step`` as Python floats, each computed by the same
+        operation as the array expressions of ``limit_velocity``, ``braking_bounds`` and
+        ``rate_limit`` (so the scalar step gives the same bits)."""
+        margin = self.parameters.joint_limit_margin
+        accel = np.asarray(self.parameters.max_acceleration, dtype=float)
+        half_step = accel * self.dt / 2
+        self._lower_edge = (self.q_lower + margin).tolist()
+        self._upper_edge = (self.q_upper - margin).tolist()
+        self._q_lower_list, self._q_upper_list = self.q_lower.tolist(), self.q_upper.tolist()
+        self._dq_limit_list = np.asarray(self.dq_limit, dtype=float).tolist()
+        self._half_step = half_step.tolist()
+        self._half_step2 = (half_step**2).tolist()
+        self._two_accel = (2 * accel).tolist()
+        self._accel_step = (accel * self.dt).tolist()
 
     def _set_axes(self) -> None:
         """Axes the command map addresses in this mode: names, ranges and max speeds."""
@@ -215,6 +234,7 @@ class PandaSimulator:
     def _svd(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         jacobian = pin.computeFrameJacobian(self.model, self.data, q, self.tool_frame,
                                             pin.LOCAL_WORLD_ALIGNED)
+        self._kinematics_q = None  # data now holds the kinematics of this q (maybe a probe)
         return np.linalg.svd(jacobian, full_matrices=False)
 
     def limit_velocity(self, desired: np.ndarray, braking: bool = True) -> np.ndarray:
@@ -288,32 +308,127 @@ class PandaSimulator:
         return self.limit_velocity(rate_limit_whole(self.dq, sigma_max * w, accel / self.dt, self.dt))
 
     def step(self) -> None:
-        """One internal step of 1 / rate s: command -> limits -> integration -> FK + RNEA."""
+        """One internal step of 1 / rate s: command -> limits -> integration (the tool pose and
+        gravity torques of the new q are computed when read: ``tool_pose``, ``effort``)."""
         if self.stopping:
             dq = self._stop_velocity()
         elif self.parameters.mode == 'cartesian':
             dq = self._cartesian_step()
         else:
-            desired = self.limit_velocity(self.desired_velocity())
-            dq = rate_limit(self.dq, desired, np.asarray(self.parameters.max_acceleration), self.dt)
+            self._joint_steps(1)
+            return
         # Safety net: nothing moves further into a margin or beyond the URDF speeds.
         self.dq = self.limit_velocity(dq, braking=False)
         self.q = np.clip(self.q + self.dq * self.dt, self.q_lower, self.q_upper)
+
+    def _joint_steps(self, count: int) -> None:
+        """``count`` steps in the joint modes, on Python floats: per joint the same IEEE
+        operations, in the same order, as the array form (``limit_velocity(desired_velocity())``,
+        ``rate_limit`` at the max accelerations, ``limit_velocity(braking=False)``, the clipped
+        integration), without numpy's per-call cost on 7-element arrays (tested equal, bit for
+        bit, with the array form). A joint with no desired velocity and at rest stays exactly
+        where it is (every bound lets 0 through), so it is skipped."""
+        q, dq = self.q.tolist(), self.dq.tolist()
+        lower_edge, upper_edge, limit = self._lower_edge, self._upper_edge, self._dq_limit_list
+        half, half2, two_accel = self._half_step, self._half_step2, self._two_accel
+        accel_step, dt, low, high = self._accel_step, self.dt, self._q_lower_list, self._q_upper_list
+        sqrt, desired_velocity = math.sqrt, self._desired_function()
+        for _ in range(count):
+            desired = desired_velocity(q)
+            active = [i for i in range(7) if desired[i] != 0.0 or dq[i] != 0.0]
+            if not active:
+                dq = [0.0] * 7  # -0.0 velocities become 0.0, as the array form gives
+                continue
+            limited = []
+            for i in active:  # braking curves, then the margin stop
+                qi = q[i]
+                v = max(desired[i], half[i] - sqrt(half2[i] + two_accel[i] * max(qi - lower_edge[i], 0.0)))
+                v = min(v, sqrt(half2[i] + two_accel[i] * max(upper_edge[i] - qi, 0.0)) - half[i])
+                if (qi <= lower_edge[i] and v < 0) or (qi >= upper_edge[i] and v > 0):
+                    v = 0.0
+                limited.append(v)
+            ratio = max([abs(v) / limit[i] for i, v in zip(active, limited, strict=True)])
+            stepped = []
+            for i, v in zip(active, limited, strict=True):  # URDF speeds, then the acceleration limit
+                if ratio > 1.0:
+                    v = v / ratio
+                v = dq[i] + min(max(v - dq[i], -accel_step[i]), accel_step[i])
+                qi = q[i]  # the safety net's margin stop
+                if (qi <= lower_edge[i] and v < 0) or (qi >= upper_edge[i] and v > 0):
+                    v = 0.0
+                stepped.append(v)
+            ratio = max([abs(v) / limit[i] for i, v in zip(active, stepped, strict=True)])
+            dq = [0.0] * 7
+            for i, v in zip(active, stepped, strict=True):
+                if ratio > 1.0:
+                    v = v / ratio
+                dq[i] = v
+                q[i] = min(max(q[i] + v * dt, low[i]), high[i])
+        self.dq = np.array(dq)
+        self.q = np.array(q)
+
+    def _desired_function(self):
+        """``desired_velocity()`` as a function of q (floats) for ``_joint_steps``: the same
+        operations; what does not change between internal steps is read once."""
+        p = self.parameters
+        base = self._joint_velocity.tolist()
+        targets = self._target_position.tolist()
+        finite = [math.isfinite(t) for t in targets]
+        if not any(finite):
+            return lambda q: base
+        if p.mode != 'planar':
+            speed, gain = p.single_joint_speed, p.position_gain
+            held = [j for j in range(7) if finite[j]]
+
+            def position_tracking(q: list[float]) -> list[float]:
+                desired = list(base)
+                for j in held:
+                    desired[j] = min(max(gain * (targets[j] - q[j]), -speed), speed)
+                return desired
+            return position_tracking
+        joints, gain, dt = self.axis_joints, p.position_gain, self.dt
+
+        def minimum_jerk(q: list[float]) -> list[float]:
+            goal = [targets[j] if finite[j] else q[j] for j in joints]
+            move = self._move
+            if move is None or (move.finished and max(abs(g - m) for g, m in zip(goal, move.goal.tolist(),
+                                                                                  strict=True)) > 1e-6):
+                move = self._move = MinimumJerkMove(np.array([q[j] for j in joints]), np.array(goal),
+                                                    p.move_duration)
+            position, velocity = move.advance_values(dt)
+            desired = list(base)
+            for axis, j in enumerate(joints):
+                desired[j] = velocity[axis] + gain * (position[axis] - q[j])
+            return desired
+        return minimum_jerk
+
+    @property
+    def effort(self) -> np.ndarray:
+        """Gravity torques at q (N m; RNEA with zero dq, ddq), computed once per new q."""
         self.update_kinematics()
+        return self._effort
 
     def update_kinematics(self) -> None:
-        """Tool pose (forward kinematics) and gravity torques (RNEA with zero dq, ddq)."""
+        """Tool pose (forward kinematics) and gravity torques (RNEA with zero dq, ddq) at q,
+        unless they are those of this q already."""
+        if self._kinematics_q is not None and np.array_equal(self._kinematics_q, self.q):
+            return
         pin.forwardKinematics(self.model, self.data, self.q)
         pin.updateFramePlacement(self.model, self.data, self.tool_frame)
-        self.effort = pin.rnea(self.model, self.data, self.q, self._zero, self._zero).copy()
+        self._effort = pin.rnea(self.model, self.data, self.q, self._zero, self._zero).copy()
+        self._kinematics_q = self.q.copy()
 
     def advance(self, seconds: float) -> int:
         """Run as many internal steps as fit in ``seconds``; return how many ran."""
         steps = round(seconds / self.dt)
+        if not self.stopping and self.parameters.mode != 'cartesian':
+            self._joint_steps(steps)  # the steps of ``step``, on floats throughout
+            return steps
         for _ in range(steps):
             self.step()
         return steps
 
     def tool_pose(self) -> pin.SE3:
         """Tool frame (``panda_hand_tcp``) in the base frame."""
+        self.update_kinematics()
         return self.data.oMf[self.tool_frame]

@@ -1,0 +1,117 @@
+"""The Panda's float-based joint-mode steps (``PandaSimulator._joint_steps``) against the array
+form they replace (the numpy step written out here, as it stood before): bit-for-bit equal
+positions and velocities over random command sequences, near the limits included, and the
+lazily computed tool pose and gravity torques equal to Pinocchio's at the same q."""
+
+import numpy as np
+import pinocchio as pin
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+from sim_robots.core.command_map import AxisCommand
+from sim_robots.core.minimum_jerk import MinimumJerkMove
+from sim_robots.core.panda import PandaParameters, PandaSimulator
+from sim_robots.core.safety import rate_limit
+from srl_common.robot_models import panda_arm_model
+
+ARM = panda_arm_model()
+
+
+class ArrayStep:
+    """The joint-mode step in numpy arrays (the reference), on its own state."""
+
+    def __init__(self, sim: PandaSimulator) -> None:
+        self.sim, self.q, self.dq, self.move = sim, sim.q.copy(), sim.dq.copy(), None
+
+    def braking_bounds(self):
+        s, p = self.sim, self.sim.parameters
+        accel = np.asarray(p.max_acceleration)
+        half_step = accel * s.dt / 2
+        to_lower = np.maximum(self.q - (s.q_lower + p.joint_limit_margin), 0.0)
+        to_upper = np.maximum((s.q_upper - p.joint_limit_margin) - self.q, 0.0)
+        return (half_step - np.sqrt(half_step**2 + 2 * accel * to_lower),
+                np.sqrt(half_step**2 + 2 * accel * to_upper) - half_step)
+
+    def limit_velocity(self, desired, braking=True):
+        s, margin = self.sim, self.sim.parameters.joint_limit_margin
+        limited = np.clip(desired, *self.braking_bounds()) if braking else desired
+        near_lower = (self.q <= s.q_lower + margin) & (limited < 0)
+        near_upper = (self.q >= s.q_upper - margin) & (limited > 0)
+        limited = np.where(near_lower | near_upper, 0.0, limited)
+        ratio = np.max(np.abs(limited) / s.dq_limit)
+        return limited / ratio if ratio > 1.0 else limited
+
+    def desired_velocity(self):
+        s, p = self.sim, self.sim.parameters
+        desired = s._joint_velocity.copy()
+        targets = np.isfinite(s._target_position)
+        if p.mode == 'planar' and targets.any():
+            joints = list(s.axis_joints)
+            target = s._target_position[joints]
+            goal = np.where(np.isfinite(target), target, self.q[joints])
+            if self.move is None or (self.move.finished and np.abs(goal - self.move.goal).max() > 1e-6):
+                self.move = MinimumJerkMove(self.q[joints], goal, p.move_duration)
+            position, velocity = self.move.advance(s.dt)
+            desired[joints] = velocity + p.position_gain * (position - self.q[joints])
+            return desired
+        if targets.any():
+            error = np.where(targets, s._target_position - self.q, 0.0)
+            speed = p.single_joint_speed
+            desired = np.where(targets, np.clip(p.position_gain * error, -speed, speed), desired)
+        return desired
+
+    def step(self):
+        s = self.sim
+        desired = self.limit_velocity(self.desired_velocity())
+        dq = rate_limit(self.dq, desired, np.asarray(s.parameters.max_acceleration), s.dt)
+        self.dq = self.limit_velocity(dq, braking=False)
+        self.q = np.clip(self.q + self.dq * s.dt, s.q_lower, s.q_upper)
+
+
+values = st.lists(st.floats(-3.0, 3.0, allow_nan=False), min_size=2, max_size=2)
+commands = st.lists(st.tuples(st.booleans(), values, st.integers(1, 120)), min_size=1, max_size=5)
+
+
+@settings(max_examples=40, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(mode=st.sampled_from(['joint_velocity', 'planar']),
+       start=st.lists(st.floats(0.0, 1.0), min_size=7, max_size=7), sequence=commands)
+def test_float_steps_equal_the_array_steps_bit_for_bit(mode, start, sequence):
+    lower, upper = ARM.lower_position_limit, ARM.upper_position_limit
+    initial = lower + np.array(start) * (upper - lower)  # the limits and margins included
+    sim = PandaSimulator(ARM, PandaParameters(mode=mode, rate=500.0, initial_positions=tuple(initial),
+                                              move_duration=0.2))
+    reference = ArrayStep(sim)
+    n = len(sim.axis_names)
+    for as_position, axis_values, steps in sequence:
+        command = AxisCommand.empty(n)
+        scaled = np.array(axis_values[:n]) * np.maximum(np.abs(sim.upper), sim.max_speed)
+        (command.position if as_position else command.velocity)[:] = scaled
+        sim.command(command)
+        if sim._move is None:
+            reference.move = None
+        for index in range(steps):
+            if index % 2:
+                sim.step()
+            else:
+                sim.advance(sim.dt)
+            reference.step()
+            np.testing.assert_array_equal(sim.q, reference.q)
+            np.testing.assert_array_equal(sim.dq, reference.dq)
+    data = ARM.model.createData()
+    np.testing.assert_array_equal(sim.effort, pin.rnea(ARM.model, data, sim.q, np.zeros(7), np.zeros(7)))
+    pin.framesForwardKinematics(ARM.model, data, sim.q)
+    np.testing.assert_array_equal(sim.tool_pose().homogeneous, data.oMf[ARM.tool_frame_id].homogeneous)
+
+
+def test_a_run_of_steps_equals_the_steps_one_by_one():
+    one, many = (PandaSimulator(ARM, PandaParameters(mode='planar')) for _ in range(2))
+    for sim in (one, many):
+        command = AxisCommand.empty(2)
+        command.position[:] = [0.3, -2.0]
+        sim.command(command)
+    for _ in range(700):
+        one.step()
+    assert many.advance(0.7) == 700
+    np.testing.assert_array_equal(one.q, many.q)
+    np.testing.assert_array_equal(one.dq, many.dq)
+    assert np.abs(one.dq).max() > 0
