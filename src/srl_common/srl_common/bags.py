@@ -123,17 +123,36 @@ class SessionBag:
                 'corrupt or truncated: record it again'
             ) from None
 
+    def select(self, topics: Sequence[str]) -> SessionBag:
+        """Narrow the open bag to ``topics`` (those it has), e.g. after looking at ``topics``."""
+        wanted = set(topics)
+        self.connections = [c for c in self.connections if c.topic in wanted]
+        return self
+
+    def decode(self, connection: Any, data: bytes) -> Any:
+        """The message of one raw record; ``BagError`` when it does not decode."""
+        try:
+            return self.typestore.deserialize_cdr(data, connection.msgtype)
+        except Exception as error:
+            raise BagError(
+                f'{self.path}: a {connection.msgtype} message on {connection.topic} '
+                f'does not decode ({_describe(error)}); the bag is corrupt'
+            ) from None
+
     def messages(self) -> Iterator[tuple[str, int, Any]]:
         """``(topic, log time ns, message)`` in log-time order, deserialised."""
         for connection, time_ns, data in self.raw_messages():
-            try:
-                msg = self.typestore.deserialize_cdr(data, connection.msgtype)
-            except Exception as error:
-                raise BagError(
-                    f'{self.path}: a {connection.msgtype} message on {connection.topic} '
-                    f'does not decode ({_describe(error)}); the bag is corrupt'
-                ) from None
-            yield connection.topic, time_ns, msg
+            yield connection.topic, time_ns, self.decode(connection, data)
+
+    def messages_and_records(self, decoded: set[str] | frozenset[str]
+                             ) -> Iterator[tuple[str, int, Any, tuple[str, bytes]]]:
+        """``(topic, log time ns, message, (msgtype, CDR bytes))`` in log-time order: only the
+        ``decoded`` topics are deserialised (the others' message is None), and every record
+        keeps its bytes, so a copy of it is written without serialising it again."""
+        for connection, time_ns, data in self.raw_messages():
+            topic = connection.topic
+            msg = self.decode(connection, data) if topic in decoded else None
+            yield topic, time_ns, msg, (connection.msgtype, data)
 
 
 class MergedBags:

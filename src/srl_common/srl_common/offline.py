@@ -146,7 +146,7 @@ class OfflineResult:
 
 
 def run_cores(
-    messages: Iterable[tuple[str, int, Any]],
+    messages: Iterable[tuple],
     cores: Sequence[OfflineCore],
     typestore: Typestore,
     copy_inputs: bool = True,
@@ -154,7 +154,10 @@ def run_cores(
     """Run ``cores`` over time-ordered ``(topic, time_ns, msg)``; see the module docstring.
 
     Ticks run at first_time + k * period up to the last input's time; a tick at the same
-    time as a message runs after it (a subscription callback before the timer).
+    time as a message runs after it (a subscription callback before the timer). An item may
+    carry a fourth element, the input's recorded ``(msgtype, CDR bytes)``: a copied input is
+    then written as recorded (no serialisation), and its message may be None when no core
+    consumes the topic (``SessionBag.messages_and_records``).
     """
     result = OfflineResult()
     consumers: dict[str, list[OfflineCore]] = {}
@@ -162,59 +165,68 @@ def run_cores(
         for topic in core.inputs:
             consumers.setdefault(topic, []).append(core)
     msgtypes = {topic: t for core in cores for topic, t in core.outputs.items()}
+    checked = {topic for topic, t in msgtypes.items() if t == SRL_COMMAND}
     sequence = itertools.count()
-    queue: list[tuple[int, int, str, Any, bool]] = []  # time, order, topic, msg, is_output
+    # time, order, topic, msg, and for an input its (msgtype, CDR bytes) or () (None: an output)
+    queue: list[tuple[int, int, str, Any, Any]] = []
     source = iter(messages)
     first_ns = last_ns = None
-    next_tick: dict[int, int] = {}
+    # The cores' next ticks as (time, core index): the earliest (ties: the first core) runs first.
+    ticks: list[tuple[int, int]] = []
+    written = result.messages
+    counts = result.output_counts
+    push = heapq.heappush
 
     def pull() -> None:
         nonlocal first_ns, last_ns
         item = next(source, None)
         if item is not None:
-            topic, time_ns, msg = item
-            heapq.heappush(queue, (time_ns, next(sequence), topic, msg, False))
+            topic, time_ns, msg = item[:3]
+            push(queue, (time_ns, next(sequence), topic, msg, item[3] if len(item) > 3 else ()))
             first_ns = time_ns if first_ns is None else first_ns
             last_ns = time_ns
 
     def emit(core: OfflineCore, outputs: list[Output], time_ns: int) -> None:
         for topic, msg in outputs:
-            if msgtypes[topic] == SRL_COMMAND:
+            if topic in checked:
                 check_command(core, topic, time_ns, msg)
-            result.messages.append((topic, msgtypes[topic], time_ns, msg))
-            result.output_counts[topic] = result.output_counts.get(topic, 0) + 1
-            heapq.heappush(queue, (time_ns, next(sequence), topic, msg, True))
+            written.append((topic, msgtypes[topic], time_ns, msg))
+            counts[topic] = counts.get(topic, 0) + 1
+            push(queue, (time_ns, next(sequence), topic, msg, None))
+
+    def run_tick() -> None:
+        tick_ns, index = heapq.heappop(ticks)
+        core = cores[index]
+        push(ticks, (tick_ns + core.period_ns, index))
+        emit(core, core.tick(tick_ns), tick_ns)
 
     pull()
     if first_ns is None:
         raise BagError('the bag has no messages on the topics the cores consume')
-    for index, core in enumerate(cores):
-        if core.period_ns > 0:
-            next_tick[index] = first_ns
+    ticks = [(first_ns, index) for index, core in enumerate(cores) if core.period_ns > 0]
+    heapq.heapify(ticks)
     input_types = {}
     while queue:
-        time_ns, _, topic, msg, is_output = queue[0]
-        due = [(t, i) for i, t in next_tick.items() if t < time_ns]
-        if due:
-            tick_ns, index = min(due)
-            next_tick[index] = tick_ns + cores[index].period_ns
-            emit(cores[index], cores[index].tick(tick_ns), tick_ns)
+        time_ns, _, topic, msg, record = queue[0]
+        if ticks and ticks[0][0] < time_ns:
+            run_tick()
             continue
         heapq.heappop(queue)
-        if not is_output:
+        if record is not None:
             result.input_messages += 1
             pull()
             if copy_inputs and topic not in msgtypes:
-                msgtype = input_types.get(topic) or type(msg).__msgtype__
-                input_types[topic] = msgtype
-                result.messages.append((topic, msgtype, time_ns, msg))
-        for core in consumers.get(topic, []):
+                if record:
+                    written.append((topic, record[0], time_ns, record[1]))
+                else:
+                    msgtype = input_types.get(topic) or type(msg).__msgtype__
+                    input_types[topic] = msgtype
+                    written.append((topic, msgtype, time_ns, msg))
+        for core in consumers.get(topic, ()):
             emit(core, core.receive(topic, time_ns, msg), time_ns)
     # Last ticks up to (and at) the last input's time.
-    while next_tick and min(next_tick.values()) <= last_ns:
-        tick_ns, index = min((t, i) for i, t in next_tick.items())
-        next_tick[index] = tick_ns + cores[index].period_ns
-        emit(cores[index], cores[index].tick(tick_ns), tick_ns)
+    while ticks and ticks[0][0] <= last_ns:
+        run_tick()
     result.messages.sort(key=lambda m: m[2])
     result.duration_s = (last_ns - first_ns) * 1e-9
     return result
@@ -243,16 +255,18 @@ def run_offline(
         wanted = sorted(present & set(needed)) + (
             sorted(present - set(needed) - produced) if copy_inputs else []
         )
-        with SessionBag(bag_path, topics=wanted, typestore=typestore) as selected:
-            recorded = selected.offered_qos
-            try:
-                result = run_cores(selected.messages(), cores, typestore, copy_inputs=copy_inputs)
-            except InvalidOutput as error:
-                files = _files((options or {}).get(error.core, {}))
-                if not files:
-                    raise
-                given = ', '.join(f'{key} {value}' for key, value in files.items())
-                raise BagError(f'{error} (it was given {given})') from None
+        selected = bag.select(wanted)
+        recorded = selected.offered_qos
+        try:
+            # Only what a core consumes is deserialised; copies are written as recorded.
+            records = selected.messages_and_records(frozenset(needed))
+            result = run_cores(records, cores, typestore, copy_inputs=copy_inputs)
+        except InvalidOutput as error:
+            files = _files((options or {}).get(error.core, {}))
+            if not files:
+                raise
+            given = ', '.join(f'{key} {value}' for key, value in files.items())
+            raise BagError(f'{error} (it was given {given})') from None
     # Copied inputs keep the QoS recorded with them; the cores' outputs get their live QoS.
     write_bag(output_path, result.messages, typestore, overwrite=overwrite,
               offered_qos=lambda topic: recorded.get(topic) or live_offered_qos(topic))
