@@ -8,6 +8,7 @@ through the buffer protocol without copying element by element (``tolist()`` cos
 
 from __future__ import annotations
 
+import math
 from array import array
 from collections import OrderedDict
 from collections.abc import Sequence
@@ -20,6 +21,7 @@ MODE_POSITION = 0
 MODE_VELOCITY = 1
 #: The value range of each mode.
 MODE_RANGES = {MODE_POSITION: (0.0, 1.0), MODE_VELOCITY: (-1.0, 1.0)}
+_MAX_MODE = max(MODE_RANGES)
 
 
 class InvalidMessage(ValueError):
@@ -199,13 +201,16 @@ def command_arrays(msg: Any) -> tuple[np.ndarray, np.ndarray]:
         raise InvalidMessage(
             'length', f'command has {len(msg.dof_names)} dof_names, {modes.size} dof_modes and '
             f'{values.size} values; they must be equal')
-    if modes.size and int(modes.max()) > max(MODE_RANGES):  # the modes are 0..n: np.isin costs ~20x more
-        raise InvalidMessage('mode', f'command has unknown dof_modes {sorted(set(modes.tolist()))}')
-    if not np.isfinite(values).all():
+    # A command holds a few DoFs: the checks run on Python numbers (numpy's per-call cost on
+    # tiny arrays is ~10x the work); the modes are 0..n, so the largest one decides.
+    mode_list, value_list = modes.tolist(), values.tolist()
+    if mode_list and max(mode_list) > _MAX_MODE:
+        raise InvalidMessage('mode', f'command has unknown dof_modes {sorted(set(mode_list))}')
+    if not all(map(math.isfinite, value_list)):
         raise InvalidMessage('non_finite', 'command values contain NaN or infinity')
-    low = np.where(modes == MODE_POSITION, 0.0, -1.0)
-    if ((values < low) | (values > 1.0)).any():
-        raise InvalidMessage('range', f'command values {values} outside their modes\' ranges')
+    for mode, value in zip(mode_list, value_list, strict=True):
+        if value < (0.0 if mode == MODE_POSITION else -1.0) or value > 1.0:
+            raise InvalidMessage('range', f'command values {values} outside their modes\' ranges')
     return modes, values
 
 

@@ -94,8 +94,9 @@ class HumanArmModel:
 
     def hand_pose(self, q: np.ndarray) -> pin.SE3:
         """Pose of the hand frame in the shoulder frame (a copy)."""
-        pin.framesForwardKinematics(self.model, self.data, np.asarray(q, dtype=float))
-        return pin.SE3(self.data.oMf[self.hand_frame_id])
+        # The joints' placements and the one frame needed (framesForwardKinematics updates all).
+        pin.forwardKinematics(self.model, self.data, np.asarray(q, dtype=float))
+        return pin.SE3(pin.updateFramePlacement(self.model, self.data, self.hand_frame_id))
 
     def hand_position(self, q: np.ndarray) -> np.ndarray:
         """Hand position p (3,) in the shoulder frame, metres."""

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -27,8 +28,10 @@ class ContactTracker:
 
     def update(self, position: np.ndarray, targets: list[SphereTarget]) -> list[tuple[int, str]]:
         """Events ``(kind, target_id)`` since the previous update, for ``targets`` now."""
+        x, y, z = np.asarray(position, dtype=float).tolist()
         now = {t.target_id for t in targets
-               if float(np.linalg.norm(position - np.asarray(t.centre))) <= t.radius}
+               if math.sqrt((x - t.centre[0]) ** 2 + (y - t.centre[1]) ** 2 + (z - t.centre[2]) ** 2)
+               <= t.radius}
         events = [(KIND_MAKE, i) for i in sorted(now - self.inside)]
         events += [(KIND_BREAK, i) for i in sorted(self.inside - now)]
         self.inside = now

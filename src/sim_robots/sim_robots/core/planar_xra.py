@@ -9,6 +9,7 @@ extensible band e of 40 cm, driven at up to 8.5 cm/s; the band settles on a 0.4 
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -87,7 +88,7 @@ class PlanarXra:
 
     def end_effector(self) -> tuple[np.ndarray, float]:
         """End-effector position (m, chest frame) and heading (rad about z)."""
-        theta, extension = self.position
+        theta, extension = self.position.tolist()  # floats: numpy costs ~10x more on 3 values
         reach = self.parameters.reach_offset + extension
-        base = np.asarray(self.parameters.base_position, dtype=float)
-        return base + reach * np.array([np.cos(theta), np.sin(theta), 0.0]), float(theta)
+        x, y, z = self.parameters.base_position
+        return np.array([x + reach * math.cos(theta), y + reach * math.sin(theta), z + reach * 0.0]), theta

@@ -55,6 +55,11 @@ class OutputStage:
             return self.output.copy()
         self._ramp_start_ns = None
         step = self.rate_limit * dt
-        target = np.clip(np.asarray(wanted, dtype=np.float64), self.lower, self.upper)
-        np.copyto(self.output, np.clip(target, self.output - step, self.output + step))
-        return self.output.copy()
+        # On floats, element by element as np.clip does (a handful of outputs: numpy's per-call
+        # cost would be most of the work).
+        lower, upper = self.lower, self.upper
+        limited = [min(max(min(max(w, lower), upper), o - step), o + step)
+                   for w, o in zip(np.asarray(wanted, dtype=np.float64).tolist(), self.output.tolist(),
+                                   strict=True)]
+        self.output[:] = limited
+        return np.array(limited)

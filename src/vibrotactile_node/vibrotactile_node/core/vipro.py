@@ -105,6 +105,9 @@ class ViProEncoder:
         self._upper_span = ranges.maximum - ranges.centre
         self._lower_span = ranges.centre - ranges.minimum
         self._out = np.zeros(2 * ranges.pair_count)
+        self._centre = np.asarray(ranges.centre, dtype=np.float64).tolist()
+        self._upper_values = np.asarray(self._upper_span, dtype=np.float64).tolist()
+        self._lower_values = np.asarray(self._lower_span, dtype=np.float64).tolist()
 
     @property
     def pair_count(self) -> int:
@@ -113,23 +116,33 @@ class ViProEncoder:
     def normalise(self, quantities: np.ndarray) -> np.ndarray:
         """Signed position of each quantity in its range: -1 at minimum, 0 at centre, +1 at
         maximum, clipped to [-1, 1]."""
-        offset = np.asarray(quantities, dtype=np.float64) - self.ranges.centre
-        span = np.where(offset >= 0.0, self._upper_span, self._lower_span)
-        return np.clip(offset / span, -1.0, 1.0)
+        return np.array(self._normalised_values(quantities))
+
+    def _normalised_values(self, quantities: np.ndarray) -> list[float]:
+        # On floats (one value per pair): the same operations as the array form
+        # clip((q - centre) / span, -1, 1), span by the side of the centre.
+        out = []
+        for value, centre, upper, lower in zip(np.asarray(quantities, dtype=np.float64).tolist(),
+                                               self._centre, self._upper_values, self._lower_values,
+                                               strict=True):
+            offset = value - centre
+            out.append(min(max(offset / (upper if offset >= 0.0 else lower), -1.0), 1.0))
+        return out
 
     def duty_cycles_from_normalised(self, normalised: np.ndarray) -> np.ndarray:
         """Duty cycles ``[A0, B0, A1, B1, ...]`` of signed normalised values in [-1, 1]."""
-        magnitude = np.abs(normalised)
-        duty = self.duty_cycle_min + (self.duty_cycle_max - self.duty_cycle_min) * magnitude
-        duty = np.where(magnitude > self.dead_band, duty, 0.0)
-        out = self._out.copy()
-        out[0::2] = np.where(normalised > 0.0, duty, 0.0)
-        out[1::2] = np.where(normalised < 0.0, duty, 0.0)
-        return out
+        low, width, dead_band = self.duty_cycle_min, self.duty_cycle_max - self.duty_cycle_min, self.dead_band
+        out = []
+        for value in np.asarray(normalised, dtype=np.float64).tolist():
+            magnitude = abs(value)
+            duty = low + width * magnitude if magnitude > dead_band else 0.0
+            out += (duty if value > 0.0 else 0.0, duty if value < 0.0 else 0.0)
+        return np.array(out) if out else self._out.copy()
 
     def encode(self, quantities: np.ndarray) -> np.ndarray:
         """Duty cycles ``[A0, B0, A1, B1, ...]`` (fractions of T) of one value per pair."""
-        return self.duty_cycles_from_normalised(self.normalise(quantities))
+        return self.duty_cycles_from_normalised(self._normalised_values(quantities))
+
 
 
 def pair_motor_ids(motor_ids: Sequence[str]) -> list[tuple[str, str]]:
