@@ -119,7 +119,7 @@ class RobotCore:
             velocity=velocity,
             effort=effort,
         )
-        (x, y, z), (qx, qy, qz, qw) = (tuple(float(v) for v in a) for a in self.runner.tool())
+        (x, y, z), (qx, qy, qz, qw) = (np.asarray(a, dtype=float).tolist() for a in self.runner.tool())
         pose = t['geometry_msgs/msg/PoseStamped'](
             header=self.make.header(time_ns, self.params.frame_id),
             pose=t['geometry_msgs/msg/Pose'](

@@ -389,12 +389,13 @@ class PandaSimulator:
         joints, gain, dt = self.axis_joints, p.position_gain, self.dt
 
         def minimum_jerk(q: list[float]) -> list[float]:
-            goal = [targets[j] if finite[j] else q[j] for j in joints]
             move = self._move
-            if move is None or (move.finished and max(abs(g - m) for g, m in zip(goal, move.goal.tolist(),
-                                                                                  strict=True)) > 1e-6):
-                move = self._move = MinimumJerkMove(np.array([q[j] for j in joints]), np.array(goal),
-                                                    p.move_duration)
+            if move is None or move.finished:  # the goal matters only to start a move
+                goal = [targets[j] if finite[j] else q[j] for j in joints]
+                if move is None or max(abs(g - m) for g, m in zip(goal, move.goal.tolist(),
+                                                                      strict=True)) > 1e-6:
+                    move = self._move = MinimumJerkMove(np.array([q[j] for j in joints]), np.array(goal),
+                                                        p.move_duration)
             position, velocity = move.advance_values(dt)
             desired = list(base)
             for axis, j in enumerate(joints):

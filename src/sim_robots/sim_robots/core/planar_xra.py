@@ -47,6 +47,8 @@ class PlanarXra:
         self.position = np.zeros(2)
         self.velocity = np.zeros(2)
         self.setpoints = Setpoints(self.position, self.lower, self.upper, self.max_speed)
+        self._lower, self._upper = self.lower.tolist(), self.upper.tolist()
+        self._max_speed = self.max_speed.tolist()
         self.holding = True
 
     def command(self, command: AxisCommand, dt: float) -> None:
@@ -71,20 +73,29 @@ class PlanarXra:
 
     def goal(self) -> np.ndarray:
         """Where the actuators settle: the setpoint, extension on the resolution grid."""
+        return np.array(self._goal_values())
+
+    def _goal_values(self) -> list[float]:
+        rotation, extension = self.setpoints.values.tolist()
         resolution = self.parameters.extension_resolution
-        goal = self.setpoints.values.copy()
-        goal[1] = np.clip(np.round(goal[1] / resolution) * resolution, self.lower[1], self.upper[1])
-        return goal
+        # round() rounds half to even, as np.round does.
+        on_grid = round(extension / resolution) * resolution
+        return [rotation, min(max(on_grid, self._lower[1]), self._upper[1])]
 
     def step(self, dt: float) -> None:
         """Move each axis towards its goal at no more than its max speed."""
         if self.holding:
             self.velocity = np.zeros(2)
             return
-        limit = self.max_speed * dt
-        delta = np.clip(self.goal() - self.position, -limit, limit)
-        self.position = np.clip(self.position + delta, self.lower, self.upper)
-        self.velocity = delta / dt if dt > 0 else np.zeros(2)
+        # On floats, per axis, the same operations as the array form.
+        position, velocity = [], []
+        for goal, now, speed, low, high in zip(self._goal_values(), self.position.tolist(), self._max_speed,
+                                               self._lower, self._upper, strict=True):
+            limit = speed * dt
+            delta = min(max(goal - now, -limit), limit)
+            position.append(min(max(now + delta, low), high))
+            velocity.append(delta / dt if dt > 0 else 0.0)
+        self.position, self.velocity = np.array(position), np.array(velocity)
 
     def end_effector(self) -> tuple[np.ndarray, float]:
         """End-effector position (m, chest frame) and heading (rad about z)."""

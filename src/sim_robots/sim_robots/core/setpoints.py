@@ -7,6 +7,8 @@ axis position, so a velocity command against a slow actuator does not wind up.
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from sim_robots.core.command_map import AxisCommand
@@ -22,17 +24,25 @@ class Setpoints:
         self.max_speed = np.asarray(max_speed, dtype=float)
         self.max_lead = max_lead
         self.values = np.clip(np.asarray(initial, dtype=float), self.lower, self.upper)
+        self._lower, self._upper = self.lower.tolist(), self.upper.tolist()
+        self._max_speed = self.max_speed.tolist()
 
     def apply(self, command: AxisCommand, position: np.ndarray, dt: float) -> None:
         """Update from ``command`` over ``dt`` seconds; axes it does not drive keep theirs."""
-        targets = np.where(np.isfinite(command.position), command.position, self.values)
-        moving = np.isfinite(command.velocity)
-        if moving.any():
-            lead = self.max_speed * self.max_lead
-            integrated = np.clip(self.values + np.where(moving, command.velocity, 0.0) * dt,
-                                 position - lead, position + lead)
-            targets = np.where(moving, integrated, targets)
-        self.values = np.clip(targets, self.lower, self.upper)
+        # Per axis on floats (one or two axes: numpy's per-call cost would be most of the work);
+        # the same operations as the array form, clip(x, a, b) = min(max(x, a), b).
+        values = []
+        for target, velocity, value, now, speed, low, high in zip(
+                command.position.tolist(), command.velocity.tolist(), self.values.tolist(),
+                np.asarray(position, dtype=float).tolist(), self._max_speed, self._lower, self._upper,
+                strict=True):
+            if math.isfinite(velocity):
+                lead = speed * self.max_lead
+                target = min(max(value + velocity * dt, now - lead), now + lead)
+            elif not math.isfinite(target):
+                target = value
+            values.append(min(max(target, low), high))
+        self.values = np.array(values)
 
     def hold(self, position: np.ndarray) -> None:
         """Hold: the setpoint becomes the current position."""
