@@ -52,14 +52,19 @@ class JointVelocityEstimator:
         f00, f01 = p00 + dt * p10, p01 + dt * p11          # rows of F P
         p00, p01 = f00 + f01 * dt + dt ** 3 / 3 * q_acc, f01 + dt ** 2 / 2 * q_acc
         p10, p11 = p10 + p11 * dt + dt ** 2 / 2 * q_acc, p11 + dt * q_acc
-        predicted = self._position + dt * self._velocity
         # Update with the position measurement.
         r = self.position_noise ** 2
         inverse = 1.0 / (p00 + r)
         k0, k1 = p00 * inverse, p10 * inverse
-        residual = q - predicted
-        self._position = predicted + k0 * residual
-        self._velocity = self._velocity + k1 * residual
+        # Per joint on floats (the same operations as the array form, without numpy's per-call
+        # cost on 7 values): predicted = x + dt v, residual = q - predicted.
+        position, velocity = [], []
+        for measured, x, v in zip(q.tolist(), self._position.tolist(), self._velocity.tolist(), strict=True):
+            predicted = x + dt * v
+            residual = measured - predicted
+            position.append(predicted + k0 * residual)
+            velocity.append(v + k1 * residual)
+        self._position, self._velocity = np.array(position), np.array(velocity)
         # Joseph form with I - K H = [[1 - k0, 0], [-k1, 1]].
         a, c = 1.0 - k0, -k1
         m00, m01 = a * p00, a * p01                         # rows of (I - K H) P
