@@ -1,8 +1,7 @@
 # Parameters of emg_node (seed 001, chapter 6). Every parameter is declared with a
 # descriptor and range; see src/emg_node/README.md.
-emg_node:
+/**:
   ros__parameters:
-    use_sim_time: false
     # Channel layout (grid-major): the seed's 3 grids of 8x8 electrodes (OT Bioelettronica
     # GR10MM0808). Presets: GR10MM0808, GR08MM1305, GR04MM1305, HD08MM1305, HD04MM1305,
     # HD10MM0808, HD10MM0804, HD05MM0804; or ROWSxCOLS; or grids of electrode_grid_file

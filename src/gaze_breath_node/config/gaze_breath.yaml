@@ -1,7 +1,6 @@
 # Parameters of gaze_breath_node (seed 002 defaults; see src/gaze_breath_node/README.md).
-gaze_breath_node:
+/**:
   ros__parameters:
-    use_sim_time: false
     autostart: true
     frame_id: chest                 # gaze rays, targets and end-effector pose (x fwd, y left, z up)
     belt:

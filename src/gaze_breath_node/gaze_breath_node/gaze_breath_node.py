@@ -45,13 +45,12 @@ class GazeBreathNode(ManagedNode):
 
     def __init__(self, **kwargs: Any) -> None:
         super().__init__('gaze_breath_node', **kwargs)
-        self.params = declare_parameters(self, SPECS)
+        self.params = declare_parameters(self, SPECS, on_change=self._on_parameters_changed)
         self.runner = self._new_runner()  # refuses bad parameters at start
         self.diagnostics = DiagnosticsReporter(self)
         self.diagnostics.set_summary(WARN, 'not configured')
         #: Messages handled per input (and timer ticks), used or refused.
         self.handled: dict[str, int] = {}
-        self.add_post_set_parameters_callback(self._on_parameters_set)
         declare_autostart(self)
 
     def _new_runner(self) -> GazeBreathRunner:
@@ -60,12 +59,8 @@ class GazeBreathNode(ManagedNode):
         except ValueError as error:
             raise ConfigurationError(f'gaze_breath_node: {error}') from None
 
-    def _on_parameters_set(self, parameters: list) -> None:
-        """Run-time changes (already checked against their ranges) take effect at once."""
-        for parameter in parameters:
-            name = parameter.name.replace('.', '_')
-            if hasattr(self.params, name):  # not autostart or use_sim_time (declared elsewhere)
-                setattr(self.params, name, parameter.value)
+    def _on_parameters_changed(self, names: set[str]) -> None:
+        """Run-time changes (range-checked, already in ``params``) take effect at once."""
         self.runner.apply_parameters()
 
     # -- lifecycle ---------------------------------------------------------------------

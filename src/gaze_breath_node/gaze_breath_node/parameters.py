@@ -12,6 +12,13 @@ from srl_common.signal_filters import FILTER_TYPES
 SPECS = [
     ParameterSpec('frame_id', 'chest', 'frame of gaze rays, targets and the end-effector pose '
                   '(x forward, y left, z up)', read_only=True),
+    ParameterSpec('end_effector.frame', '', 'frame of the robot\'s end-effector pose (robot/end_effector) '
+                  'when it is not frame_id, e.g. extra_finger_base or panda_link0 (empty: frame_id)',
+                  read_only=True),
+    ParameterSpec('end_effector.transform', [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0], 'static transform of '
+                  'end_effector.frame in frame_id: x, y, z (m), then the quaternion qx, qy, qz, qw (the '
+                  'robot\'s mounting on the body; tf2 is not on PyPI, so it is a parameter)',
+                  minimum=-10.0, maximum=10.0, read_only=True),
     ParameterSpec('belt.sample_rate', 512.0, 'expected belt sample rate', unit='Hz',
                   minimum=1.0, maximum=100000.0, read_only=True),
     ParameterSpec('belt.rate_tolerance', 0.01, 'accepted relative deviation of the belt rate field',

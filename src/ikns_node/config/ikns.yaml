@@ -1,12 +1,10 @@
 # Parameters of ikns_node (seed 000, section 4; defaults from the seed where it gives them).
-# The EKNS foot decoder is the ekns_node executable (section ekns_node), or this executable
-# with mode: ekns (e.g. ros2 run ikns_node ikns_node --ros-args -p mode:=ekns).
-ikns_node:
+# Keyed /** so a renamed node (-r __node:=ikns_left) keeps it, and the EKNS foot decoder (the
+# ekns_node executable, or this one with -p mode:=ekns) reads the same file: mode is not set here.
+# use_sim_time is left to the user (--ros-args -p use_sim_time:=true for bag replay).
+/**:
   ros__parameters:
-    use_sim_time: false
     autostart: true
-    # ikns: null space of the task arm; ekns: foot dorsiflexion (eq. 4) (one of: ikns, ekns)
-    mode: 'ikns'
     # names of the 7 arm joints in human/joint_states, in the model's chain order
     joint_names: ['shoulder_flexion', 'shoulder_abduction', 'shoulder_rotation', 'elbow_flexion', 'forearm_pronation', 'wrist_flexion', 'wrist_deviation']
     # shoulder to elbow [m] (range [0.05, 0.8])

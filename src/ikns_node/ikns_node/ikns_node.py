@@ -21,7 +21,6 @@ from typing import Any
 from geometry_msgs.msg import PoseStamped
 from rclpy.lifecycle import LifecycleState, TransitionCallbackReturn
 from rclpy.node import Node
-from rclpy.parameter import Parameter
 from sensor_msgs.msg import JointState
 
 from ikns_node.core.runner import DecoderRunner, EknsRunner, IknsRunner, Step
@@ -45,7 +44,8 @@ class DecoderNode(ManagedNode):
 
     def __init__(self, node_name: str = '', **kwargs: Any) -> None:
         super().__init__(node_name or NODE_NAMES[self.mode], **kwargs)
-        self.params = declare_parameters(self, parameter_specs(self.mode))
+        self.params = declare_parameters(self, parameter_specs(self.mode),
+                                         on_change=lambda names: self.runner.parameters_changed())
         if self.params.mode != self.mode:
             raise ConfigurationError(
                 f'{self.get_name()}: mode is {self.params.mode!r} but this is the {self.mode} node: start '
@@ -54,20 +54,12 @@ class DecoderNode(ManagedNode):
             self.runner = self.runner_class(self.params)
         except ValueError as error:
             raise ConfigurationError(f'{self.get_name()}: {error}') from None
-        self.add_post_set_parameters_callback(self._on_parameters_set)
         self.samples_received = 0
         self.commands_published = 0
         self._active = False
         self.command_publisher = self.tick_timer = self.diagnostics = None
         self.configure_failure = None  # why the last configure failed, on /diagnostics
         declare_autostart(self)
-
-    def _on_parameters_set(self, parameters: list[Parameter]) -> None:
-        # Parameters that are not read-only act at once (output mapping, timeouts, auto_compute, ...).
-        for parameter in parameters:
-            if hasattr(self.params, parameter.name):
-                setattr(self.params, parameter.name, parameter.value)
-        self.runner.parameters_changed()
 
     # ------------------------------------------------------------------ lifecycle
 

@@ -60,7 +60,8 @@ PARAMETERS = [
     ParameterSpec('kalman_position_noise', 0.005, 'Kalman filter joint angle noise', 'rad', 1e-6, 1.0),
     ParameterSpec('kalman_acceleration_noise', 2.0, 'Kalman filter white acceleration density',
                   'rad/s^2', 1e-3, 1e4),
-    ParameterSpec('input_timeout', 0.25, 'input older than this makes the command invalid', 's', 0.01, 10.0),
+    ParameterSpec('input_timeout', 0.25, 'input older than this makes the command invalid (the node\'s '
+                  'tick period is half of it)', 's', 0.01, 10.0, read_only=True),
     ParameterSpec('time_jump_tolerance', TIME_JUMP_TOLERANCE_S,
                   'a joint state stamped more than this ahead of the node clock is dropped; one more than '
                   'this before the previous restarts the stream (a restarted source), one less is dropped',
@@ -70,10 +71,25 @@ PARAMETERS = [
     ParameterSpec('ekns_repetitions', 10, 'EKNS: maximal dorsiflexions in the calibration', '', 1, 100),
     ParameterSpec('auto_compute', True, 'compute the calibration as soon as the phase markers have '
                   'closed n_clusters points (ikns) or ekns_repetitions repetitions (ekns)'),
-    ParameterSpec('max_calibration_samples', 200000, 'samples kept while collecting', '', 100, 10000000),
+    ParameterSpec('max_calibration_samples', 200000, 'samples kept while collecting (the session is '
+                  'sized at start)', '', 100, 10000000, read_only=True),
 ]
 
 
+#: Rows only one mode's runner reads; in the other mode they are read-only (settable at start,
+#: as one parameter file serves both, but a run-time set would change nothing).
+MODE_ONLY = {
+    'ikns': frozenset({'hand_pose_timeout', 'n_clusters', 'rho', 'pca_threshold', 'two_pc_rule',
+                       'max_iterations', 'kmeans_restarts', 'kmeans_seed', 'min_cluster_samples',
+                       'min_velocity_rms', 'range_percentile', 'velocity_source', 'kalman_position_noise',
+                       'kalman_acceleration_noise'}),
+    'ekns': frozenset({'ekns_repetitions'}),
+}
+
+
 def parameter_specs(mode: str) -> list[ParameterSpec]:
-    """The table with ``mode`` defaulting to ``mode`` (an EKNS node needs no ``-p mode:=ekns``)."""
-    return [dataclasses.replace(spec, default=mode) if spec.name == 'mode' else spec for spec in PARAMETERS]
+    """The table with ``mode`` defaulting to ``mode`` (an EKNS node needs no ``-p mode:=ekns``)
+    and the other mode's rows read-only."""
+    other = set().union(*(names for m, names in MODE_ONLY.items() if m != mode))
+    return [dataclasses.replace(spec, default=mode) if spec.name == 'mode' else
+            dataclasses.replace(spec, read_only=True) if spec.name in other else spec for spec in PARAMETERS]

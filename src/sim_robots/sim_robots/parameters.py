@@ -9,7 +9,16 @@ from sim_robots.core.extra_finger import ExtraFinger, FingerParameters
 from sim_robots.core.panda import CARTESIAN_AXES, MODES, PandaParameters
 from sim_robots.core.planar_xra import PlanarXra, XraParameters
 from sim_robots.core.singularity import DlsParameters
-from srl_common.parameters import ParameterSpec
+from srl_common.parameters import ParameterSpec, read_only_except
+
+#: What a robot applies at run time (``RobotRunner.apply_parameters``); every other row of a
+#: robot's table builds the simulator once and is read-only.
+LIVE_ROBOT_PARAMETERS = frozenset({'command_dofs', 'command_scales', 'command_signs', 'input_timeout',
+                                   'max_command_age', 'marker_rate'})
+
+
+def _honest(specs: list[ParameterSpec]) -> list[ParameterSpec]:
+    return read_only_except(specs, LIVE_ROBOT_PARAMETERS)
 
 FINGER = FingerParameters()
 XRA = XraParameters()
@@ -42,7 +51,7 @@ def common_specs(axis_names: tuple[str, ...], default_dofs: tuple[str, ...]) -> 
 
 
 def extra_finger_specs() -> list[ParameterSpec]:
-    return [
+    return _honest([
         *common_specs(ExtraFinger.axis_names, ('closure',)),
         ParameterSpec('max_speed', FINGER.max_speed, 'actuator speed limit', 'closure/s', 0.01, 100.0),
         ParameterSpec('time_constant', FINGER.time_constant, 'first-order response time constant',
@@ -55,11 +64,11 @@ def extra_finger_specs() -> list[ParameterSpec]:
                       'setpoint past contact that counts as a grasp', 'closure', 0.0, 1.0),
         ParameterSpec('finger_length', FINGER.finger_length, 'base to fingertip', 'm', 0.001, 1.0),
         ParameterSpec('frame_id', 'extra_finger_base', 'frame of the fingertip pose'),
-    ]
+    ])
 
 
 def planar_xra_specs() -> list[ParameterSpec]:
-    return [
+    return _honest([
         *common_specs(PlanarXra.axis_names, ('rotation', 'extension')),
         ParameterSpec('rotation_span', float(np.rad2deg(XRA.rotation_span)),
                       'base rotation span, centred on the chest forward axis', 'deg', 1.0, 180.0),
@@ -84,7 +93,7 @@ def planar_xra_specs() -> list[ParameterSpec]:
         ParameterSpec('command_target_radius', 0.05, "radius of the command's target sphere "
                       '(seed 002: 5 cm; 0: ignore command targets)', 'm', 0.0, 1.0),
         ParameterSpec('frame_id', 'chest', 'frame of the end effector and targets'),
-    ]
+    ])
 
 
 def panda_specs(mode: str) -> list[ParameterSpec]:
@@ -92,7 +101,7 @@ def panda_specs(mode: str) -> list[ParameterSpec]:
     axes = (CARTESIAN_AXES if mode == 'cartesian' else
             (f'panda_joint{PANDA.single_joint}',) if mode == 'joint_velocity' else
             ('panda_joint2', 'panda_joint4'))
-    return [
+    return _honest([
         *common_specs(axes, DEFAULT_DOFS[mode]),
         ParameterSpec('internal_rate', PANDA.rate, 'integration rate', 'Hz', 10.0, 20000.0),
         ParameterSpec('single_joint', PANDA.single_joint, 'joint of joint_velocity mode (1..7)',
@@ -119,12 +128,13 @@ def panda_specs(mode: str) -> list[ParameterSpec]:
         ParameterSpec('halt_condition', DLS.halt_condition, 'Jacobian condition number where '
                       'Cartesian motion halts (MoveIt Servo: 30)', '', 1.0, 1e6),
         ParameterSpec('frame_id', 'panda_link0', 'frame of the end-effector pose'),
-    ]
+    ])
 
 
 def command_mux_specs() -> list[ParameterSpec]:
-    """``command_mux``'s parameters (``sim_robots.core.mux.mux_from_parameters`` reads them)."""
-    return [
+    """``command_mux``'s parameters (``sim_robots.core.mux.mux_from_parameters`` reads them once,
+    at start: all read-only)."""
+    return read_only_except([
         ParameterSpec('input_names', ['gaze_breath', 'emg', 'ikns'], 'name of each command input'),
         ParameterSpec('input_topics', ['srl/mux/gaze_breath', 'srl/mux/emg', 'srl/mux/ikns'],
                       'SrlCommand topic of each input'),
@@ -149,4 +159,4 @@ def command_mux_specs() -> list[ParameterSpec]:
                       'its timeout)', 's', 0.001, 1.0),
         ParameterSpec('max_command_age', 0.5, 'reject input commands whose stamp is further than this from '
                       'the node clock (0: no check)', 's', 0.0, 60.0),
-    ]
+    ])

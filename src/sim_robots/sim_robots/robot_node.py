@@ -29,6 +29,7 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Bool, String
 from visualization_msgs.msg import MarkerArray
 
+from sim_robots.core.command_map import bindings_from_parameters
 from sim_robots.core.robot_runner import CommandOutcome, RobotRunner
 from sim_robots.core.safety import SafetyState
 from srl_common import qos
@@ -49,8 +50,11 @@ class RobotNode(ManagedNode, abc.ABC):
 
     def __init__(self, name: str, **kwargs: Any) -> None:
         super().__init__(name, **kwargs)
-        self.params = declare_parameters(self, self.robot_specs())
-        self._build()  # refuse a bad configuration at start (exit code 2), not at configure
+        self.params = declare_parameters(self, self.robot_specs(), on_change=self._on_parameters_changed,
+                                         validate=self._check_parameters)
+        # Refuse a bad configuration at start (exit code 2), not at configure; the axis count
+        # checks run-time bindings.
+        self._axis_count = len(self._build().robot.axis_names)
         self.runner: RobotRunner | None = None
         declare_autostart(self)
 
@@ -66,6 +70,17 @@ class RobotNode(ManagedNode, abc.ABC):
     @property
     def joint_names(self) -> tuple[str, ...]:
         return self.runner.joint_names
+
+    # Parameters -------------------------------------------------------------------------
+    def _check_parameters(self, candidate: Any) -> None:
+        bindings_from_parameters(candidate.command_dofs, candidate.command_scales, candidate.command_signs,
+                                 self._axis_count)
+
+    def _on_parameters_changed(self, names: set[str]) -> None:
+        # The rest of the table is read-only; a configured runner takes the new binding,
+        # watchdog and marker rate now (an unconfigured node builds its runner from them).
+        if self.runner is not None:
+            self.runner.apply_parameters(self.params)
 
     # Lifecycle --------------------------------------------------------------------------
     def _build(self) -> RobotRunner:

@@ -64,8 +64,9 @@ def test_the_shipped_urdfs_parse_and_are_the_builders_at_the_defaults(name):
     assert path.read_text() == DEFAULT_URDFS[name](), (
         f'{path} is stale: python -m sim_robots.core.descriptions {SOURCE_URDF}')
     # What the node publishes with its shipped parameter file is that same text.
-    config = Path(get_package_share_directory('sim_robots')) / 'config' / 'sim_robots.yaml'
-    assert robot_description(name.removesuffix('.urdf'), [str(config)]) == path.read_text()
+    robot = name.removesuffix('.urdf')
+    config = Path(get_package_share_directory('sim_robots')) / 'config' / f'{robot}.yaml'
+    assert robot_description(robot, [str(config)]) == path.read_text()
 
 
 def test_the_urdfs_are_installed_with_the_package():

@@ -12,7 +12,7 @@ from srl_common import qos
 from srl_common.conversions import MODE_VELOCITY, fill_command, set_stamp
 from srl_interfaces.msg import SrlCommand
 
-PARAMS = Path(get_package_share_directory('sim_robots')) / 'config' / 'sim_robots.yaml'
+CONFIG = Path(get_package_share_directory('sim_robots')) / 'config'
 # Each robot binds the EMG decoder's 'dof1' to one axis.
 ROBOTS = {
     'extra_finger': ({'command_dofs': ['dof1']}, 0),
@@ -29,11 +29,11 @@ def test_one_hmi_stream_drives_each_robot_through_the_mux_after_a_remap(ros_node
         node.create_subscription(JointState, f'/{name}/joint_states', states[name].append,
                                  qos.SENSOR_SUBSCRIPTION)
     # The robots listen to the mux's output, remapped; the EMG stream goes to the mux's emg input.
-    node_process('sim_robots', 'command_mux', params_file=str(PARAMS),
+    node_process('sim_robots', 'command_mux', params_file=str(CONFIG / 'command_mux.yaml'),
                  remappings={'srl/command': 'robots/command'},
                  ready=lambda: ros_node.wait_for_subscriber('/srl/mux/emg', timeout=0.5))
     for name, (parameters, _) in ROBOTS.items():
-        node_process('sim_robots', name, params_file=str(PARAMS), parameters=parameters,
+        node_process('sim_robots', name, params_file=str(CONFIG / f'{name}.yaml'), parameters=parameters,
                      remappings={'srl/command': 'robots/command'},
                      ready=lambda name=name: ros_node.spin_until(lambda: states[name], timeout=0.5))
     emg = node.create_publisher(SrlCommand, 'srl/mux/emg', qos.COMMAND)

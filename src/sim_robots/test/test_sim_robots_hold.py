@@ -34,7 +34,7 @@ from srl_common.parameters import resolve_parameters
 from srl_common.robot_models import panda_arm_model
 from srl_interfaces.msg import SrlCommand
 
-PARAMS = str(Path(get_package_share_directory('sim_robots')) / 'config' / 'sim_robots.yaml')
+CONFIG = Path(get_package_share_directory('sim_robots')) / 'config'
 MS = 1_000_000
 ARM = panda_arm_model()
 #: Franka Emika Panda datasheet ("Robot and interface specifications"), joint acceleration
@@ -62,15 +62,16 @@ def robot_runner(robot, **overrides):
     specs = {'extra_finger': extra_finger_specs, 'planar_xra': planar_xra_specs}
     if robot == 'panda':
         mode = overrides.get('mode', 'joint_velocity')
-        params = resolve_parameters([PANDA_MODE, *panda_specs(mode)], 'panda', [PARAMS],
+        params = resolve_parameters([PANDA_MODE, *panda_specs(mode)], 'panda', [str(CONFIG / 'panda.yaml')],
                                     {'mode': mode, **overrides})
         return PandaRunner(params, mode=mode, arm=ARM)
-    params = resolve_parameters(specs[robot](), robot, [PARAMS], overrides)
+    params = resolve_parameters(specs[robot](), robot, [str(CONFIG / f'{robot}.yaml')], overrides)
     return (ExtraFingerRunner if robot == 'extra_finger' else PlanarXraRunner)(params)
 
 
 def installed_mux(**overrides):
-    return mux_from_parameters(resolve_parameters(command_mux_specs(), 'command_mux', [PARAMS], overrides))
+    return mux_from_parameters(resolve_parameters(command_mux_specs(), 'command_mux',
+                                                  [str(CONFIG / 'command_mux.yaml')], overrides))
 
 
 class Chain:

@@ -39,7 +39,7 @@ DOFS = ('rotation', 'extension', 'closure', 'velocity', 'orientation', 'radius',
 
 @cache
 def params():
-    path = Path(get_package_share_directory('sim_robots')) / 'config' / 'sim_robots.yaml'
+    path = Path(get_package_share_directory('sim_robots')) / 'config' / 'command_mux.yaml'
     return resolve_parameters(command_mux_specs(), 'command_mux', (str(path),))
 
 

@@ -139,8 +139,8 @@ def _sim_robots_params(node, **changes):
     import yaml
     from ament_index_python.packages import get_package_share_directory
 
-    path = Path(get_package_share_directory('sim_robots')) / 'config' / 'sim_robots.yaml'
-    values = yaml.safe_load(path.read_text())[node]['ros__parameters']
+    path = Path(get_package_share_directory('sim_robots')) / 'config' / f'{node}.yaml'
+    values = yaml.safe_load(path.read_text())['/**']['ros__parameters']
     return SimpleNamespace(**{**values, **changes})
 
 

@@ -5,8 +5,8 @@ nodes:
   - package: sim_robots
     executable: command_mux
     name: command_mux
-    params_files: [pkg://sim_robots/config/sim_robots.yaml]
+    params_files: [pkg://sim_robots/config/command_mux.yaml]
   - package: sim_robots
     executable: extra_finger
     name: extra_finger
-    params_files: [pkg://sim_robots/config/sim_robots.yaml]
+    params_files: [pkg://sim_robots/config/extra_finger.yaml]

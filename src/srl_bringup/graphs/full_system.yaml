@@ -17,7 +17,7 @@ nodes:
   - package: sim_robots
     executable: extra_finger
     name: extra_finger
-    params_files: [pkg://sim_robots/config/sim_robots.yaml]
+    params_files: [pkg://sim_robots/config/extra_finger.yaml]
     remappings: {srl/command: /srl/command/ikns}
   - package: gaze_breath_node
     executable: gaze_breath_node
@@ -27,12 +27,12 @@ nodes:
   - package: sim_robots
     executable: planar_xra
     name: planar_xra
-    params_files: [pkg://sim_robots/config/sim_robots.yaml]
+    params_files: [pkg://sim_robots/config/planar_xra.yaml]
     remappings: {srl/command: /srl/command/gaze_breath}
   # The chest display (seed 002): the tactor encodes the XRA's extension over its 40 cm range
   # (10 deg retracted, 80 deg fully out), the coin motors its target contacts (make: left,
   # high intensity; break: right, low; 250 ms). vibrotactile_node's seed defaults otherwise
-  # (no params file: its section is vibrotactile_node's, this node is chest_display), no ViPro.
+  # (no params file: config/vibrotactile.yaml is the Panda's ViPro task), no ViPro.
   - package: vibrotactile_node
     executable: vibrotactile_node
     name: chest_display
@@ -56,7 +56,7 @@ nodes:
   - package: sim_robots
     executable: panda
     name: panda
-    params_files: [pkg://sim_robots/config/sim_robots.yaml]
+    params_files: [pkg://sim_robots/config/panda.yaml]
     parameters: {mode: planar, command_dofs: [dof1, dof2], command_scales: [1.0, 1.0], command_signs: [1.0, 1.0]}
     remappings: {srl/command: /srl/command/emg}
   - package: vibrotactile_node
@@ -70,14 +70,16 @@ nodes:
       robot/end_effector: /panda/end_effector
       robot/contacts: /panda/contacts
   # EKNS (seed 000 eq. 4): the foot's dorsiflexion f = theta / theta-hat drives the last joint's
-  # velocity of a second Panda (the pouring task), with the seed's defaults (no params file:
-  # the files' sections are named panda and ikns_node).
+  # velocity of a second Panda (the pouring task); the config files are keyed /**, so the
+  # renamed nodes read them too.
   - package: ikns_node
     executable: ekns_node
     name: ekns_node
+    params_files: [pkg://ikns_node/config/ikns.yaml]
     parameters: {calibration_file: out/fullrun/ekns.npz, output_mapping: velocity}
     remappings: {srl/command: /srl/command/ekns}
   - package: sim_robots
     executable: panda
     name: pouring_panda
+    params_files: [pkg://sim_robots/config/panda.yaml]
     remappings: {srl/command: /srl/command/ekns}

@@ -7,11 +7,11 @@ nodes:
   - package: sim_robots
     executable: command_mux
     name: command_mux
-    params_files: [pkg://sim_robots/config/sim_robots.yaml]
+    params_files: [pkg://sim_robots/config/command_mux.yaml]
   - package: sim_robots
     executable: panda
     name: panda
-    params_files: [pkg://sim_robots/config/sim_robots.yaml]
+    params_files: [pkg://sim_robots/config/panda.yaml]
     parameters: {mode: planar, command_dofs: [dof1, dof2], command_scales: [1.0, 1.0], command_signs: [1.0, 1.0]}
   - package: vibrotactile_node
     executable: vibrotactile_node

@@ -5,8 +5,8 @@ nodes:
   - package: sim_robots
     executable: command_mux
     name: command_mux
-    params_files: [pkg://sim_robots/config/sim_robots.yaml]
+    params_files: [pkg://sim_robots/config/command_mux.yaml]
   - package: sim_robots
     executable: planar_xra
     name: planar_xra
-    params_files: [pkg://sim_robots/config/sim_robots.yaml]
+    params_files: [pkg://sim_robots/config/planar_xra.yaml]

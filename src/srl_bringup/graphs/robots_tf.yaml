@@ -10,17 +10,17 @@ nodes:
   - package: sim_robots
     executable: extra_finger
     name: extra_finger
-    params_files: [pkg://sim_robots/config/sim_robots.yaml]
+    params_files: [pkg://sim_robots/config/extra_finger.yaml]
     remappings: {srl/command: /srl/command/ikns}
   - package: sim_robots
     executable: planar_xra
     name: planar_xra
-    params_files: [pkg://sim_robots/config/sim_robots.yaml]
+    params_files: [pkg://sim_robots/config/planar_xra.yaml]
     remappings: {srl/command: /srl/command/gaze_breath}
   - package: sim_robots
     executable: panda
     name: panda
-    params_files: [pkg://sim_robots/config/sim_robots.yaml]
+    params_files: [pkg://sim_robots/config/panda.yaml]
     parameters: {mode: planar, command_dofs: [dof1, dof2], command_scales: [1.0, 1.0], command_signs: [1.0, 1.0]}
     remappings: {srl/command: /srl/command/emg}
   - package: robot_state_publisher

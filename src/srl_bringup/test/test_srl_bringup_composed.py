@@ -53,7 +53,7 @@ def test_a_composed_node_gets_its_name_params_files_parameters_and_remappings(ro
     (tmp_path / 'rate.yaml').write_text('/**:\n  ros__parameters:\n    control_rate: 37.0\n')
     graph = load_graph(write_graph(tmp_path / 'g.yaml', [{
         'package': 'sim_robots', 'executable': 'panda', 'name': 'left_arm',
-        'params_files': ['pkg://sim_robots/config/sim_robots.yaml', 'rate.yaml'],
+        'params_files': ['pkg://sim_robots/config/panda.yaml', 'rate.yaml'],
         'parameters': {'use_sim_time': True, 'mode': 'planar', 'command_dofs': ['dof1', 'dof2']},
         'remappings': {'srl/command': '/srl/robots/command'}}]))
     with ComposedGraph(graph, ros_context) as composed:

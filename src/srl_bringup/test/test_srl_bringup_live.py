@@ -141,7 +141,7 @@ def test_record_closes_the_bag_on_sigint_with_every_message(ros_node, tmp_path):
 
 
 def write_graph(path, robot_command_topic):
-    share = 'pkg://sim_robots/config/sim_robots.yaml'
+    share = 'pkg://sim_robots/config/extra_finger.yaml'
     path.write_text(
         yaml.safe_dump(
             {

@@ -15,7 +15,7 @@ from srl_common import qos
 from srl_common.bags import SessionBag
 from srl_common.conversions import stamp_to_nanoseconds
 
-PARAMS = Path(get_package_share_directory('sim_robots')) / 'config' / 'sim_robots.yaml'
+PARAMS = Path(get_package_share_directory('sim_robots')) / 'config' / 'panda.yaml'
 
 
 @pytest.mark.graph

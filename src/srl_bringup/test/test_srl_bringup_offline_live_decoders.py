@@ -65,7 +65,7 @@ def test_live_gaze_breath_node_and_xra_run_on_the_played_session(ros_node, node_
     process, message for message (gaze_breath_node's test_gaze_breath_offline_live)."""
     live_commands = record(ros_node, SrlCommand, '/srl/command')
     live_states = record(ros_node, BreathingState, '/breath/state')
-    node_process('sim_robots', 'planar_xra', params_file=share('sim_robots', 'sim_robots.yaml'),
+    node_process('sim_robots', 'planar_xra', params_file=share('sim_robots', 'planar_xra.yaml'),
                  parameters={'use_sim_time': True})
     node_process('gaze_breath_node', 'gaze_breath_node',
                  params_file=share('gaze_breath_node', 'gaze_breath.yaml'), parameters={'use_sim_time': True},

@@ -47,7 +47,7 @@ JOINT_STATE = 'sensor_msgs/msg/JointState'
 DIAGNOSTICS = 'diagnostic_msgs/msg/DiagnosticArray'
 COMMAND = 'srl_interfaces/msg/SrlCommand'
 #: robot node -> (its command topic, the joint whose velocity shows it moving, that velocity
-#: under two_hosts_hmi's command: the fraction of the axis's max speed in sim_robots.yaml)
+#: under two_hosts_hmi's command: the fraction of the axis's max speed in sim_robots' config/<robot>.yaml)
 ROBOTS = {
     'extra_finger': ('/srl/command/ikns', 0, 0.05 * 2.0 * np.pi / 2),   # flexion rad/s: closure/s x pi/2
     'planar_xra': ('/srl/command/gaze_breath', 0, np.deg2rad(0.1 * 30.0)),  # rad/s
@@ -57,10 +57,10 @@ ROBOTS = {
 #: one (the extra finger's speed is a finite difference over its ticks and jitters with them), and
 #: has begun to hold once below it.
 FOLLOWING = 0.9
-CONTROL_PERIOD_S = 0.01  # control_rate 100 Hz (sim_robots.yaml)
-WATCHDOG_S = 0.2  # input_timeout (sim_robots.yaml)
+CONTROL_PERIOD_S = 0.01  # control_rate 100 Hz (sim_robots' config/<robot>.yaml)
+WATCHDOG_S = 0.2  # input_timeout (sim_robots' config/<robot>.yaml)
 HOLD_BOUND_NS = round((WATCHDOG_S + CONTROL_PERIOD_S) * 1e9)  # DESIGN: 200 ms + one control period
-MAX_COMMAND_AGE_S = 0.5  # max_command_age (sim_robots.yaml)
+MAX_COMMAND_AGE_S = 0.5  # max_command_age (sim_robots' config/<robot>.yaml)
 STEP_TIMEOUT_S = 30.0  # a step that takes longer fails the test
 
 
@@ -248,10 +248,10 @@ def test_robots_on_another_host_hold_when_the_link_is_cut_and_resume_only_on_fre
                 processes.append(process)
                 return process
 
-            params = share_directory('sim_robots') / 'config' / 'sim_robots.yaml'
+            config = share_directory('sim_robots') / 'config'
             for robot, (topic, _, _) in ROBOTS.items():
                 start(hosts.robots, [str(executable_path('sim_robots', robot)), *ros_args(
-                    params_file=params, remappings={'srl/command': topic}, name=robot)])
+                    params_file=config / f'{robot}.yaml', remappings={'srl/command': topic}, name=robot)])
             start(hosts.robots, record_command(
                 robot_bag, {**robot_topics, '/diagnostics': DIAGNOSTICS, **command_topics}, 0.1))
             start(hosts.hmi, record_command(hmi_bag, {**command_topics, **robot_topics}, 0.5))

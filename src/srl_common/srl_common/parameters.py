@@ -4,12 +4,21 @@ A node lists its parameters as ``ParameterSpec`` rows; ``declare_parameters`` de
 with a descriptor (description, range, read-only), checks the values given at start-up and
 refuses bad ones with a message that names the parameter, the rule and how to fix it. The
 same checks guard later ``ros2 param set`` calls.
+
+Parameters are honest at run time: a row that is not ``read_only`` takes effect when set (the
+returned namespace is updated in place before the node's ``on_change`` hook runs, so code
+that reads it at use time sees the new value, and the hook rebuilds what was derived from it);
+a ``read_only`` row is refused by rclpy with a reason, and its descriptor says how to change
+it (at start). A name given on the command line or in a parameter file that the node does not
+declare is warned about once, on the node's first spin, with the names it knows (rclpy with
+``allow_undeclared_parameters=False`` would ignore it silently).
 """
 
 from __future__ import annotations
 
+import dataclasses
 import math
-from collections.abc import Sequence
+from collections.abc import Callable, Collection, Sequence
 from dataclasses import dataclass
 from types import SimpleNamespace
 from typing import Any
@@ -58,6 +67,8 @@ class ParameterSpec:
 
     def descriptor(self) -> ParameterDescriptor:
         text = self.description + (f' [{self.unit}]' if self.unit else '')
+        if self.read_only:
+            text += ' (read-only at run time: set it at start, --ros-args -p or a parameter file)'
         descriptor = ParameterDescriptor(
             name=self.name, type=self.parameter_type().value, description=text,
             read_only=self.read_only)
@@ -79,6 +90,13 @@ class ParameterSpec:
                     from_value=int(max(low, -big)), to_value=int(min(high, big)), step=0)]
         descriptor.additional_constraints = '; '.join(constraints)
         return descriptor
+
+
+def read_only_except(specs: Sequence[ParameterSpec], live: Collection[str] = ()) -> list[ParameterSpec]:
+    """``specs`` with every row read-only but those named in ``live`` (what the node applies at
+    run time): a node built once from its parameters declares them read-only, not writable
+    and ignored."""
+    return [spec if spec.name in live else dataclasses.replace(spec, read_only=True) for spec in specs]
 
 
 def check_value(spec: ParameterSpec, value: Any) -> str | None:
@@ -112,11 +130,19 @@ def _override(node: Node, name: str) -> Any:
     return '?' if override is None else override.value
 
 
-def declare_parameters(node: Node, specs: Sequence[ParameterSpec]) -> SimpleNamespace:
-    """Declare ``specs`` on ``node``; return their start-up values as attributes.
+def declare_parameters(node: Node, specs: Sequence[ParameterSpec],
+                       on_change: Callable[[set[str]], None] | None = None,
+                       validate: Callable[[SimpleNamespace], None] | None = None) -> SimpleNamespace:
+    """Declare ``specs`` on ``node``; return their values as attributes (``.`` read as ``_``).
 
     Raises ``ParameterError`` for a value outside its range or choices. Installs an on-set
-    callback that rejects the same values when set at run time.
+    callback that rejects the same values when set at run time, and a post-set callback that
+    writes accepted values into the returned namespace, then calls ``on_change`` with the
+    changed attribute names (the node re-derives what depends on them). ``validate`` checks a
+    run-time change as a whole (a copy of the namespace with the new values; ``ValueError``
+    refuses the change with its message as the reason, e.g. lists that must agree in length)
+    before anything is set. Read-only rows are refused by rclpy. Schedules the unknown-name
+    warning (``warn_unknown_parameters``).
     """
     by_name = {spec.name: spec for spec in specs}
     values = {}
@@ -139,6 +165,7 @@ def declare_parameters(node: Node, specs: Sequence[ParameterSpec]) -> SimpleName
         if reason is not None:
             raise ParameterError(_refusal(node, spec, value, reason))
         values[spec.name.replace('.', '_')] = value
+    namespace = SimpleNamespace(**values)
 
     def _on_set(params: list[Parameter]) -> SetParametersResult:
         for param in params:
@@ -149,10 +176,71 @@ def declare_parameters(node: Node, specs: Sequence[ParameterSpec]) -> SimpleName
             if reason is not None:
                 return SetParametersResult(
                     successful=False, reason=_refusal(node, spec, param.value, reason))
+        if validate is not None:
+            candidate = SimpleNamespace(**vars(namespace))
+            for param in params:
+                if param.name in by_name:
+                    setattr(candidate, param.name.replace('.', '_'), param.value)
+            try:
+                validate(candidate)
+            except ValueError as error:
+                return SetParametersResult(successful=False, reason=f'{node.get_name()}: {error}')
         return SetParametersResult(successful=True)
 
+    def _post_set(params: list[Parameter]) -> None:
+        changed = set()
+        for param in params:
+            if param.name in by_name:
+                attribute = param.name.replace('.', '_')
+                setattr(namespace, attribute, param.value)
+                changed.add(attribute)
+        if changed and on_change is not None:
+            on_change(changed)
+
     node.add_on_set_parameters_callback(_on_set)
-    return SimpleNamespace(**values)
+    node.add_post_set_parameters_callback(_post_set)
+    _schedule_unknown_check(node)
+    return namespace
+
+
+#: Names rclpy itself reads from the overrides without declaring them as node parameters.
+_RCLPY_PREFIXES = ('qos_overrides.',)
+
+
+def unknown_parameters(node: Node) -> list[str]:
+    """Names given to ``node`` (command line, parameter file, constructor overrides) that it
+    has not declared, sorted."""
+    overrides = getattr(node, '_parameter_overrides', {})  # rclpy's, filtered for this node
+    return sorted(name for name in overrides
+                  if not node.has_parameter(name) and not name.startswith(_RCLPY_PREFIXES))
+
+
+def warn_unknown_parameters(node: Node) -> list[str]:
+    """Log one warning naming ``node``'s unknown parameters and its known ones; return them."""
+    unknown = unknown_parameters(node)
+    if unknown:
+        known = sorted(name for name in node._parameters if not name.startswith(_RCLPY_PREFIXES))
+        node.get_logger().warning(
+            f'unknown parameter(s) {", ".join(unknown)} ignored (misspelt?); '
+            f'{node.get_name()} knows: {", ".join(known)}')
+    return unknown
+
+
+def _schedule_unknown_check(node: Node) -> None:
+    # Once per node, after its constructor has declared everything: on the first spin.
+    if getattr(node, '_srl_unknown_check', False):
+        return
+    node._srl_unknown_check = True
+    done = False
+
+    def _check() -> None:
+        nonlocal done
+        node.destroy_timer(timer)
+        if not done:  # the EventsExecutor may run a zero-period timer twice
+            done = True
+            node.srl_unknown_parameters = warn_unknown_parameters(node)
+
+    timer = node.create_timer(0.0, _check)
 
 
 #: Parameters of every node, not of its table: rclpy's clock and srl_common.lifecycle's start-up.

@@ -138,6 +138,63 @@ def ros_node(request: pytest.FixtureRequest) -> Iterator[RosTestNode]:
 
 
 # ---------------------------------------------------------------------------------------
+# Honest parameters
+
+#: Declared by rclpy itself (its clock takes use_sim_time at run time), not by a node's table.
+RCLPY_PARAMETERS = frozenset({'use_sim_time'})
+
+
+def check_parameters_honest(node: Any, effects: Mapping[str, tuple[Any, Callable[[], Any]]],
+                            after_set: Callable[[], None] | None = None) -> dict[str, str]:
+    """Set every parameter of a running ``node`` and check that it is honest.
+
+    ``effects[name] = (new_value, probe)``: ``probe()`` reads what the node uses for ``name``
+    (a runner's derived object, or the namespace the runner reads at use time); after the set
+    it must equal ``new_value`` (floats within 1e-12 relative). Every writable parameter needs
+    an entry (a new writable row without one fails here: give it an effect or make it
+    read-only); every read-only one must be refused with a reason naming it. ``after_set`` runs
+    after each set (e.g. a spin). Returns the refusal reasons by name.
+    """
+    from rclpy.parameter import Parameter
+
+    names = sorted(n for n in node._parameters
+                   if n not in RCLPY_PARAMETERS and not n.startswith('qos_overrides.'))
+    descriptors = dict(zip(names, node.describe_parameters(names), strict=True))
+    writable = [n for n in names if not descriptors[n].read_only]
+    missing = sorted(set(writable) - set(effects))
+    assert not missing, f'writable parameters without a checked effect: {missing}'
+    unknown = sorted(set(effects) - set(writable))
+    assert not unknown, f'effects given for parameters that are not writable: {unknown}'
+    reasons = {}
+    for name in names:
+        current = node._parameters[name].value  # an empty list declared by type has no value
+        if current is None:
+            current = {Parameter.Type.STRING_ARRAY.value: ['x'], Parameter.Type.DOUBLE_ARRAY.value: [1.0],
+                       Parameter.Type.INTEGER_ARRAY.value: [1]}[descriptors[name].type]
+        if name in effects:
+            value, probe = effects[name]
+            assert value != current, f'{name}: pick a value other than the current {current!r}'
+            result = node.set_parameters([Parameter(name, value=value)])[0]
+            assert result.successful, f'{name} := {value!r} refused: {result.reason}'
+            if after_set is not None:
+                after_set()
+            observed = probe()
+            if isinstance(value, float):
+                assert observed == pytest.approx(value, rel=1e-12), (
+                    f'{name}: set {value!r}, node uses {observed!r}')
+            else:
+                observed = list(observed) if isinstance(observed, (tuple, list)) or hasattr(
+                    observed, 'tolist') else observed
+                assert observed == value, f'{name}: set {value!r}, node uses {observed!r}'
+        else:
+            result = node.set_parameters([Parameter(name, value=current)])[0]
+            assert not result.successful, f'read-only {name} accepted a run-time set'
+            assert name in result.reason and 'read-only' in result.reason, result.reason
+            reasons[name] = result.reason
+    return reasons
+
+
+# ---------------------------------------------------------------------------------------
 # Node processes
 
 

@@ -49,7 +49,8 @@ def test_autostart(context, autostart, configure_ok, expected):
 
 def test_autostart_runs_once_even_if_its_timer_fires_twice(context):
     node = Managed(context, True)
-    (timer,) = node.timers
+    # The autostart timer is the last one (the first is declare_parameters' unknown-name check).
+    timer = list(node.timers)[-1]
     timer.callback()
     timer.callback()  # a second, queued expiry: must not configure an active node again
     assert node.calls == ['configure', 'activate']

@@ -4,7 +4,14 @@ import pytest
 import rclpy
 from rclpy.parameter import Parameter
 
-from srl_common.parameters import ParameterError, ParameterSpec, check_value, declare_parameters
+from srl_common.parameters import (
+    ParameterError,
+    ParameterSpec,
+    check_value,
+    declare_parameters,
+    read_only_except,
+    unknown_parameters,
+)
 
 SPECS = [
     ParameterSpec('rate', 100.0, 'output rate', unit='Hz', minimum=1.0, maximum=1000.0),
@@ -110,3 +117,83 @@ def test_resolve_parameters_merges_a_group_under_both_keys_name_by_name(tmp_path
                     'decoder:\n  ros__parameters:\n    gaze:\n      tolerance: 0.02\n')
     params = resolve_parameters(specs, 'decoder', [str(path)])
     assert (params.gaze_dwell_time, params.gaze_tolerance) == (0.3, 0.02)
+
+
+def test_run_time_changes_reach_the_namespace_and_the_hook_and_whole_checks_refuse(context):
+    node = make_node(context)
+    changed = []
+
+    def validate(candidate):
+        if len(candidate.limits) != len(candidate.joint_names):
+            raise ValueError('limits need one entry per joint')
+
+    params = declare_parameters(node, SPECS, on_change=changed.append, validate=validate)
+    assert node.set_parameters([Parameter('rate', value=50.0)])[0].successful
+    assert params.rate == 50.0 and changed == [{'rate'}]
+    result = node.set_parameters([Parameter('limits', value=[0.2, 0.3, 0.4])])[0]
+    assert not result.successful and 'limits need one entry per joint' in result.reason
+    assert params.limits == [0.1, 0.9] and changed == [{'rate'}]  # nothing changed
+    both = node.set_parameters_atomically([Parameter('limits', value=[0.2, 0.3, 0.4]),
+                                           Parameter('joint_names', value=['a', 'b', 'c'])])
+    assert both.successful and params.limits == [0.2, 0.3, 0.4] and changed[-1] == {'limits', 'joint_names'}
+    node.destroy_node()
+
+
+def test_read_only_rows_are_refused_with_a_reason_and_say_so(context):
+    node = make_node(context)
+    params = declare_parameters(node, read_only_except(SPECS, live=('rate',)))
+    assert node.set_parameters([Parameter('rate', value=20.0)])[0].successful
+    result = node.set_parameters([Parameter('clusters', value=12)])[0]
+    assert not result.successful and 'clusters' in result.reason and 'read-only' in result.reason
+    assert params.clusters == 10
+    assert 'read-only at run time' in node.describe_parameter('clusters').description
+    node.destroy_node()
+
+
+def spin_once_started(context, node):
+    from rclpy.experimental import EventsExecutor
+
+    executor = EventsExecutor(context=context)
+    executor.add_node(node)
+    for _ in range(20):
+        executor.spin_once(timeout_sec=0.01)
+        if hasattr(node, 'srl_unknown_parameters'):
+            break
+    executor.shutdown()
+
+
+class Logger:
+    def __init__(self):
+        self.warnings = []
+
+    def warning(self, text):
+        self.warnings.append(text)
+
+
+def test_unknown_names_from_the_command_line_and_a_params_file_are_warned_about_once(context, tmp_path):
+    params_file = tmp_path / 'p.yaml'
+    params_file.write_text('/**:\n  ros__parameters:\n    output_maping: closure\n    rate: 20.0\n')
+    node = rclpy.create_node('p', context=context, cli_args=[
+        '--ros-args', '-p', 'n_cluster:=3', '-p', 'clusters:=12', '--params-file', str(params_file)])
+    logger = Logger()
+    node.get_logger = lambda: logger
+    params = declare_parameters(node, SPECS[:3])
+    declare_parameters(node, SPECS[3:])  # a second table on the same node: still one check
+    assert (params.clusters, params.rate) == (12, 20.0)
+    assert unknown_parameters(node) == ['n_cluster', 'output_maping']
+    spin_once_started(context, node)
+    assert node.srl_unknown_parameters == ['n_cluster', 'output_maping']
+    assert len(logger.warnings) == 1
+    assert 'n_cluster, output_maping' in logger.warnings[0]
+    assert 'knows: clusters, excluded, joint_names, limits, mapping, rate' in logger.warnings[0]
+    node.destroy_node()
+
+
+def test_no_warning_when_every_name_is_known(context):
+    node = make_node(context, rate=20.0)
+    logger = Logger()
+    node.get_logger = lambda: logger
+    declare_parameters(node, SPECS)
+    spin_once_started(context, node)
+    assert node.srl_unknown_parameters == [] and logger.warnings == []
+    node.destroy_node()

@@ -20,7 +20,7 @@ from sim_robots.core.safety import SafetyLayer, SafetyState
 from srl_common.diagnostics import ERROR, OK, WARN, DiagnosticsReporter
 from srl_common.lifecycle import declare_autostart
 from srl_common.node_main import ConfigurationError
-from srl_common.parameters import ParameterSpec, declare_parameters
+from srl_common.parameters import ParameterSpec, declare_parameters, read_only_except
 from srl_devices.messages import STATUS_HOLDING, STATUS_WATCHDOG, Message
 from srl_devices.polled_node import PolledNode
 from srl_devices.serial_link import LinkSettings, LinkState, SerialLink
@@ -50,7 +50,9 @@ class BridgeNode(PolledNode, abc.ABC):
 
     def __init__(self, name: str, **kwargs: Any) -> None:
         super().__init__(name, **kwargs)
-        self.params = declare_parameters(self, link_specs(self.DEFAULT_PORT) + self.bridge_specs())
+        # Read-only: the link and the device io are set up from them at configure.
+        self.params = declare_parameters(
+            self, read_only_except(link_specs(self.DEFAULT_PORT) + self.bridge_specs()))
         if self.params.command_rate > self.params.poll_rate:
             raise ConfigurationError(f'{name}: command_rate {self.params.command_rate} Hz must not exceed '
                                      f'poll_rate {self.params.poll_rate} Hz')

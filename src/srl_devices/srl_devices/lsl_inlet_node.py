@@ -20,7 +20,7 @@ from srl_common.conversions import fill_sample_block, set_stamp, to_float64_sequ
 from srl_common.diagnostics import ERROR, OK, WARN, DiagnosticsReporter
 from srl_common.lifecycle import declare_autostart
 from srl_common.node_main import ConfigurationError, main_for
-from srl_common.parameters import ParameterSpec, declare_parameters
+from srl_common.parameters import ParameterSpec, declare_parameters, read_only_except
 from srl_devices.chunking import Block, Chunker
 from srl_devices.lsl_config import ensure_lsl_config
 from srl_devices.polled_node import PolledNode
@@ -55,7 +55,8 @@ SPECS = [
 class LslInletNode(PolledNode):
     def __init__(self, **kwargs: Any) -> None:
         super().__init__('lsl_inlet', **kwargs)
-        p = self.params = declare_parameters(self, SPECS)
+        # Read-only: the inlet is resolved and opened from them.
+        p = self.params = declare_parameters(self, read_only_except(SPECS))
         if not (p.stream_name or p.stream_type):
             raise ConfigurationError('lsl_inlet: set stream_name and/or stream_type to choose the LSL stream')
         if p.kind == 'gaze' and p.channel_count != GAZE_CHANNELS:

@@ -4,9 +4,8 @@
 # Run: vibrotactile_node --ros-args --params-file config/vibrotactile.yaml
 #      -r robot/joint_states:=/panda/joint_states -r robot/end_effector:=/panda/end_effector
 #      -r robot/contacts:=/panda/contacts
-vibrotactile_node:
+/**:
   ros__parameters:
-    use_sim_time: false
     autostart: true
     publish_rate: 100.0                     # Hz
     # kinematic: pairs encode end-effector x, z; dynamic: torques of Panda joints 2 and 4

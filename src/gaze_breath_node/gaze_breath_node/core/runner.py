@@ -215,6 +215,25 @@ def fill_selection(msg: Any, out: SelectionOutput) -> Any:
     return msg
 
 
+def static_transform(values: Any) -> tuple[np.ndarray, np.ndarray]:
+    """Rotation matrix R and translation t of ``end_effector.transform`` (x, y, z, qx, qy, qz,
+    qw): a point p in the end-effector frame is R p + t in frame_id. ValueError for a wrong
+    length or a quaternion far from unit norm."""
+    values = np.asarray(values, dtype=float)
+    if values.shape != (7,):
+        raise ValueError(f'end_effector.transform needs 7 values (x, y, z, qx, qy, qz, qw), '
+                         f'got {values.size}')
+    norm = np.linalg.norm(values[3:])
+    if not 0.9 < norm < 1.1:
+        raise ValueError(f'end_effector.transform quaternion {values[3:].tolist()} is not a unit quaternion')
+    x, y, z, w = values[3:] / norm
+    rotation = np.array([
+        [1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
+        [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
+        [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)]])
+    return rotation, values[:3].copy()
+
+
 class GazeBreathRunner:
     """Belt, gaze, targets, UR target, end effector and markers in; states, selections and
     commands out (see the module docstring). ``params``: the node's parameter namespace
@@ -233,6 +252,8 @@ class GazeBreathRunner:
         self.belt_monitor = InputMonitor(p.input_timeout)
         self._last_belt_ns: int | None = None
         self.end_effector_monitor = InputMonitor(p.input_timeout)
+        self.end_effector_frame = p.end_effector_frame or p.frame_id
+        self._mounting = static_transform(p.end_effector_transform)
         self.end_effector_position: np.ndarray | None = None
         self.blocks_processed = 0
         self.gaze_samples = 0
@@ -383,9 +404,17 @@ class GazeBreathRunner:
         out = Outputs()
         position = _vector(msg.pose.position)
         try:
-            self._check_frame(msg, 'end-effector pose')
+            frame = str(msg.header.frame_id)
+            if frame != self.end_effector_frame and frame != self.params.frame_id:
+                raise InvalidMessage('frame', (
+                    f'end-effector pose in frame {frame!r}, expected {self.end_effector_frame!r} '
+                    f'(end_effector.frame, with end_effector.transform into {self.params.frame_id!r}) or '
+                    f'{self.params.frame_id!r}: set end_effector.frame and end_effector.transform'))
             if not np.isfinite(position).all():
                 raise InvalidMessage('non_finite', 'end-effector position is not finite')
+            if frame != self.params.frame_id:
+                rotation, translation = self._mounting
+                position = rotation @ position + translation
         except InvalidMessage as error:
             return self._refuse(out, 'end_effector', error, 'end-effector pose ignored')
         self.end_effector_position = position

@@ -154,8 +154,13 @@ class DecoderRunner(abc.ABC):
 
     # State ------------------------------------------------------------------------------
     def parameters_changed(self) -> None:
+        """Re-derive what the writable parameters feed (the rest are read at use time)."""
         self.mapping = OutputMapping(self.params.output_mapping, self.params.orientation_range_fraction)
         self.monitor.timeout_ns = round(self.params.input_timeout * 1e9)
+        estimator = getattr(self, 'estimator', None)
+        if estimator is not None:  # the Kalman filter reads its noise at each update
+            estimator.position_noise = self.params.kalman_position_noise
+            estimator.acceleration_noise = self.params.kalman_acceleration_noise
 
     def reset_input(self) -> None:
         """A fresh input stream (activation): stamps, rate, stale state and counters."""

@@ -80,9 +80,7 @@ class RobotRunner(abc.ABC):
     def __init__(self, params: Any) -> None:
         self.params = params
         self.robot = self.make_robot(params)
-        bindings = bindings_from_parameters(params.command_dofs, params.command_scales, params.command_signs,
-                                            len(self.robot.axis_names))
-        self.command_map = CommandMap(bindings, self.robot.lower, self.robot.upper, self.robot.max_speed)
+        self.command_map = self._command_map(params)
         self.safety = SafetyLayer(params.input_timeout)
         self.axis_command = AxisCommand.empty(len(self.robot.axis_names))
         self._last_s: float | None = None
@@ -91,6 +89,27 @@ class RobotRunner(abc.ABC):
         #: ``(earlier source, later source)`` when two sources commanded within input_timeout.
         self.source_conflict: tuple[str, str] | None = None
         self.marker_clock = MarkerClock(getattr(params, 'marker_rate', 0.0))
+
+    def _command_map(self, params: Any) -> CommandMap:
+        bindings = bindings_from_parameters(params.command_dofs, params.command_scales, params.command_signs,
+                                            len(self.robot.axis_names))
+        return CommandMap(bindings, self.robot.lower, self.robot.upper, self.robot.max_speed)
+
+    def apply_parameters(self, params: Any) -> None:
+        """Take new values of ``sim_robots.parameters.LIVE_ROBOT_PARAMETERS`` from ``params``:
+        the DoF binding (the current axis command is dropped: the next command is mapped by the
+        new binding), the watchdog
+        and the marker rate. Raises ``ValueError`` for a binding that does not fit the axes
+        (nothing changed then)."""
+        command_map = self._command_map(params)  # may raise: check before changing anything
+        if params.input_timeout <= 0.0:
+            raise ValueError('input_timeout must be positive')
+        self.params = params
+        self.command_map = command_map
+        self.axis_command = AxisCommand.empty(len(self.robot.axis_names))
+        self.safety.watchdog_timeout = params.input_timeout
+        if self.marker_clock.period != (1.0 / params.marker_rate if params.marker_rate > 0 else None):
+            self.marker_clock = MarkerClock(params.marker_rate)
 
     # Hooks ------------------------------------------------------------------------------
     @abc.abstractmethod

@@ -1,7 +1,7 @@
 """The three simulated robots as ``RobotRunner``s: simulator from parameters, state, contacts.
 
 Shared by the live nodes (``panda_main``, ``extra_finger_main``, ``planar_xra_main``) and the
-offline cores, with the parameter names of ``config/sim_robots.yaml`` (no rclpy).
+offline cores, with the parameter names of ``config/<robot>.yaml`` (no rclpy).
 """
 
 from __future__ import annotations

@@ -8,7 +8,7 @@ A graph file is YAML (the same file is read by ``launch/graph.launch.py`` on ROS
         executable: panda              # required
         name: panda                    # optional node name (__node:=)
         params_files:                  # optional; 'pkg://<package>/<path>' is in the
-          - pkg://sim_robots/config/sim_robots.yaml   # package's share directory, other
+          - pkg://sim_robots/config/panda.yaml        # package's share directory, other
         parameters: {mode: planar}     # relative paths are relative to the graph file
         remappings: {srl/command: /srl/robots/command}
         arguments: []                  # optional arguments before --ros-args

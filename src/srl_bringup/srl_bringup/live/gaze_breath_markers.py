@@ -26,12 +26,13 @@ from srl_common.gaze_breath_markers import GazeBreathMarkers, MarkerSettings
 from srl_common.markers import marker_array, rosbags_kit
 from srl_common.node_main import ConfigurationError, main_for
 from srl_common.offline import Output
-from srl_common.parameters import ParameterSpec, declare_parameters, resolve_parameters
+from srl_common.parameters import ParameterSpec, declare_parameters, read_only_except, resolve_parameters
 from srl_interfaces.msg import BreathingState, GazeRay, GazeSelection, GazeTargetArray
 
 NODE = 'gaze_breath_markers'
 _DEFAULTS = MarkerSettings()
-SPECS = [
+#: Read-only: the runner and the timer are built from them at start.
+SPECS = read_only_except([
     ParameterSpec('marker_rate', 10.0, 'rate of ~/markers', 'Hz', 0.1, 100.0),
     ParameterSpec('ray_length', _DEFAULTS.ray_length, 'length of the drawn gaze ray', 'm', 0.01, 10.0),
     ParameterSpec('breath_frame', _DEFAULTS.breath_frame, 'frame of the breathing-state gauge'),
@@ -39,7 +40,7 @@ SPECS = [
                   '(x, y, z)', 'm', -10.0, 10.0),
     ParameterSpec('gauge_height', _DEFAULTS.gauge_height, 'gauge height (thresholds at 1/4 and 3/4)', 'm',
                   0.01, 2.0),
-]
+])
 #: input -> (topic, message type) of the inputs.
 INPUTS = {'ray': ('gaze/ray', 'srl_interfaces/msg/GazeRay'),
           'targets': ('gaze/targets', 'srl_interfaces/msg/GazeTargetArray'),

@@ -1,0 +1,94 @@
+"""Honest parameters on running robot and mux nodes (issue 16 item 3): every writable parameter
+takes effect when set, every other one is refused with a reason; the EMG -> planar XRA swap
+by setting command_dofs at run time moves the robot."""
+
+from __future__ import annotations
+
+import time
+
+import pytest
+from rclpy.parameter import Parameter
+from sensor_msgs.msg import JointState
+
+from sim_robots.command_mux_main import CommandMuxNode
+from sim_robots.extra_finger_main import ExtraFingerNode
+from sim_robots.panda_main import PandaNode
+from sim_robots.planar_xra_main import PlanarXraNode
+from srl_common import qos
+from srl_common.conversions import MODE_VELOCITY
+from srl_common.testing import check_parameters_honest
+
+
+def robot_effects(node, axes: int) -> dict:
+    """The live rows of a robot (sim_robots.parameters.LIVE_ROBOT_PARAMETERS) and what shows
+    that each took effect: the runner's command map, watchdog, marker clock and the namespace
+    ``command`` reads max_command_age from."""
+    runner = lambda: node.runner  # noqa: E731 - rebuilt at configure
+    return {
+        'command_dofs': ([f'hmi_dof{i + 1}' for i in range(axes)],
+                         lambda: [b.dof for b in runner().command_map.bindings]),
+        'command_scales': ([0.5] * axes, lambda: [b.scale for b in runner().command_map.bindings]),
+        'command_signs': ([-1.0] * axes, lambda: [b.sign for b in runner().command_map.bindings]),
+        'input_timeout': (0.35, lambda: runner().safety.watchdog_timeout),
+        'max_command_age': (2.5, lambda: runner().params.max_command_age),
+        'marker_rate': (4.0, lambda: 1.0 / runner().marker_clock.period),
+    }
+
+
+@pytest.mark.parametrize(('factory', 'parameters', 'axes'), [
+    (ExtraFingerNode, {}, 1),
+    (PlanarXraNode, {}, 2),
+    (PandaNode, {'mode': 'planar'}, 2),
+    (PandaNode, {'mode': 'cartesian'}, 6),
+], ids=['extra_finger', 'planar_xra', 'panda_planar', 'panda_cartesian'])
+def test_every_robot_parameter_takes_effect_or_is_refused(graph, factory, parameters, axes):
+    node = graph.add(factory, **parameters)
+    assert graph.spin_until(lambda: node.runner is not None)
+    reasons = check_parameters_honest(node, robot_effects(node, axes))
+    assert 'control_rate' in reasons and 'frame_id' in reasons and 'autostart' in reasons
+    # The new binding survives a configure cycle (the runner is rebuilt from the same values).
+    node.trigger_deactivate()
+    node.trigger_cleanup()
+    node.trigger_configure()
+    assert [b.dof for b in node.runner.command_map.bindings] == [f'hmi_dof{i + 1}' for i in range(axes)]
+    assert node.runner.safety.watchdog_timeout == 0.35
+
+
+def test_a_binding_that_does_not_fit_the_axes_is_refused_and_nothing_changes(graph):
+    node = graph.add(PlanarXraNode)
+    assert graph.spin_until(lambda: node.runner is not None)
+    result = node.set_parameters([Parameter('command_dofs', value=['dof1'])])[0]
+    assert not result.successful and 'one entry per axis (2)' in result.reason
+    assert [b.dof for b in node.runner.command_map.bindings] == ['rotation', 'extension']
+    assert node.get_parameter('command_dofs').value == ['rotation', 'extension']
+
+
+def test_emg_on_the_planar_xra_by_setting_command_dofs_at_run_time(graph):
+    """Issue 16 item 3/5: command_dofs set on a running XRA binds EMG's dof1/dof2 at once."""
+    node = graph.add(PlanarXraNode)
+    states = []
+    graph.probe.create_subscription(JointState, '/planar_xra/joint_states', states.append,
+                                    qos.SENSOR_SUBSCRIPTION)
+    pub = graph.probe.create_publisher(type(graph.command([], [], [])), 'srl/command', qos.COMMAND)
+    assert graph.spin_until(lambda: states and pub.get_subscription_count() > 0)
+
+    def drive(seconds: float) -> float:
+        start = states[-1].position[1]
+        deadline = time.monotonic() + seconds
+        while time.monotonic() < deadline:
+            pub.publish(graph.command(['dof1', 'dof2'], [MODE_VELOCITY] * 2, [0.0, 1.0], source='emg'))
+            graph.spin_for(0.02)
+        return states[-1].position[1] - start
+
+    assert drive(0.3) == 0.0  # dof1/dof2 bind no axis: holding
+    assert node.set_parameters([Parameter('command_dofs', value=['dof1', 'dof2'])])[0].successful
+    moved = drive(0.5)
+    # dof2 = 1 is the band's full speed, 8.5 cm/s (seed 002): it moves out, at most that fast.
+    assert 0.0 < moved <= 0.085 * 0.5 + 0.01
+
+
+def test_the_mux_is_read_only(graph):
+    node = graph.add(CommandMuxNode)
+    assert graph.spin_until(lambda: node._state_machine is not None)
+    reasons = check_parameters_honest(node, {})
+    assert 'input_topics' in reasons and 'read-only' in reasons['input_topics']

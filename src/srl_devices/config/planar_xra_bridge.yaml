@@ -1,0 +1,18 @@
+# Parameters of planar_xra_bridge (srl_devices; defaults). Keyed /** so the node keeps them under any
+# name (-r __node:=...); all read-only at run time (the device is opened from them).
+# The port is an example: point it at your udev symlink (stable across replugging).
+/**:
+  ros__parameters:
+    port: /dev/ttyUSB1         # example: the second USB serial device
+    baud: 115200
+    write_timeout: 0.05
+    device_timeout: 0.5
+    reconnect_period: 0.5
+    poll_rate: 200.0
+    command_rate: 50.0
+    input_timeout: 0.2
+    max_command_age: 0.5
+    input: command
+    rotation_dof: rotation
+    extension_dof: extension
+    extension_speed: 0.085
