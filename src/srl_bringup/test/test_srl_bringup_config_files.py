@@ -135,3 +135,16 @@ def test_a_renamed_node_keeps_its_config_file(ros_context):
         assert node.params.n_clusters == file_value and node.params.rho == 0.07
     finally:
         node.destroy_node()
+
+
+def test_the_marker_relay_refuses_run_time_sets_with_a_reason(ros_context):
+    """gaze_breath_markers builds its runner and timer from its parameters once: read-only."""
+    from srl_bringup.live.gaze_breath_markers import GazeBreathMarkersNode
+    from srl_common.testing import check_parameters_honest
+
+    node = GazeBreathMarkersNode(context=ros_context)
+    try:
+        assert set(check_parameters_honest(node, {})) == {
+            'marker_rate', 'ray_length', 'breath_frame', 'breath_position', 'gauge_height'}
+    finally:
+        node.destroy_node()

@@ -140,8 +140,9 @@ def ros_node(request: pytest.FixtureRequest) -> Iterator[RosTestNode]:
 # ---------------------------------------------------------------------------------------
 # Honest parameters
 
-#: Declared by rclpy itself (its clock takes use_sim_time at run time), not by a node's table.
-RCLPY_PARAMETERS = frozenset({'use_sim_time'})
+#: Declared by rclpy itself (its clock takes use_sim_time at run time; the type description
+#: service is rclpy's), not by a node's table.
+RCLPY_PARAMETERS = frozenset({'use_sim_time', 'start_type_description_service'})
 
 
 def check_parameters_honest(node: Any, effects: Mapping[str, tuple[Any, Callable[[], Any]]],
