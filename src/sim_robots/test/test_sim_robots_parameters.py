@@ -92,3 +92,41 @@ def test_the_mux_is_read_only(graph):
     assert graph.spin_until(lambda: node._state_machine is not None)
     reasons = check_parameters_honest(node, {})
     assert 'input_topics' in reasons and 'read-only' in reasons['input_topics']
+
+
+def test_the_runner_rebinds_and_keeps_its_command_when_only_the_watchdog_changes():
+    """RobotRunner.apply_parameters without ROS: the XRA's extension follows dof2 after the
+    rebind; a change of input_timeout alone keeps the current axis command."""
+    import numpy as np
+
+    from sim_robots.core.runners import PlanarXraRunner
+    from sim_robots.parameters import planar_xra_specs
+    from srl_common.conversions import fill_command, set_stamp
+    from srl_common.parameters import resolve_parameters
+    from srl_interfaces.msg import SrlCommand
+
+    params = resolve_parameters(planar_xra_specs(), 'planar_xra')
+    runner = PlanarXraRunner(params)
+
+    def command(now_ns, names, values):
+        msg = SrlCommand()
+        fill_command(msg, source='emg', dof_names=names, dof_modes=[MODE_VELOCITY] * len(names),
+                     values=values, valid=True)
+        set_stamp(msg.header.stamp, now_ns)
+        return runner.command(msg, now_ns)
+
+    runner.step(1.0)
+    command(1_000_000_000, ['dof1', 'dof2'], [0.0, 1.0])
+    assert np.isnan(runner.axis_command.velocity).all()  # unbound: nothing driven
+    rebound = type(params)(**{**vars(params), 'command_dofs': ['dof1', 'dof2']})
+    runner.apply_parameters(rebound)
+    command(1_010_000_000, ['dof1', 'dof2'], [0.0, 1.0])
+    assert runner.axis_command.velocity[1] == pytest.approx(0.085)  # full band speed (seed 002)
+    runner.apply_parameters(type(params)(**{**vars(rebound), 'input_timeout': 0.4}))
+    assert runner.axis_command.velocity[1] == pytest.approx(0.085) and runner.safety.watchdog_timeout == 0.4
+    for t in range(2, 12):
+        runner.step(1.0 + t * 0.01)
+    assert runner.joint_arrays()[0][1] > 0.0  # the band moved out
+    with pytest.raises(ValueError, match='one entry per axis'):
+        runner.apply_parameters(type(params)(**{**vars(rebound), 'command_dofs': ['dof1']}))
+    assert [b.dof for b in runner.command_map.bindings] == ['dof1', 'dof2']

@@ -70,16 +70,14 @@ nodes:
       robot/end_effector: /panda/end_effector
       robot/contacts: /panda/contacts
   # EKNS (seed 000 eq. 4): the foot's dorsiflexion f = theta / theta-hat drives the last joint's
-  # velocity of a second Panda (the pouring task); the config files are keyed /**, so the
-  # renamed nodes read them too.
+  # velocity of a second Panda (the pouring task), with the tables' seed defaults (no params
+  # file).
   - package: ikns_node
     executable: ekns_node
     name: ekns_node
-    params_files: [pkg://ikns_node/config/ikns.yaml]
     parameters: {calibration_file: out/fullrun/ekns.npz, output_mapping: velocity}
     remappings: {srl/command: /srl/command/ekns}
   - package: sim_robots
     executable: panda
     name: pouring_panda
-    params_files: [pkg://sim_robots/config/panda.yaml]
     remappings: {srl/command: /srl/command/ekns}

@@ -34,8 +34,7 @@ def test_each_decoder_shares_its_command_topic_with_its_robot_only():
     # EKNS: the foot decoder (ikns_node's ekns_node) with the velocity mapping, on the second Panda.
     assert nodes['ekns_node'].executable == 'ekns_node'
     assert nodes['ekns_node'].parameters['output_mapping'] == 'velocity'
-    assert nodes['pouring_panda'].executable == 'panda'
-    assert nodes['pouring_panda'].params_files == ('pkg://sim_robots/config/panda.yaml',)  # /**: any name
+    assert nodes['pouring_panda'].executable == 'panda' and not nodes['pouring_panda'].params_files
 
 
 @pytest.mark.graph

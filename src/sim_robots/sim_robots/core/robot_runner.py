@@ -97,18 +97,19 @@ class RobotRunner(abc.ABC):
 
     def apply_parameters(self, params: Any) -> None:
         """Take new values of ``sim_robots.parameters.LIVE_ROBOT_PARAMETERS`` from ``params``:
-        the DoF binding (the current axis command is dropped: the next command is mapped by the
-        new binding), the watchdog
-        and the marker rate. Raises ``ValueError`` for a binding that does not fit the axes
-        (nothing changed then)."""
+        the DoF binding, the watchdog and the marker rate. A new binding drops the current axis
+        command (the robot holds until the next command, mapped by the new binding). Raises
+        ``ValueError`` for a binding that does not fit the axes (nothing changed then)."""
         command_map = self._command_map(params)  # may raise: check before changing anything
         if params.input_timeout <= 0.0:
             raise ValueError('input_timeout must be positive')
+        if command_map.bindings != self.command_map.bindings:
+            self.command_map = command_map
+            self.axis_command = AxisCommand.empty(len(self.robot.axis_names))
         self.params = params
-        self.command_map = command_map
-        self.axis_command = AxisCommand.empty(len(self.robot.axis_names))
         self.safety.watchdog_timeout = params.input_timeout
-        if self.marker_clock.period != (1.0 / params.marker_rate if params.marker_rate > 0 else None):
+        period = 1.0 / params.marker_rate if params.marker_rate > 0 else None
+        if self.marker_clock.period != period:
             self.marker_clock = MarkerClock(params.marker_rate)
 
     # Hooks ------------------------------------------------------------------------------
