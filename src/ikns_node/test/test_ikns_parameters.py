@@ -66,27 +66,20 @@ def test_every_ekns_parameter_takes_effect_or_is_refused(graph):
     assert {'n_clusters', 'kalman_position_noise', 'foot_joint'} <= set(reasons)
 
 
-def test_misspelt_names_on_the_command_line_and_in_a_file_are_warned_about(ros_context, tmp_path):
+def test_misspelt_names_on_the_command_line_and_in_a_file_are_warned_about(ros_context, tmp_path,
+                                                                          monkeypatch):
     """Issue 16: `-p n_cluster:=3` and `output_maping` in a params file were ignored silently."""
-    from rclpy.experimental import EventsExecutor
-
     params_file = tmp_path / 'ikns.yaml'
     params_file.write_text('/**:\n  ros__parameters:\n    output_maping: velocity\n    rho: 0.07\n')
+    warnings = []
+    monkeypatch.setattr(IknsNode, 'get_logger',
+                        lambda self: type('L', (), {'warning': staticmethod(warnings.append)})())
     node = IknsNode(context=ros_context, cli_args=[
         '--ros-args', '-p', 'n_cluster:=3', '-p', 'autostart:=false', '--params-file', str(params_file)])
-    warnings = []
-    node.get_logger = lambda: type('L', (), {'warning': staticmethod(warnings.append)})()
-    executor = EventsExecutor(context=ros_context)
-    executor.add_node(node)
     try:
-        for _ in range(50):
-            executor.spin_once(timeout_sec=0.01)
-            if hasattr(node, 'srl_unknown_parameters'):
-                break
         assert node.srl_unknown_parameters == ['n_cluster', 'output_maping']
         assert node.params.rho == 0.07  # the file's known names still apply
         (text,) = warnings
         assert 'n_cluster, output_maping' in text and 'n_clusters' in text and 'output_mapping' in text
     finally:
-        executor.shutdown()
         node.destroy_node()

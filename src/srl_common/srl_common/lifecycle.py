@@ -20,7 +20,7 @@ from rclpy.service import Service
 from rclpy.subscription import Subscription
 from rclpy.timer import Timer
 
-from srl_common.parameters import ParameterSpec, declare_parameters
+from srl_common.parameters import ParameterSpec, declare_parameters, warn_unknown_parameters
 
 AUTOSTART = ParameterSpec(
     'autostart', True, 'configure and activate at start (false: wait for a lifecycle manager)',
@@ -31,9 +31,13 @@ def declare_autostart(node: LifecycleNode) -> bool:
     """Declare ``autostart``; if true, configure and activate ``node`` on the first spin.
 
     A failed configure is logged by the node's own ``on_configure``; the node then stays
-    unconfigured (and keeps running) so that a corrected file can be loaded.
+    unconfigured (and keeps running) so that a corrected file can be loaded. Called last in a
+    node's constructor, after its tables: it also warns about the names given to the node that
+    it does not declare (``warn_unknown_parameters``).
     """
-    if not declare_parameters(node, [AUTOSTART]).autostart:
+    autostart = declare_parameters(node, [AUTOSTART]).autostart
+    warn_unknown_parameters(node)
+    if not autostart:
         return False
 
     started = False

@@ -141,8 +141,8 @@ def declare_parameters(node: Node, specs: Sequence[ParameterSpec],
     changed attribute names (the node re-derives what depends on them). ``validate`` checks a
     run-time change as a whole (a copy of the namespace with the new values; ``ValueError``
     refuses the change with its message as the reason, e.g. lists that must agree in length)
-    before anything is set. Read-only rows are refused by rclpy. Schedules the unknown-name
-    warning (``warn_unknown_parameters``).
+    before anything is set. Read-only rows are refused by rclpy. A node calls
+    ``warn_unknown_parameters`` once its last table is declared (``declare_autostart`` does).
     """
     by_name = {spec.name: spec for spec in specs}
     values = {}
@@ -199,7 +199,6 @@ def declare_parameters(node: Node, specs: Sequence[ParameterSpec],
 
     node.add_on_set_parameters_callback(_on_set)
     node.add_post_set_parameters_callback(_post_set)
-    _schedule_unknown_check(node)
     return namespace
 
 
@@ -216,31 +215,18 @@ def unknown_parameters(node: Node) -> list[str]:
 
 
 def warn_unknown_parameters(node: Node) -> list[str]:
-    """Log one warning naming ``node``'s unknown parameters and its known ones; return them."""
+    """Log one warning naming ``node``'s unknown parameters and its known ones; return them
+    (also kept as ``node.srl_unknown_parameters``). Call it after the node's last declaration:
+    a name declared later would be reported too. No timer: an extra timer event would change
+    when the EventsExecutor dispatches the node's own timers."""
     unknown = unknown_parameters(node)
+    node.srl_unknown_parameters = unknown
     if unknown:
         known = sorted(name for name in node._parameters if not name.startswith(_RCLPY_PREFIXES))
         node.get_logger().warning(
             f'unknown parameter(s) {", ".join(unknown)} ignored (misspelt?); '
             f'{node.get_name()} knows: {", ".join(known)}')
     return unknown
-
-
-def _schedule_unknown_check(node: Node) -> None:
-    # Once per node, after its constructor has declared everything: on the first spin.
-    if getattr(node, '_srl_unknown_check', False):
-        return
-    node._srl_unknown_check = True
-    done = False
-
-    def _check() -> None:
-        nonlocal done
-        node.destroy_timer(timer)
-        if not done:  # the EventsExecutor may run a zero-period timer twice
-            done = True
-            node.srl_unknown_parameters = warn_unknown_parameters(node)
-
-    timer = node.create_timer(0.0, _check)
 
 
 #: Parameters of every node, not of its table: rclpy's clock and srl_common.lifecycle's start-up.

@@ -49,8 +49,7 @@ def test_autostart(context, autostart, configure_ok, expected):
 
 def test_autostart_runs_once_even_if_its_timer_fires_twice(context):
     node = Managed(context, True)
-    # The autostart timer is the last one (the first is declare_parameters' unknown-name check).
-    timer = list(node.timers)[-1]
+    (timer,) = node.timers
     timer.callback()
     timer.callback()  # a second, queued expiry: must not configure an active node again
     assert node.calls == ['configure', 'activate']
@@ -72,4 +71,16 @@ def test_managed_node_destroys_what_it_owns_and_can_configure_again(context):
         assert node.count_subscribers('/in') == 1 and node.count_publishers('/out') == 1
         assert node.trigger_cleanup() == TransitionCallbackReturn.SUCCESS
         assert node.count_subscribers('/in') == 0 and node.count_publishers('/out') == 0
+    node.destroy_node()
+
+
+def test_declare_autostart_warns_once_about_names_the_node_does_not_declare(context, monkeypatch):
+    """Called last in a managed node's constructor, after its tables: one warning, no timer."""
+    warnings = []
+    monkeypatch.setattr(LifecycleNode, 'get_logger',
+                        lambda self: type('L', (), {'warning': staticmethod(warnings.append)})())
+    node = LifecycleNode('managed', context=context, cli_args=['--ros-args', '-p', 'autostrat:=false'])
+    declare_autostart(node)
+    assert node.srl_unknown_parameters == ['autostrat']
+    assert len(warnings) == 1 and 'autostrat' in warnings[0] and 'knows: autostart' in warnings[0]
     node.destroy_node()

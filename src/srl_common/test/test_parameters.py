@@ -11,6 +11,7 @@ from srl_common.parameters import (
     declare_parameters,
     read_only_except,
     unknown_parameters,
+    warn_unknown_parameters,
 )
 
 SPECS = [
@@ -150,18 +151,6 @@ def test_read_only_rows_are_refused_with_a_reason_and_say_so(context):
     node.destroy_node()
 
 
-def spin_once_started(context, node):
-    from rclpy.experimental import EventsExecutor
-
-    executor = EventsExecutor(context=context)
-    executor.add_node(node)
-    for _ in range(20):
-        executor.spin_once(timeout_sec=0.01)
-        if hasattr(node, 'srl_unknown_parameters'):
-            break
-    executor.shutdown()
-
-
 class Logger:
     def __init__(self):
         self.warnings = []
@@ -170,7 +159,7 @@ class Logger:
         self.warnings.append(text)
 
 
-def test_unknown_names_from_the_command_line_and_a_params_file_are_warned_about_once(context, tmp_path):
+def test_unknown_names_from_the_command_line_and_a_params_file_are_warned_about(context, tmp_path):
     params_file = tmp_path / 'p.yaml'
     params_file.write_text('/**:\n  ros__parameters:\n    output_maping: closure\n    rate: 20.0\n')
     node = rclpy.create_node('p', context=context, cli_args=[
@@ -181,7 +170,7 @@ def test_unknown_names_from_the_command_line_and_a_params_file_are_warned_about_
     declare_parameters(node, SPECS[3:])  # a second table on the same node: still one check
     assert (params.clusters, params.rate) == (12, 20.0)
     assert unknown_parameters(node) == ['n_cluster', 'output_maping']
-    spin_once_started(context, node)
+    assert warn_unknown_parameters(node) == ['n_cluster', 'output_maping']
     assert node.srl_unknown_parameters == ['n_cluster', 'output_maping']
     assert len(logger.warnings) == 1
     assert 'n_cluster, output_maping' in logger.warnings[0]
@@ -194,6 +183,5 @@ def test_no_warning_when_every_name_is_known(context):
     logger = Logger()
     node.get_logger = lambda: logger
     declare_parameters(node, SPECS)
-    spin_once_started(context, node)
-    assert node.srl_unknown_parameters == [] and logger.warnings == []
+    assert warn_unknown_parameters(node) == [] and logger.warnings == []
     node.destroy_node()

@@ -26,7 +26,13 @@ from srl_common.gaze_breath_markers import GazeBreathMarkers, MarkerSettings
 from srl_common.markers import marker_array, rosbags_kit
 from srl_common.node_main import ConfigurationError, main_for
 from srl_common.offline import Output
-from srl_common.parameters import ParameterSpec, declare_parameters, read_only_except, resolve_parameters
+from srl_common.parameters import (
+    ParameterSpec,
+    declare_parameters,
+    read_only_except,
+    resolve_parameters,
+    warn_unknown_parameters,
+)
 from srl_interfaces.msg import BreathingState, GazeRay, GazeSelection, GazeTargetArray
 
 NODE = 'gaze_breath_markers'
@@ -60,6 +66,7 @@ class GazeBreathMarkersNode(Node):
     def __init__(self, **kwargs: Any) -> None:
         super().__init__(NODE, **kwargs)
         self.params = declare_parameters(self, SPECS)
+        warn_unknown_parameters(self)  # its only table (a plain node: no declare_autostart)
         try:
             self.runner = GazeBreathMarkers(settings(self.params))
         except ValueError as error:
