@@ -19,7 +19,7 @@ nodes:
   - package: sim_robots
     executable: extra_finger
     name: extra_finger
-    params_files: [pkg://sim_robots/config/sim_robots.yaml]
+    params_files: [pkg://sim_robots/config/extra_finger.yaml]
     remappings: {srl/command: /srl/command/ikns}
   - package: gaze_breath_node
     executable: gaze_breath_node
@@ -29,12 +29,12 @@ nodes:
   - package: sim_robots
     executable: planar_xra
     name: planar_xra
-    params_files: [pkg://sim_robots/config/sim_robots.yaml]
+    params_files: [pkg://sim_robots/config/planar_xra.yaml]
     remappings: {srl/command: /srl/command/gaze_breath}
   # The chest display (seed 002): the tactor encodes the XRA's extension over its 40 cm range
   # (10 deg retracted, 80 deg fully out), the coin motors its target contacts (make: left,
   # high intensity; break: right, low; 250 ms). vibrotactile_node's seed defaults otherwise
-  # (no params file: its section is vibrotactile_node's, this node is chest_display), no ViPro.
+  # (no params file: config/vibrotactile.yaml is the Panda's ViPro task), no ViPro.
   - package: vibrotactile_node
     executable: vibrotactile_node
     name: chest_display
@@ -58,7 +58,7 @@ nodes:
   - package: sim_robots
     executable: panda
     name: panda
-    params_files: [pkg://sim_robots/config/sim_robots.yaml]
+    params_files: [pkg://sim_robots/config/panda.yaml]
     parameters: {mode: planar, command_dofs: [dof1, dof2], command_scales: [1.0, 1.0], command_signs: [1.0, 1.0]}
     remappings: {srl/command: /srl/command/emg}
   - package: vibrotactile_node
@@ -72,8 +72,8 @@ nodes:
       robot/end_effector: /panda/end_effector
       robot/contacts: /panda/contacts
   # EKNS (seed 000 eq. 4): the foot's dorsiflexion f = theta / theta-hat drives the last joint's
-  # velocity of a second Panda (the pouring task), with the seed's defaults (no params file:
-  # the files' sections are named panda and ikns_node).
+  # velocity of a second Panda (the pouring task), with the tables' seed defaults (no params
+  # file).
   - package: ikns_node
     executable: ekns_node
     name: ekns_node
