@@ -1,28 +1,32 @@
-"""srl_bringup: end-to-end latency in the live graph, node processes vs composed in one process.
+"""srl_bringup: live sensor -> command latency of each decoder process against a bare rclpy stand-in.
 
-Three HMI -> robot pairs of ``graphs/full_system.yaml``, each run as its own graph (the
-decoder and its robot) by ``python -m srl_bringup graph FILE`` (separate processes) and by
-``... --composed`` (one process, one EventsExecutor). A probe node in this process publishes
-sensor messages and takes the time (monotonic clock, at the probe's callback) from publishing
-a message to receiving the command it caused, matched by stamp (a decoder stamps its command
-with the newest sample it decoded: the input block is the one whose span holds that stamp):
+Three HMI pairs of ``graphs/full_system.yaml``. For each, in the same run and alternated
+(bare, project, project, bare: a drift of the machine's load falls on both sides alike), a
+probe node in this process publishes the pair's sensor messages at their nominal rate and
+takes the time (monotonic clock, at the probe's callback) from publishing a message to
+receiving the command it caused, matched by stamp (a decoder stamps its command with the
+newest sample it decoded, the stand-in with the input's stamp: the input is the one whose span
+holds that stamp):
+
+- project: the decoder's entry of the full-system graph alone, run by
+  ``python -m srl_bringup graph FILE`` as its own process;
+- bare: ``bench/bare_standin.py``, the same topics, message types and QoS in a bare rclpy
+  node that reads the input as a buffer and publishes one ``SrlCommand`` stamped with the
+  input's stamp (no lifecycle, parameters, diagnostics or decoding).
+
+Pairs, at their sources' nominal rates (the stamps follow the send times: a block's first
+sample is one block span before it is sent, as a live device stamps it):
 
 - IKNS: ``/human/joint_states`` (the bundled IKNS trial, 100 Hz, stamped now) -> ``ikns_node``
   (calibrated from ``bags/ikns_session``) -> ``/srl/command/ikns``;
-- gaze/breath: ``/breath/belt`` (32-sample blocks of the bundled session, 100 Hz) ->
-  ``gaze_breath_node`` -> ``/srl/command/gaze_breath`` (no baseline in so short a run: hold
-  commands, the same path without ``xra_command``, microseconds);
-- HD-EMG: ``/emg/raw`` (192 channels x 128 samples, 196 kB a block, 50 Hz, from a generated
-  short session) -> ``emg_node`` (calibrated on it) -> ``/srl/command/emg``.
+- gaze/breath: ``/breath/belt`` (32-sample blocks of the bundled session, 512 Hz: 16 blocks/s)
+  -> ``gaze_breath_node`` -> ``/srl/command/gaze_breath``;
+- HD-EMG: ``/emg/raw`` (192 channels x 128 samples, 196 kB a block, 2048 Hz: 16 blocks/s, from a
+  generated short session) -> ``emg_node`` (calibrated on it) -> ``/srl/command/emg``.
 
-"robot" is the time to the first ``/<robot>/joint_states`` the probe receives after that
-command (the first state that can reflect it): the robots publish at their 100 Hz control
-rate, so it adds 0..10 ms (5 ms on average: the inputs go out at random phases) to the
-command's latency by construction. The blocks' stamps advance by their sample span (faster
-than real time), so the robots' ``max_command_age`` is 0 (off) here.
-
-No latency target is stated in the issue; the target used is 10 ms, one control period of the
-robots (a command arriving later than that misses the next control step).
+Printed per pair and side: p50 and p99, commands expected vs matched (every input causes one
+command in both), and the project / bare ratios of p50 and p99 (target: p99 ratio <= 1.5,
+issue 17). The machine is shared: compare figures of one run only.
 """
 
 from __future__ import annotations
@@ -43,20 +47,28 @@ from stats import summary
 
 ROOT = Path(__file__).resolve().parents[1]
 FULL_GRAPH = ROOT / 'src' / 'srl_bringup' / 'graphs' / 'full_system.yaml'
-TARGET_S = 0.010
-WARMUP = 20
+STANDIN = Path(__file__).resolve().parent / 'bare_standin.py'
+TARGET_P99_RATIO = 1.5
+WARMUP = 10
+#: Each side runs twice per pair (bare, project, project, bare).
+ORDER = ('bare', 'project', 'project', 'bare')
 
 
 class Case(NamedTuple):
     name: str
     decoder: str
-    robot: str
     input_topic: str
     input_type: type
+    input_kind: str  # bare_standin's kind: joint_state | sample_block
     messages: list  # rclpy messages, restamped per send by ``stamp``
-    stamp: Callable[[object, int, int], int]  # (msg, index, now_ns) -> first-sample stamp
+    span_ns: int  # the time a message covers (0: a joint state, stamped now)
     rate_hz: float
+    count: int  # messages per round after the warm-up
     parameters: dict
+
+    @property
+    def command_topic(self) -> str:
+        return f'/srl/command/{self.name}'
 
 
 def bag_messages(path: Path, topic: str, msg_type: type, start: int = 0, count: int = 400) -> list:
@@ -67,23 +79,6 @@ def bag_messages(path: Path, topic: str, msg_type: type, start: int = 0, count: 
     with SessionBag(path, topics=[topic]) as bag:
         raw = [data for _, _, data in bag.raw_messages()]
     return [deserialize_message(data, msg_type) for data in raw[start:start + count]]
-
-
-def set_block(msg, index: int, base_ns: int, span_ns: int) -> int:
-    """A block restamped ``span_ns`` after the previous one (time never goes back), renumbered."""
-    from srl_common.conversions import set_stamp
-
-    stamp = base_ns + index * span_ns
-    set_stamp(msg.header.stamp, stamp)
-    msg.sequence = index + 1
-    return stamp
-
-
-def set_now(msg, index: int, now_ns: int) -> int:
-    from srl_common.conversions import set_stamp
-
-    set_stamp(msg.header.stamp, now_ns)
-    return now_ns
 
 
 def make_cases(work: Path) -> list[Case]:
@@ -102,62 +97,52 @@ def make_cases(work: Path) -> list[Case]:
     finally:
         sys.stdout = stdout
         quiet.close()
-    base = time.time_ns()
     joints = bag_messages(ROOT / 'bags' / 'ikns_session', '/human/joint_states', JointState, start=2600)
     belt = bag_messages(ROOT / 'bags' / 'gaze_breath_session', '/breath/belt', SampleBlock, start=400)
     emg = bag_messages(work / 'emg', '/emg/raw', SampleBlock, start=200, count=140)
     return [
-        Case('ikns', 'ikns_node', 'extra_finger', '/human/joint_states', JointState, joints,
-             set_now, 100.0, {'calibration_file': str(work / 'ikns.npz')}),
-        Case('gaze_breath', 'gaze_breath_node', 'planar_xra', '/breath/belt', SampleBlock, belt,
-             lambda m, i, now: set_block(m, i, base, round(32 / 512 * 1e9)), 100.0, {}),
-        Case('emg', 'emg_node', 'panda', '/emg/raw', SampleBlock, emg,
-             lambda m, i, now: set_block(m, i, base, round(128 / 2048 * 1e9)), 50.0,
-             {'calibration_file': str(work / 'emg.npz')}),
+        Case('ikns', 'ikns_node', '/human/joint_states', JointState, 'joint_state', joints, 0, 100.0, 300,
+             {'calibration_file': str(work / 'ikns.npz')}),
+        Case('gaze_breath', 'gaze_breath_node', '/breath/belt', SampleBlock, 'sample_block', belt,
+             round(32 / 512 * 1e9), 16.0, 150, {}),
+        Case('emg', 'emg_node', '/emg/raw', SampleBlock, 'sample_block', emg, round(128 / 2048 * 1e9), 16.0,
+             150, {'calibration_file': str(work / 'emg.npz')}),
     ]
 
 
 def write_case_graph(case: Case, path: Path) -> Path:
-    """The decoder and robot entries of the full-system graph, with the case's parameters."""
+    """The decoder's entry of the full-system graph, with the case's parameters."""
     nodes = {n['name']: n for n in yaml.safe_load(FULL_GRAPH.read_text())['nodes']}
-    decoder, robot = dict(nodes[case.decoder]), dict(nodes[case.robot])
+    decoder = dict(nodes[case.decoder])
     decoder['parameters'] = {**decoder.get('parameters', {}), **case.parameters}
-    robot['parameters'] = {**robot.get('parameters', {}), 'max_command_age': 0.0}
     decoder['params_files'] = [p if p.startswith('pkg://') else str(FULL_GRAPH.parent / p)
                                for p in decoder.get('params_files', [])]
-    path.write_text(yaml.safe_dump({'description': f'latency bench: {case.name}', 'nodes': [decoder, robot]}))
+    path.write_text(yaml.safe_dump({'description': f'latency bench: {case.name}', 'nodes': [decoder]}))
     return path
 
 
 class Probe:
-    """Publishes a case's inputs and stamps what comes back (own context, EventsExecutor)."""
+    """Publishes a case's inputs and stamps the commands that come back (own context, EventsExecutor)."""
 
-    def __init__(self, context, case: Case) -> None:
+    def __init__(self, context, case: Case, label: str) -> None:
         import rclpy
         from rclpy.experimental import EventsExecutor
         from rclpy.qos import QoSProfile, ReliabilityPolicy
-        from sensor_msgs.msg import JointState
 
         from srl_common import qos
         from srl_common.conversions import stamp_to_nanoseconds
         from srl_interfaces.msg import SrlCommand
 
         self.case = case
-        self.node = rclpy.create_node(f'latency_probe_{case.name}', context=context)
+        self.node = rclpy.create_node(f'latency_probe_{case.name}_{label}', context=context)
         self.executor = EventsExecutor(context=context)
         self.executor.add_node(self.node)
         self.publisher = self.node.create_publisher(case.input_type, case.input_topic, qos.SENSOR_PUBLICATION)
-        self.command_topic = f'/srl/command/{case.name}'
-        self.state_topic = f'/{case.robot}/joint_states'
         deep = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
         self.commands: list[tuple[int, int]] = []  # (receipt ns, command stamp ns)
-        self.states: list[int] = []  # receipt ns
         self.node.create_subscription(
-            SrlCommand, self.command_topic,
+            SrlCommand, case.command_topic,
             lambda m: self.commands.append((time.monotonic_ns(), stamp_to_nanoseconds(m.header.stamp))), deep)
-        self.node.create_subscription(
-            JointState, self.state_topic, lambda m: self.states.append(time.monotonic_ns()),
-            qos.SENSOR_SUBSCRIPTION)
 
     def spin_until(self, predicate: Callable[[], bool], timeout: float) -> bool:
         deadline = time.monotonic() + timeout
@@ -167,68 +152,79 @@ class Probe:
 
     def ready(self) -> bool:
         return (self.publisher.get_subscription_count() > 0
-                and self.node.count_publishers(self.command_topic) > 0 and len(self.states) > 0)
+                and self.node.count_publishers(self.case.command_topic) > 0)
 
-    def run(self) -> tuple[np.ndarray, np.ndarray]:
-        """Send ``WARMUP`` + a few hundred messages; latencies (s) to the command and the robot."""
-        case, period_ns = self.case, round(1e9 / self.case.rate_hz)
-        count = WARMUP + (300 if case.rate_hz >= 100 else 200)
-        sent_stamp, sent_time = np.zeros(count, dtype=np.int64), np.zeros(count, dtype=np.int64)
-        # Each send at a random phase within its period: the robots' 100 Hz states would
-        # otherwise phase-lock with a 100 Hz (or 50 Hz) input and bias the "robot" figure.
-        phases = np.random.default_rng(0).uniform(0.0, 1.0, count)
-        start = time.monotonic_ns()
-        for index in range(count):
-            due = start + round((index + phases[index]) * period_ns)
+    def run(self) -> tuple[np.ndarray, int]:
+        """Send ``WARMUP`` + ``count`` messages at the nominal rate; latencies (s) of the matched
+        commands after the warm-up, and how many of those inputs were sent."""
+        from srl_common.conversions import set_stamp
+
+        case = self.case
+        period_ns = round(1e9 / case.rate_hz)
+        total = WARMUP + case.count
+        sent_stamp, sent_time = np.zeros(total, dtype=np.int64), np.zeros(total, dtype=np.int64)
+        clock = self.node.get_clock()
+        # Blocks: evenly spaced stamps (the decoders check a stream's continuity), the first
+        # sample one span before the send; joint states: stamped at the send.
+        base_ns = clock.now().nanoseconds - case.span_ns + period_ns
+        start = time.monotonic_ns() + period_ns
+        for index in range(total):
+            due = start + index * period_ns
             while (remaining := due - time.monotonic_ns()) > 0:
                 self.executor.spin_once(timeout_sec=min(remaining * 1e-9, 0.002))
             msg = case.messages[index % len(case.messages)]
-            sent_stamp[index] = case.stamp(msg, index, self.node.get_clock().now().nanoseconds)
+            if case.span_ns:
+                stamp = base_ns + index * case.span_ns
+                msg.sequence = index + 1
+            else:
+                stamp = clock.now().nanoseconds
+            set_stamp(msg.header.stamp, stamp)
+            sent_stamp[index] = stamp
             sent_time[index] = time.monotonic_ns()
             self.publisher.publish(msg)
         self.spin_until(lambda: False, 0.5)
-        return self.latencies(sent_stamp, sent_time)
+        return self.latencies(sent_stamp, sent_time), case.count
 
-    def latencies(self, sent_stamp: np.ndarray, sent_time: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        states = np.array(self.states, dtype=np.int64)
-        command, robot = [], []
-        seen = set()
+    def latencies(self, sent_stamp: np.ndarray, sent_time: np.ndarray) -> np.ndarray:
+        latency, seen = [], set()
         for receipt, stamp in self.commands:
             index = int(np.searchsorted(sent_stamp, stamp, side='right')) - 1
             if index < WARMUP or index in seen:
-                continue
+                continue  # warm-up, a hold before the first input, or a second command per input
             seen.add(index)
-            command.append(receipt - sent_time[index])
-            after = np.searchsorted(states, receipt)
-            if after < states.size:
-                robot.append(states[after] - sent_time[index])
-        return np.array(command) * 1e-9, np.array(robot) * 1e-9
+            latency.append(receipt - sent_time[index])
+        return np.array(latency) * 1e-9
 
     def close(self) -> None:
         self.executor.shutdown()
         self.node.destroy_node()
 
 
-def run_case(context, case: Case, graph: Path, composed: bool, logs: Path
-             ) -> tuple[np.ndarray, np.ndarray, int]:
-    command = [sys.executable, '-m', 'srl_bringup', 'graph', str(graph), '--logs', str(logs)]
-    runner = subprocess.Popen(command + (['--composed'] if composed else []), stdout=subprocess.DEVNULL,
-                              stderr=subprocess.PIPE, text=True, cwd=logs.parent)
-    probe = Probe(context, case)
+def side_command(case: Case, side: str, graph: Path, logs: Path) -> list[str]:
+    if side == 'bare':
+        return [sys.executable, str(STANDIN), case.input_kind, case.input_topic, case.command_topic,
+                case.name]
+    return [sys.executable, '-m', 'srl_bringup', 'graph', str(graph), '--logs', str(logs)]
+
+
+def run_round(context, case: Case, side: str, graph: Path, logs: Path, index: int) -> tuple[np.ndarray, int]:
+    process = subprocess.Popen(side_command(case, side, graph, logs), stdout=subprocess.DEVNULL,
+                               stderr=subprocess.PIPE, text=True, cwd=logs.parent)
+    probe = Probe(context, case, f'{side}_{index}')
     try:
-        if not probe.spin_until(probe.ready, timeout=30):
-            raise RuntimeError(f'{case.name}: the graph did not come up ({runner.poll()})')
-        probe.spin_until(lambda: False, 0.5)
-        command_latency, robot_latency = probe.run()
+        if not probe.spin_until(probe.ready, timeout=60):
+            raise RuntimeError(f'{case.name} ({side}): did not come up ({process.poll()})')
+        probe.spin_until(lambda: False, 1.0)  # the decoder activates and discovery settles
+        probe.commands.clear()
+        return probe.run()
     finally:
         probe.close()
-        runner.send_signal(signal.SIGINT)
+        process.send_signal(signal.SIGINT)
         try:
-            runner.communicate(timeout=20)
+            process.communicate(timeout=20)
         except subprocess.TimeoutExpired:
-            runner.kill()
-            runner.communicate()
-    return command_latency, robot_latency, runner.returncode
+            process.kill()
+            process.communicate()
 
 
 def main() -> None:
@@ -236,7 +232,7 @@ def main() -> None:
 
     from srl_common.testing import claim_domain_id
 
-    # An isolated domain (the test harness's lock), inherited by the graph's processes.
+    # An isolated domain (the test harness's lock), inherited by the processes.
     os.environ['ROS_DOMAIN_ID'] = str(claim_domain_id())
     os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
     context = rclpy.Context()
@@ -244,23 +240,32 @@ def main() -> None:
     try:
         with tempfile.TemporaryDirectory() as folder:
             work = Path(folder)
-            cases = make_cases(work)
-            medians = {}
-            for case in cases:
+            (work / 'logs').mkdir()
+            ratios = []
+            for case in make_cases(work):
                 graph = write_case_graph(case, work / f'{case.name}.yaml')
-                for composed in (False, True):
-                    mode = 'composed' if composed else 'processes'
-                    command, robot, code = run_case(context, case, graph, composed, work / 'logs')
-                    sent = WARMUP + (300 if case.rate_hz >= 100 else 200)
-                    print(f'{case.name} ({mode}): {command.size} of {sent - WARMUP} commands matched, '
-                          f'graph exit code {code}')
-                    print(summary(f'  {case.input_topic} -> /srl/command/{case.name}', command, TARGET_S))
-                    if robot.size:
-                        label = f'  {case.input_topic} -> next /{case.robot}/joint_states'
-                        print(summary(label, robot, TARGET_S))
-                    medians[case.name, mode] = np.median(command)
-            for case in cases:
-                ratio = medians[case.name, 'composed'] / medians[case.name, 'processes']
-                print(f'{case.name}: composed / processes median command latency {ratio:.2f}')
+                latencies = {'bare': [], 'project': []}
+                sent = {'bare': 0, 'project': 0}
+                for index, side in enumerate(ORDER):
+                    latency, expected = run_round(context, case, side, graph, work / 'logs', index)
+                    latencies[side].append(latency)
+                    sent[side] += expected
+                print(f'{case.name}: {case.input_topic} -> {case.command_topic} at {case.rate_hz:g} Hz')
+                p = {}
+                for side in ('bare', 'project'):
+                    values = np.concatenate(latencies[side])
+                    p[side] = (np.median(values), np.percentile(values, 99)) if values.size else (np.nan,) * 2
+                    print(summary(f'  {side}: {values.size} of {sent[side]} commands matched, '
+                                  f'{sent[side] - values.size} lost', values))
+                ratio = (p['project'][0] / p['bare'][0], p['project'][1] / p['bare'][1])
+                ratios.append((case.name, *ratio))
+                print(f'  project / bare: p50 ratio {ratio[0]:.2f}, p99 ratio {ratio[1]:.2f} '
+                      f'(target p99 ratio <= {TARGET_P99_RATIO:g})')
+            print('summary: ' + '; '.join(f'{n} p50 {a:.2f} p99 {b:.2f}' for n, a, b in ratios))
     finally:
         rclpy.try_shutdown(context=context)
+
+
+if __name__ == '__main__':
+    sys.path.insert(0, str(Path(__file__).resolve().parent))
+    main()

@@ -24,6 +24,7 @@ from srl_common.calibration_service import configure_failure_diagnostics, create
 from srl_common.commands import fill_command_message
 from srl_common.diagnostics import OK, WARN, DiagnosticsReporter
 from srl_common.lifecycle import ManagedNode, declare_autostart
+from srl_common.node_log import NodeLog
 from srl_common.node_main import main_for
 from srl_common.parameters import declare_parameters
 from srl_interfaces.msg import CalibrationPhase, SampleBlock, SrlCommand
@@ -40,6 +41,8 @@ class EmgNode(ManagedNode):
         self._active = False
         self.commands_published = self.envelopes_published = 0
         self.configure_failure = None  # why the last configure failed, on /diagnostics
+        self.log = NodeLog(self)  # the per-message path's log lines (rclpy's logger costs ms)
+        self._command_msg = SrlCommand()  # filled and published per command (publish copies it)
         declare_autostart(self)
 
     # -- lifecycle ------------------------------------------------------------------------
@@ -118,12 +121,12 @@ class EmgNode(ManagedNode):
         for cause in step.resolved:
             self.diagnostics.resolve(cause)
         for note in step.notes:
-            self.get_logger().info(note)
+            self.log.info(note)
         for envelope in step.envelopes:
             self.envelope_publisher.publish(fill_envelope_message(SampleBlock(), envelope))
             self.envelopes_published += 1
         for command in step.commands:
-            self.command_publisher.publish(fill_command_message(SrlCommand(), command))
+            self.command_publisher.publish(fill_command_message(self._command_msg, command))
             self.commands_published += 1
 
     def _update_statistics(self) -> None:

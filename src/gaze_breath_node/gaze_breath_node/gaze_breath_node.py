@@ -26,6 +26,7 @@ from srl_common import qos
 from srl_common.commands import fill_command_message
 from srl_common.diagnostics import OK, WARN, DiagnosticsReporter
 from srl_common.lifecycle import ManagedNode, declare_autostart
+from srl_common.node_log import NodeLog
 from srl_common.node_main import ConfigurationError, main_for
 from srl_common.parameters import declare_parameters
 from srl_interfaces.msg import (
@@ -48,7 +49,12 @@ class GazeBreathNode(ManagedNode):
         self.params = declare_parameters(self, SPECS)
         self.runner = self._new_runner()  # refuses bad parameters at start
         self.diagnostics = DiagnosticsReporter(self)
+        self.log = NodeLog(self)  # the per-message path's log lines (rclpy's logger costs ms)
+        # Filled and published per belt block (publishing copies them; every field is written).
+        self._state_msg, self._command_msg = BreathingState(), SrlCommand()
         self.diagnostics.set_summary(WARN, 'not configured')
+        # The runner's key figures, formatted when /diagnostics is published, not per message.
+        self.diagnostics.add_value_source(lambda: self.runner.status())
         #: Messages handled per input (and timer ticks), used or refused.
         self.handled: dict[str, int] = {}
         self.add_post_set_parameters_callback(self._on_parameters_set)
@@ -108,6 +114,8 @@ class GazeBreathNode(ManagedNode):
 
     def on_cleanup(self, state: LifecycleState) -> TransitionCallbackReturn:
         self.diagnostics.set_summary(WARN, 'not configured')
+        # The runner's key figures, formatted when /diagnostics is published, not per message.
+        self.diagnostics.add_value_source(lambda: self.runner.status())
         return super().on_cleanup(state)
 
     # -- runner <-> topics -------------------------------------------------------------
@@ -128,20 +136,18 @@ class GazeBreathNode(ManagedNode):
 
     def _publish(self, out: Outputs) -> None:
         for state in out.states:
-            self.state_publisher.publish(fill_breathing_state(BreathingState(), state))
+            self.state_publisher.publish(fill_breathing_state(self._state_msg, state))
         for selection in out.selections:
             self.selection_publisher.publish(fill_selection(GazeSelection(), selection))
         for command in out.commands:
-            self.command_publisher.publish(fill_command_message(SrlCommand(), command))
+            self.command_publisher.publish(fill_command_message(self._command_msg, command))
         d = self.diagnostics
         for problem in out.problems:
             d.problem(problem.cause, problem.message, problem.level)
         for cause in out.resolved:
             d.resolve(cause)
         for note in out.notes:
-            self.get_logger().info(note)
-        for key, value in self.runner.status().items():
-            d.set_value(key, value)
+            self.log.info(note)
 
 
 main = main_for(GazeBreathNode)

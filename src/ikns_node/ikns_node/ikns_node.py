@@ -31,6 +31,7 @@ from srl_common.calibration_service import configure_failure_diagnostics, create
 from srl_common.commands import fill_command_message
 from srl_common.diagnostics import ERROR, OK, DiagnosticsReporter
 from srl_common.lifecycle import ManagedNode, declare_autostart
+from srl_common.node_log import NodeLog
 from srl_common.node_main import ConfigurationError, main_for
 from srl_common.parameters import declare_parameters
 from srl_interfaces.msg import CalibrationPhase, SrlCommand
@@ -60,6 +61,8 @@ class DecoderNode(ManagedNode):
         self._active = False
         self.command_publisher = self.tick_timer = self.diagnostics = None
         self.configure_failure = None  # why the last configure failed, on /diagnostics
+        self.log = NodeLog(self)  # the per-message path's log lines (rclpy's logger costs ms)
+        self._command_msg = SrlCommand()  # filled and published per command (publish copies it)
         declare_autostart(self)
 
     def _on_parameters_set(self, parameters: list[Parameter]) -> None:
@@ -142,20 +145,14 @@ class DecoderNode(ManagedNode):
             for cause in step.resolved:
                 self.diagnostics.resolve(cause)
         for level, text in step.logs:
-            # rclpy refuses two severities from one call site: one line per level.
-            if level == 'error':
-                self.get_logger().error(text)
-            elif level == 'warning':
-                self.get_logger().warning(text)
-            else:
-                self.get_logger().info(text)
+            self.log.log(level, text)
         if step.calibration is not None:
             self._update_summary()
 
     def _publish(self, command) -> None:
         if not self._active or self.command_publisher is None:
             return
-        self.command_publisher.publish(fill_command_message(SrlCommand(), command))
+        self.command_publisher.publish(fill_command_message(self._command_msg, command))
         self.commands_published += 1
 
     def _update_summary(self) -> None:

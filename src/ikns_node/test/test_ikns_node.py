@@ -410,6 +410,7 @@ class RecordingLogger:
 
     def __init__(self, logger):
         self.logger, self.lines = logger, []
+        self.name = logger.name  # srl_common.node_log.NodeLog logs under the node's logger name
 
     def error(self, text):
         self.lines.append(('error', text))

@@ -41,7 +41,12 @@ class CommandOutput:
 
 
 def fill_command_message(msg: Any, command: CommandOutput, numpy_sequences: bool = False) -> Any:
-    """Write ``command`` into an ``SrlCommand`` (rclpy, or rosbags with ``numpy_sequences``)."""
+    """Write ``command`` into an ``SrlCommand`` (rclpy, or rosbags with ``numpy_sequences``).
+
+    Every field is written (a command without a target zeroes ``target``), so a node may fill
+    and publish one message over and over (publishing copies it): constructing an rclpy
+    ``SrlCommand`` per command costs more than filling it.
+    """
     set_stamp(msg.header.stamp, command.stamp_ns)
     msg.header.frame_id = command.frame_id
     msg.source = command.source
@@ -58,4 +63,6 @@ def fill_command_message(msg: Any, command: CommandOutput, numpy_sequences: bool
     msg.target_id = command.target_id
     if command.target is not None:
         msg.target.x, msg.target.y, msg.target.z = (float(v) for v in command.target)
+    else:
+        msg.target.x = msg.target.y = msg.target.z = 0.0
     return msg

@@ -14,6 +14,7 @@ from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rclpy.node import Node
 
 from srl_common import qos
+from srl_common.node_log import NodeLog
 
 # Levels as ints (the message constants are bytes); same values as DiagnosticStatus.
 OK, WARN, ERROR, STALE = 0, 1, 2, 3
@@ -62,9 +63,12 @@ class DiagnosticsReporter:
 
     def __init__(self, node: Node, hardware_id: str = '', period: float = 1.0) -> None:
         self._node = node
+        # Logged on the callback that met the problem: rclpy's logger costs tens of ms there.
+        self._log = NodeLog(node)
         self.tracker = ProblemTracker()
         self._summary = (OK, 'running')
         self._values: dict[str, str] = {}
+        self._value_sources: list = []
         self._hardware_id = hardware_id
         self._publisher = node.create_publisher(DiagnosticArray, '/diagnostics', qos.DIAGNOSTICS)
         self._timer = node.create_timer(period, self.publish)
@@ -73,15 +77,14 @@ class DiagnosticsReporter:
         """Record a problem; the first occurrence of each cause is logged."""
         if self.tracker.report(cause, message, level):
             text = f'{message} (reported once; counted in /diagnostics as "{cause}")'
-            # rclpy refuses two severities from one call site, so each level has its own line.
             if level >= ERROR:
-                self._node.get_logger().error(text)
+                self._log.error(text)
             else:
-                self._node.get_logger().warning(text)
+                self._log.warning(text)
 
     def resolve(self, cause: str) -> None:
         if self.tracker.resolve(cause):
-            self._node.get_logger().info(f'resolved: {cause}')
+            self._log.info(f'resolved: {cause}')
 
     def set_summary(self, level: int, message: str) -> None:
         self._summary = (level, message)
@@ -89,7 +92,15 @@ class DiagnosticsReporter:
     def set_value(self, key: str, value: object) -> None:
         self._values[key] = str(value)
 
+    def add_value_source(self, source) -> None:
+        """``source()`` returns key values (a dict), read whenever the status is built: the key
+        figures a node would otherwise format on every message, read once per publication."""
+        self._value_sources.append(source)
+
     def status(self) -> DiagnosticStatus:
+        for source in self._value_sources:
+            for key, value in source().items():
+                self.set_value(key, value)
         level = max(self._summary[0], self.tracker.level())
         messages = [self._summary[1]] + [p.message for p in self.tracker.problems.values()]
         values = [KeyValue(key=k, value=v) for k, v in self._values.items()]

@@ -48,3 +48,21 @@ def test_reporter_publishes_level_message_and_counts(ros_node, ros_context):
     assert values['input_rate_hz'] == '512.0' and values['count.non_finite'] == '2'
     executor.shutdown()
     node.destroy_node()
+
+
+def test_value_sources_are_read_when_the_status_is_built_not_before(ros_context):
+    node = rclpy.create_node('sourced', context=ros_context)
+    reporter = DiagnosticsReporter(node, period=3600.0)
+    reads = []
+
+    def source():
+        reads.append(True)
+        return {'state': 'REST', 'blocks': 7}
+
+    reporter.add_value_source(source)
+    reporter.set_value('fixed', 1.5)
+    assert reads == []  # nothing formatted until a status is wanted
+    values = {kv.key: kv.value for kv in reporter.status().values}
+    assert values == {'fixed': '1.5', 'state': 'REST', 'blocks': '7'} and len(reads) == 1
+    reporter.destroy()
+    node.destroy_node()

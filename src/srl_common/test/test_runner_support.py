@@ -69,3 +69,18 @@ def test_a_command_output_fills_rclpy_and_rosbags_messages_alike():
         assert msg.has_target and msg.target_id == 't1' and (msg.target.x, msg.target.y) == (0.1, 0.2)
     hold = CommandOutput.make(5, 'ikns', ['closure'], [0], [0.0], False)
     assert hold.confidence == 0.0 and not MessageFactory(srl_typestore()).command(hold).has_target
+
+
+def test_a_reused_command_message_equals_a_fresh_one_each_time():
+    """Nodes fill one SrlCommand per command: no field of the previous command may survive."""
+    from rclpy.serialization import serialize_message
+    from srl_interfaces.msg import SrlCommand
+
+    with_target = CommandOutput.make(7 * S + 3, 'gaze_breath', ['rotation', 'extension'], [0, 1], [0.25, -0.5],
+                                     True, frame_id='chest', target_id='t1', target=np.array([0.1, 0.2, 0.3]))
+    hold = CommandOutput.make(9 * S, 'ikns', ['closure'], [0], [0.0], False)
+    reused = SrlCommand()
+    for command in (with_target, hold, with_target, hold):
+        assert (serialize_message(fill_command_message(reused, command))
+                == serialize_message(fill_command_message(SrlCommand(), command)))
+    assert (reused.target.x, reused.target.y, reused.target.z) == (0.0, 0.0, 0.0) and not reused.has_target
