@@ -74,6 +74,7 @@ def test_a_command_output_fills_rclpy_and_rosbags_messages_alike():
 def test_a_reused_command_message_equals_a_fresh_one_each_time():
     """Nodes fill one SrlCommand per command: no field of the previous command may survive."""
     from rclpy.serialization import serialize_message
+
     from srl_interfaces.msg import SrlCommand
 
     with_target = CommandOutput.make(7 * S + 3, 'gaze_breath', ['rotation', 'extension'], [0, 1], [0.25, -0.5],
