@@ -26,7 +26,8 @@ def test_lines_reach_rosout_with_level_name_and_the_callers_place(ros_node, ros_
     assert ros_node.spin_until(lambda: len([m for m in lines if m.name == 'logging_node']) >= 4, 10.0)
     ours = [m for m in lines if m.name == 'logging_node']
     assert [(m.level, m.msg) for m in ours] == [
-        (Log.INFO, 'info line'), (Log.WARN, 'warning line'), (Log.ERROR, 'error line'), (Log.WARN, 'direct warning')]
+        (Log.INFO, 'info line'), (Log.WARN, 'warning line'), (Log.ERROR, 'error line'),
+        (Log.WARN, 'direct warning')]
     assert all(m.file == __file__ and m.function == here.f_code.co_name for m in ours)
     assert [m.line for m in ours[:3]] == [first_line] * 3
     node.destroy_node()

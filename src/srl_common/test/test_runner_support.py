@@ -77,8 +77,9 @@ def test_a_reused_command_message_equals_a_fresh_one_each_time():
 
     from srl_interfaces.msg import SrlCommand
 
-    with_target = CommandOutput.make(7 * S + 3, 'gaze_breath', ['rotation', 'extension'], [0, 1], [0.25, -0.5],
-                                     True, frame_id='chest', target_id='t1', target=np.array([0.1, 0.2, 0.3]))
+    with_target = CommandOutput.make(7 * S + 3, 'gaze_breath', ['rotation', 'extension'], [0, 1],
+                                     [0.25, -0.5], True, frame_id='chest', target_id='t1',
+                                     target=np.array([0.1, 0.2, 0.3]))
     hold = CommandOutput.make(9 * S, 'ikns', ['closure'], [0], [0.0], False)
     reused = SrlCommand()
     for command in (with_target, hold, with_target, hold):
