@@ -102,7 +102,7 @@ class EmgNode(ManagedNode):
     # -- runner <-> topics ----------------------------------------------------------------
 
     def _now(self) -> int:
-        return self.get_clock().now().nanoseconds
+        return self.clock_ns()
 
     def _on_block(self, msg: SampleBlock) -> None:
         if self._active:

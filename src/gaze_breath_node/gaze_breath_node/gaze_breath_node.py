@@ -121,7 +121,7 @@ class GazeBreathNode(ManagedNode):
     # -- runner <-> topics -------------------------------------------------------------
 
     def _now(self) -> int:
-        return self.get_clock().now().nanoseconds
+        return self.clock_ns()
 
     def _callback(self, name: str, handler: Callable[[Any, int], Outputs]) -> Callable[[Any], None]:
         def callback(msg: Any) -> None:
@@ -135,6 +135,7 @@ class GazeBreathNode(ManagedNode):
         self._publish(self.runner.tick(self._now()))
 
     def _publish(self, out: Outputs) -> None:
+        # States before commands: a subscriber that has a block's command has its state too.
         for state in out.states:
             self.state_publisher.publish(fill_breathing_state(self._state_msg, state))
         for selection in out.selections:

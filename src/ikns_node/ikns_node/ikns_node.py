@@ -120,7 +120,7 @@ class DecoderNode(ManagedNode):
 
     def now_ns(self) -> int:
         # The node clock, so a paused bag replay with use_sim_time is not stale input.
-        return self.get_clock().now().nanoseconds
+        return self.clock_ns()
 
     def _on_joint_state(self, msg: JointState) -> None:
         self.samples_received += 1

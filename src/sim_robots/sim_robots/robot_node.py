@@ -77,6 +77,10 @@ class RobotNode(ManagedNode, abc.ABC):
     def on_configure(self, state: LifecycleState) -> TransitionCallbackReturn:
         p = self.params
         self.runner = self._build()
+        # Filled and published every control tick (publishing copies them; every field is
+        # written each time, the joint names once: they are the runner's).
+        self._joints, self._pose = JointState(), PoseStamped()
+        self._joints.name = list(self.joint_names)
         self.diagnostics = self.own(DiagnosticsReporter(self))
         self.joint_publisher = self.own(self.create_lifecycle_publisher(
             JointState, '~/joint_states', qos.SENSOR_PUBLICATION))
@@ -168,14 +172,13 @@ class RobotNode(ManagedNode, abc.ABC):
 
     def publish_state(self, stamp: Any) -> None:
         position, velocity, effort = self.runner.joint_arrays()
-        joints = JointState()
+        joints = self._joints
         joints.header.stamp = stamp
-        joints.name = list(self.joint_names)
         joints.position = to_float64_sequence(position)
         joints.velocity = to_float64_sequence(velocity)
         joints.effort = to_float64_sequence(effort)
         self.joint_publisher.publish(joints)
-        pose = PoseStamped()
+        pose = self._pose
         pose.header.stamp = stamp
         set_pose(pose, self.params.frame_id, *self.runner.tool())
         self.pose_publisher.publish(pose)

@@ -62,6 +62,13 @@ class ManagedNode(LifecycleNode):
         super().__init__(name, **kwargs)
         self._owned: list[Any] = []
 
+    def clock_ns(self) -> int:
+        """The node clock (sim time with ``use_sim_time``) in integer ns, read without building an
+        rclpy ``Time`` (a third of ``get_clock().now()``'s cost, on every message's path)."""
+        clock = self.get_clock()
+        with clock.handle:
+            return clock.handle.get_now().nanoseconds
+
     def own(self, entity: Any) -> Any:
         self._owned.append(entity)
         return entity

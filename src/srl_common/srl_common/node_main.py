@@ -9,6 +9,7 @@ or calibration file into one clear log line and exit code 2 instead of a traceba
 
 from __future__ import annotations
 
+import gc
 import sys
 from collections.abc import Callable, Sequence
 
@@ -34,6 +35,7 @@ def run_node(node_factory: Callable[[], Node], args: Sequence[str] | None = None
     try:
         rclpy.init(args=args)  # inside: a Ctrl-C here is a clean stop too
         node = node_factory()
+        freeze_startup_objects()
         executor = EventsExecutor()
         executor.add_node(node)
         spin(executor)
@@ -60,6 +62,18 @@ def run_node(node_factory: Callable[[], Node], args: Sequence[str] | None = None
             if rclpy.ok():
                 raise
     return code
+
+
+def freeze_startup_objects() -> None:
+    """Move every object alive now (modules, the node) out of the garbage collector's reach.
+
+    A full collection walks every tracked object: ~90 000 in a decoder process with scipy
+    loaded, 33 ms measured here, on the callback thread: a latency spike and, at 100 Hz, input
+    lost from a depth-5 sensor queue. What the node allocates later is collected as before;
+    the objects frozen here live as long as the process anyway (``run_node`` owns its process).
+    """
+    gc.collect()
+    gc.freeze()
 
 
 def spin(executor: EventsExecutor, period: float = 0.1) -> None:

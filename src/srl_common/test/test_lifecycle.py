@@ -72,3 +72,21 @@ def test_managed_node_destroys_what_it_owns_and_can_configure_again(context):
         assert node.trigger_cleanup() == TransitionCallbackReturn.SUCCESS
         assert node.count_subscribers('/in') == 0 and node.count_publishers('/out') == 0
     node.destroy_node()
+
+
+def test_clock_ns_reads_the_node_clock_system_or_sim_time(context):
+    from rclpy.time import Time
+    from rosgraph_msgs.msg import Clock
+
+    node = ManagedNode('clocked', context=context)
+    before = node.get_clock().now().nanoseconds
+    read = node.clock_ns()
+    assert isinstance(read, int) and before <= read <= node.get_clock().now().nanoseconds
+    node.destroy_node()
+    sim = ManagedNode('sim_clocked', context=context,
+                      parameter_overrides=[Parameter('use_sim_time', value=True)])
+    assert sim.clock_ns() == 0 == sim.get_clock().now().nanoseconds  # no /clock yet
+    # A /clock message sets it (the time source's callback, called directly: no executor here).
+    sim._time_source.clock_callback(Clock(clock=Time(seconds=12, nanoseconds=345).to_msg()))
+    assert sim.clock_ns() == 12_000_000_345 == sim.get_clock().now().nanoseconds
+    sim.destroy_node()

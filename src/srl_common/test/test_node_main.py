@@ -41,3 +41,24 @@ def test_a_node_shut_down_by_rclpy_ends_the_spin_with_exit_0():
             self.create_timer(0.01, rclpy.shutdown)
 
     assert run_node(Quits, args=[]) == 0
+
+
+def test_the_startup_objects_are_frozen_before_the_spin(monkeypatch):
+    """No full garbage collection walks the imports and the node while it spins (a 30 ms stall)."""
+    import gc
+
+    seen = {}
+
+    def spin(executor, period=0.1):
+        node = executor.get_nodes()[0]
+        seen['frozen'] = gc.get_freeze_count()
+        seen['node tracked'] = any(o is node for o in gc.get_objects())
+        raise KeyboardInterrupt
+
+    gc.unfreeze()
+    monkeypatch.setattr(node_main, 'spin', spin)
+    try:
+        assert run_node(lambda: Node('frozen_node'), args=[]) == 0
+    finally:
+        gc.unfreeze()
+    assert seen['frozen'] > 1000 and not seen['node tracked']

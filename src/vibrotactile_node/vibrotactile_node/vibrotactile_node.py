@@ -83,6 +83,9 @@ class VibrotactileNode(ManagedNode):
         self.diagnostics.set_value('encoding', p.encoding)
         pairs = zip(pair_motor_ids(p.motor_ids), runner.quantities, strict=True)
         self.diagnostics.set_value('motors', ', '.join(f'{a}/{b}: {q}' for (a, b), q in pairs))
+        # The running figures are formatted when /diagnostics goes out, not on every tick.
+        self._catch_trial_now = self._ticked = False
+        self.diagnostics.add_value_source(self._running_values)
         self._vibrotactile_pub = self.own(self.create_lifecycle_publisher(
             VibrotactileCommand, 'feedback/vibrotactile', qos.COMMAND)) if p.publish_vipro else None
         self._display_pub = self.own(self.create_lifecycle_publisher(
@@ -166,14 +169,20 @@ class VibrotactileNode(ManagedNode):
                                      f'{self.params.input_timeout} s: motors ramped off', WARN)
         for stream in tick.recovered:
             self.diagnostics.resolve(f'stale_input.{stream}')
+        self._catch_trial_now = tick.vibrotactile.catch_trial
+        self._ticked = True
+
+    def _running_values(self) -> dict:
+        """The diagnostics' running figures (and, once ticking, the summary), as of the last tick."""
         runner = self.runner
+        if not self._ticked:
+            return {}
         self.diagnostics.set_summary(OK, 'calibrating ranges' if runner.calibrator is not None else 'running')
-        self.diagnostics.set_value('catch_trial', tick.vibrotactile.catch_trial)
-        self.diagnostics.set_value('robot_still', runner.robot_still)
-        self.diagnostics.set_value('catch_trials_played', runner.feedback.catch_trial_count)
-        self.diagnostics.set_value('late_contact_events', runner.display.pulses.late_events)
-        for topic, count in runner.received.items():
-            self.diagnostics.set_value(f'received.{topic}', count)
+        values = {'catch_trial': self._catch_trial_now, 'robot_still': runner.robot_still,
+                  'catch_trials_played': runner.feedback.catch_trial_count,
+                  'late_contact_events': runner.display.pulses.late_events}
+        values.update({f'received.{topic}': count for topic, count in runner.received.items()})
+        return values
 
 
 main = main_for(VibrotactileNode)
