@@ -42,7 +42,8 @@ class EmgNode(ManagedNode):
         self.commands_published = self.envelopes_published = 0
         self.configure_failure = None  # why the last configure failed, on /diagnostics
         self.log = NodeLog(self)  # the per-message path's log lines (rclpy's logger costs ms)
-        self._command_msg = SrlCommand()  # filled and published per command (publish copies it)
+        # Filled and published per block (publishing copies them; every field is written).
+        self._command_msg, self._envelope_msg = SrlCommand(), SampleBlock()
         declare_autostart(self)
 
     # -- lifecycle ------------------------------------------------------------------------
@@ -122,12 +123,13 @@ class EmgNode(ManagedNode):
             self.diagnostics.resolve(cause)
         for note in step.notes:
             self.log.info(note)
-        for envelope in step.envelopes:
-            self.envelope_publisher.publish(fill_envelope_message(SampleBlock(), envelope))
-            self.envelopes_published += 1
+        # The command first: the robot waits on it; the envelope (192 channels) is for viewers.
         for command in step.commands:
             self.command_publisher.publish(fill_command_message(self._command_msg, command))
             self.commands_published += 1
+        for envelope in step.envelopes:
+            self.envelope_publisher.publish(fill_envelope_message(self._envelope_msg, envelope))
+            self.envelopes_published += 1
 
     def _update_statistics(self) -> None:
         r, (then, samples, frames, saturated) = self.runner, self._statistics

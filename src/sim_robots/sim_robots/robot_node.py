@@ -116,11 +116,11 @@ class RobotNode(ManagedNode, abc.ABC):
 
     # Callbacks --------------------------------------------------------------------------
     def now_seconds(self) -> float:
-        return self.get_clock().now().nanoseconds * 1e-9
+        return self.clock_ns() * 1e-9
 
     def _on_command(self, msg: SrlCommand) -> None:
         try:
-            outcome = self.runner.command(msg, self.get_clock().now().nanoseconds)
+            outcome = self.runner.command(msg, self.clock_ns())
         except InvalidMessage as error:
             self.diagnostics.problem(error.cause, f'rejected command from {msg.source!r}: {error}')
             return

@@ -119,7 +119,7 @@ class VibrotactileNode(ManagedNode):
     # Inputs -----------------------------------------------------------------------------
     def _take(self, topic: str, method, msg) -> list[tuple[str, str]]:
         try:
-            return method(msg, self.get_clock().now().nanoseconds)
+            return method(msg, self.clock_ns())
         except InvalidMessage as error:
             self.diagnostics.problem(f'{topic}.{error.cause}', f'{topic}: {error}')
             return []
@@ -153,7 +153,7 @@ class VibrotactileNode(ManagedNode):
 
     # Output -----------------------------------------------------------------------------
     def _on_timer(self) -> None:
-        tick = self.runner.tick(self.get_clock().now().nanoseconds)
+        tick = self.runner.tick(self.clock_ns())
         if self._vibrotactile_pub is not None:
             self._vibrotactile_pub.publish(VibrotactileCommand(
                 header=header_message(Header, Time, tick.vibrotactile.stamp_ns),
