@@ -1,7 +1,7 @@
 """srl_bringup: live sensor -> command latency of each decoder process against a bare rclpy stand-in.
 
 Three HMI pairs of ``graphs/full_system.yaml``. For each, in the same run and alternated
-(bare, project, project, bare: a drift of the machine's load falls on both sides alike), a
+(``ORDER``: a drift of the machine's load falls on both sides alike), a
 probe node in this process publishes the pair's sensor messages at their nominal rate and
 takes the time (monotonic clock, at the probe's callback) from publishing a message to
 receiving the command it caused, matched by stamp (a decoder stamps its command with the
@@ -50,8 +50,8 @@ FULL_GRAPH = ROOT / 'src' / 'srl_bringup' / 'graphs' / 'full_system.yaml'
 STANDIN = Path(__file__).resolve().parent / 'bare_standin.py'
 TARGET_P99_RATIO = 1.5
 WARMUP = 10
-#: Each side runs twice per pair (bare, project, project, bare).
-ORDER = ('bare', 'project', 'project', 'bare')
+#: Each side runs three times per pair, alternated so that a drift of the load falls on both.
+ORDER = ('bare', 'project', 'project', 'bare', 'bare', 'project')
 
 
 class Case(NamedTuple):
