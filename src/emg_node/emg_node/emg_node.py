@@ -24,6 +24,7 @@ from srl_common.calibration_service import configure_failure_diagnostics, create
 from srl_common.commands import fill_command_message
 from srl_common.diagnostics import OK, WARN, DiagnosticsReporter
 from srl_common.lifecycle import ManagedNode, declare_autostart
+from srl_common.node_log import NodeLog
 from srl_common.node_main import main_for
 from srl_common.parameters import declare_parameters
 from srl_interfaces.msg import CalibrationPhase, SampleBlock, SrlCommand
@@ -40,6 +41,9 @@ class EmgNode(ManagedNode):
         self._active = False
         self.commands_published = self.envelopes_published = 0
         self.configure_failure = None  # why the last configure failed, on /diagnostics
+        self.log = NodeLog(self)  # the per-message path's log lines (rclpy's logger costs ms)
+        # Filled and published per block (publishing copies them; every field is written).
+        self._command_msg, self._envelope_msg = SrlCommand(), SampleBlock()
         declare_autostart(self)
 
     # -- lifecycle ------------------------------------------------------------------------
@@ -99,7 +103,7 @@ class EmgNode(ManagedNode):
     # -- runner <-> topics ----------------------------------------------------------------
 
     def _now(self) -> int:
-        return self.get_clock().now().nanoseconds
+        return self.clock_ns()
 
     def _on_block(self, msg: SampleBlock) -> None:
         if self._active:
@@ -118,13 +122,14 @@ class EmgNode(ManagedNode):
         for cause in step.resolved:
             self.diagnostics.resolve(cause)
         for note in step.notes:
-            self.get_logger().info(note)
-        for envelope in step.envelopes:
-            self.envelope_publisher.publish(fill_envelope_message(SampleBlock(), envelope))
-            self.envelopes_published += 1
+            self.log.info(note)
+        # The command first: the robot waits on it; the envelope (192 channels) is for viewers.
         for command in step.commands:
-            self.command_publisher.publish(fill_command_message(SrlCommand(), command))
+            self.command_publisher.publish(fill_command_message(self._command_msg, command))
             self.commands_published += 1
+        for envelope in step.envelopes:
+            self.envelope_publisher.publish(fill_envelope_message(self._envelope_msg, envelope))
+            self.envelopes_published += 1
 
     def _update_statistics(self) -> None:
         r, (then, samples, frames, saturated) = self.runner, self._statistics

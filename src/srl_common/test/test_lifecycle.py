@@ -84,3 +84,21 @@ def test_declare_autostart_warns_once_about_names_the_node_does_not_declare(cont
     assert node.srl_unknown_parameters == ['autostrat']
     assert len(warnings) == 1 and 'autostrat' in warnings[0] and 'knows: autostart' in warnings[0]
     node.destroy_node()
+
+
+def test_clock_ns_reads_the_node_clock_system_or_sim_time(context):
+    from rclpy.time import Time
+    from rosgraph_msgs.msg import Clock
+
+    node = ManagedNode('clocked', context=context)
+    before = node.get_clock().now().nanoseconds
+    read = node.clock_ns()
+    assert isinstance(read, int) and before <= read <= node.get_clock().now().nanoseconds
+    node.destroy_node()
+    sim = ManagedNode('sim_clocked', context=context,
+                      parameter_overrides=[Parameter('use_sim_time', value=True)])
+    assert sim.clock_ns() == 0 == sim.get_clock().now().nanoseconds  # no /clock yet
+    # A /clock message sets it (the time source's callback, called directly: no executor here).
+    sim._time_source.clock_callback(Clock(clock=Time(seconds=12, nanoseconds=345).to_msg()))
+    assert sim.clock_ns() == 12_000_000_345 == sim.get_clock().now().nanoseconds
+    sim.destroy_node()
