@@ -26,6 +26,7 @@
   <exec_depend>python3-pytest</exec_depend>
   <!-- srl_common.fuzzing and fuzz_messages: the fuzz suites' hypothesis strategies -->
   <exec_depend>python3-hypothesis</exec_depend>
+  <test_depend>rosgraph_msgs</test_depend>
   <!-- No rosdep key, pip (README): mcap (recovering a killed recording); tests: mcap-ros2-support.
        The Panda URDF is shipped in robots/ (example-robot-data is in no rosdistro). -->
 

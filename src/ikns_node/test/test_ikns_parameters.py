@@ -73,7 +73,7 @@ def test_misspelt_names_on_the_command_line_and_in_a_file_are_warned_about(ros_c
     params_file.write_text('/**:\n  ros__parameters:\n    output_maping: velocity\n    rho: 0.07\n')
     warnings = []
     monkeypatch.setattr(IknsNode, 'get_logger',
-                        lambda self: type('L', (), {'warning': staticmethod(warnings.append)})())
+                        lambda self: type('L', (), {'name': 'ikns_node', 'warning': staticmethod(warnings.append)})())
     node = IknsNode(context=ros_context, cli_args=[
         '--ros-args', '-p', 'n_cluster:=3', '-p', 'autostart:=false', '--params-file', str(params_file)])
     try:
