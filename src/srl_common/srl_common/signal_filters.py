@@ -13,6 +13,14 @@ from collections.abc import Sequence
 import numpy as np
 from scipy import signal
 
+try:
+    # lfilter's own C routine: scipy.signal.lfilter (1.15+) spends ~3x the filtering itself in
+    # array-API bookkeeping on a 32-sample chunk; with a denominator of more than one
+    # coefficient lfilter calls exactly this, so the output is the same bit for bit.
+    from scipy.signal._sigtools import _linear_filter
+except ImportError:  # a scipy without it: the public function (same result, slower)
+    _linear_filter = None
+
 FILTER_TYPES = ('lowpass', 'highpass', 'bandpass', 'bandstop')
 
 
@@ -51,6 +59,7 @@ class StreamingSosFilter:
         self.sos = np.asarray(sos, dtype=float)
         self.channels = int(channels)
         self._state = np.zeros((self.sos.shape[0], 2, self.channels))
+        self._b, self._a = self.sos[0, :3].copy(), self.sos[0, 3:].copy()
 
     def reset(self) -> None:
         self._state[:] = 0.0
@@ -62,8 +71,10 @@ class StreamingSosFilter:
         if self.sos.shape[0] == 1:
             # One biquad (e.g. the 2nd-order belt filter): lfilter has ~5x less per-call
             # overhead than sosfilt and keeps the same direct-form-II-transposed state.
-            out, self._state[0] = signal.lfilter(self.sos[0, :3], self.sos[0, 3:], samples,
-                                                 axis=0, zi=self._state[0])
+            if _linear_filter is None:
+                out, self._state[0] = signal.lfilter(self._b, self._a, samples, axis=0, zi=self._state[0])
+            else:
+                out, self._state[0] = _linear_filter(self._b, self._a, samples, 0, self._state[0])
             return out
         out, self._state = signal.sosfilt(self.sos, samples, axis=0, zi=self._state)
         return out

@@ -46,3 +46,25 @@ def test_wrong_channel_count_and_reset():
     first = stream.process(np.ones((10, 2)))
     stream.reset()
     np.testing.assert_array_equal(stream.process(np.ones((10, 2))), first)
+
+
+@pytest.mark.parametrize('fallback', [False, True])
+@pytest.mark.parametrize('channels', [1, 3])
+@pytest.mark.parametrize('chunk', [1, 5, 32, 517])
+def test_single_biquad_is_exactly_scipy_lfilter(monkeypatch, fallback, channels, chunk):
+    # The one-section path calls lfilter's C routine directly (or lfilter itself, without it):
+    # bit for bit the chunked scipy.signal.lfilter with carried state.
+    import srl_common.signal_filters as filters
+
+    if fallback:
+        monkeypatch.setattr(filters, '_linear_filter', None)
+    rng = np.random.default_rng(chunk + channels)
+    x = rng.standard_normal((1500, channels)) * rng.uniform(0.01, 100.0) + rng.uniform(-50.0, 50.0)
+    for order, cutoff, btype, fs in [(2, 25.6, 'lowpass', 512.0), (2, 8.0, 'lowpass', 512.0),
+                                     (1, 30.0, 'highpass', 2048.0)]:
+        sos = butterworth_sos(order, cutoff, fs, btype)
+        stream = StreamingSosFilter(sos, channels)
+        zi = np.zeros((2, channels))
+        for i in range(0, len(x), chunk):
+            expected, zi = signal.lfilter(sos[0, :3], sos[0, 3:], x[i:i + chunk], axis=0, zi=zi)
+            assert np.array_equal(stream.process(x[i:i + chunk]), expected)

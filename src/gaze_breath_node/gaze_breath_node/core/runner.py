@@ -432,6 +432,9 @@ class GazeBreathRunner:
 
     def _quality(self, out: Outputs, flags: int) -> None:
         """Clipping, saturation and a flat belt: reported while they last (once per episode)."""
+        if not (flags or self._quality_flags):  # nothing raised nor to resolve (most blocks)
+            self._quality_flags = flags
+            return
         q = self.decoder.quality
         texts = {
             QUALITY_CLIPPED: f'belt clipped: {100 * q.clipped_share:.0f} % of the last '

@@ -48,7 +48,6 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from numpy.lib.stride_tricks import sliding_window_view
 
 from srl_common.signal_filters import StreamingSosFilter, butterworth_sos
 
@@ -250,7 +249,7 @@ class VoluntaryCriterion:
         last_fast = np.maximum.accumulate(np.where(too_fast, index, self._last_fast))
         self._last_fast = int(last_fast[-1])
         fast = index - last_fast <= self._holdoff_n
-        windows = sliding_window_view(extended[-(size + self._plateau_n - 1):], self._plateau_n)
+        windows = _windows(extended[-(size + self._plateau_n - 1):], self._plateau_n)
         flat = windows.max(axis=1) - windows.min(axis=1) <= c.plateau_band * tidal  # NaN: not flat
         lag, quick = self._step_lag, self._quick_n
         speeds = (extended[lag:] - extended[:-lag]) * (self.fs / lag)
@@ -259,27 +258,33 @@ class VoluntaryCriterion:
         # of an expansion falls fast too, but above the centre).
         side = extended[lag:][-(size + quick - 1):] - self.centre
         recent = speeds[-(size + quick - 1):]
-        rising = sliding_window_view(np.where(side > 0, recent, -np.inf), quick).max(axis=1)
-        falling = sliding_window_view(np.where(side < 0, recent, np.inf), quick).min(axis=1)
+        rising = _windows(np.where(side > 0, recent, -np.inf), quick).max(axis=1)
+        falling = _windows(np.where(side < 0, recent, np.inf), quick).min(axis=1)
         step = c.step_speed * tidal
         release_up = self.centre + c.release * (upper - self.centre)
         release_down = self.centre - c.release * (self.centre - lower)
+        # The per-sample state machine on Python floats and bools (tolist is exact): indexing
+        # numpy arrays and comparing numpy scalars costs several times more, the operations and
+        # their order are the same. States and frozen flags are gathered, then stored at once.
+        smooth_v, rising_v, falling_v = smooth.tolist(), rising.tolist(), falling.tolist()
+        fast_v, flat_v, speed_v = fast.tolist(), flat.tolist(), speed.tolist()
+        state_v, frozen_v = [0] * size, [False] * size
         for i in range(size):
-            value, k = smooth[i], start + i
+            value, k = smooth_v[i], start + i
             self._k = k
-            reached = rising[i] if self.direction > 0 else -falling[i]
+            reached = rising_v[i] if self.direction > 0 else -falling_v[i]
             if self.phase == IDLE:
                 self.direction = 1 if value > upper else -1 if value < lower else 0
                 if self.direction:
                     self._excursion, self._was_active = k, False
-                    reached = rising[i] if self.direction > 0 else -falling[i]
-                    self._arm(k, bool(fast[i]), reached)
+                    reached = rising_v[i] if self.direction > 0 else -falling_v[i]
+                    self._arm(k, fast_v[i], reached)
                     if self._ended[0] == -self.direction and k - self._ended[1] <= self._rebound_n:
                         self._reject('rebound')
             elif self.phase == CANDIDATE:
                 beyond = value > upper if self.direction > 0 else value < lower
                 self._fastest = max(self._fastest, reached)
-                moving = self.direction * speed[i]
+                moving = self.direction * speed_v[i]
                 if moving < 0.5 * step:
                     self._calm = True
                 elif self._calm and moving >= REARM * step:
@@ -287,14 +292,14 @@ class VoluntaryCriterion:
                     self._crossing, self._calm, self._fastest = k, False, max(self._fastest, step)
                 if not beyond:
                     self._end(k)
-                elif fast[i]:
+                elif fast_v[i]:
                     self._reject('artifact', artifact=True)
-                elif flat[i] or k - self._crossing > self._settle_n:
+                elif flat_v[i] or k - self._crossing > self._settle_n:
                     if self._fastest < step:
                         # Reached slowly: a deep breath or a drift, which the rest level follows.
                         self._reject('slow')
                         self._learn = True
-                    elif not flat[i]:
+                    elif not flat_v[i]:
                         self._reject('no plateau')
                     else:
                         self.phase, self._was_active = ACTIVE, True
@@ -306,30 +311,31 @@ class VoluntaryCriterion:
                 beyond = value > upper if self.direction > 0 else value < lower
                 if inside:
                     self._end(k)
-                elif self.phase == ACTIVE and -self.direction * speed[i] >= step:
+                elif self.phase == ACTIVE and -self.direction * speed_v[i] >= step:
                     # On its way back as fast as a step: released; REST (frozen) until back inside.
                     self.phase = REJECTED
                     self._note('released')
                 elif self.phase == ACTIVE:
                     if k - self._activated <= self._confirm_n and (
                             self.direction * (value - self._activation_level) < -HOLD_DROP * tidal
-                            or self.direction * speed[i] < -HOLD_SPEED * tidal):
+                            or self.direction * speed_v[i] < -HOLD_SPEED * tidal):
                         self._reject('not held')
                     elif k - self._excursion > self._max_hold_n:
                         self._reject('held too long')  # a new belt level: learnt below
                 elif not self.artifact:
                     # A new deliberate step on top of a rejected excursion (a breath's top): the
                     # excursion first stops rising, then moves fast again (a sigh never stops).
-                    moving = self.direction * speed[i]
+                    moving = self.direction * speed_v[i]
                     if moving < 0.5 * step:
                         self._calm = True
-                    elif beyond and self._calm and moving >= REARM * step and not fast[i]:
+                    elif beyond and self._calm and moving >= REARM * step and not fast_v[i]:
                         self._arm(k, False, step)
             if self.phase == ACTIVE:
-                states[i] = STATE_FORWARD if self.direction > 0 else STATE_BACKWARD
+                state_v[i] = STATE_FORWARD if self.direction > 0 else STATE_BACKWARD
             # A candidate is not frozen yet: most are the tops of deep breaths, rejected as slow.
-            frozen[i] = ((self.phase in (ACTIVE, REJECTED) and not self._learn
-                          and k - self._excursion <= self._max_hold_n) or k < self._refractory_until)
+            frozen_v[i] = ((self.phase in (ACTIVE, REJECTED) and not self._learn
+                            and k - self._excursion <= self._max_hold_n) or k < self._refractory_until)
+        states[:], frozen[:] = state_v, frozen_v
         return states, frozen
 
     def _arm(self, k: int, fast: bool, reached: float) -> None:
@@ -360,6 +366,16 @@ class VoluntaryCriterion:
         if self.phase == ACTIVE:
             self._refractory_until = k + self._refractory_n
         self.phase, self.artifact, self._learn = IDLE, False, False
+
+
+def _windows(values: np.ndarray, n: int) -> np.ndarray:
+    """``numpy.lib.stride_tricks.sliding_window_view(values, n)`` of a 1-D array (read-only): the
+    same strided view, built directly (the library's checks cost ~10x the view on a segment)."""
+    values = np.ascontiguousarray(values)
+    step = values.strides[0]
+    view = np.ndarray((values.size - n + 1, n), values.dtype, values, 0, (step, step))
+    view.flags.writeable = False
+    return view
 
 
 class _Window:

@@ -1,0 +1,217 @@
+"""The voluntary criterion's per-sample loop on Python floats (``VoluntaryCriterion.classify``) equals,
+bit for bit, the reference below: the loop as it was on numpy arrays, kept verbatim. Compared over
+held steps, sighs, tugs, deep breaths, drifts, noise and several chunk sizes, on every output and on
+the criterion's whole state (events, rejections, activations)."""
+
+import numpy as np
+import pytest
+from numpy.lib.stride_tricks import sliding_window_view
+
+from gaze_breath_node.core import voluntary
+from gaze_breath_node.core.respiration import RespirationConfig, RespirationDecoder
+from gaze_breath_node.core.voluntary import (
+    ACTIVE,
+    CANDIDATE,
+    HOLD_DROP,
+    HOLD_SPEED,
+    IDLE,
+    REARM,
+    REJECTED,
+    STATE_BACKWARD,
+    STATE_FORWARD,
+    VoluntaryCriterion,
+)
+
+FS = 512.0
+BASELINE_S = 20.0
+
+
+class ReferenceCriterion(VoluntaryCriterion):
+    """``classify`` as it was (numpy arrays indexed sample by sample)."""
+
+    def classify(self, filtered: np.ndarray, smooth: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """States and frozen mask of one segment (filtered samples and their ``smooth``), with
+        the thresholds of its start."""
+        size = filtered.size
+        extended = np.concatenate((self._smooth_tail, smooth))
+        lagged = np.concatenate((self._filtered_tail, filtered))
+        self._smooth_tail = extended[-self._smooth_tail.size:]
+        self._filtered_tail = lagged[-self._slew_lag:]
+        states = np.zeros(size, dtype=np.uint8)
+        frozen = np.zeros(size, dtype=bool)
+        self.artifact_seen = self.artifact
+        start = self.samples_seen
+        self.samples_seen += size
+        if not self.ready:
+            return states, frozen
+        tidal, c = self.tidal_amplitude, self.config
+        upper, lower = self.upper, self.lower
+        too_fast = np.abs(filtered - lagged[:size]) * (self.fs / self._slew_lag) > c.slew_limit * tidal
+        if self.phase == IDLE and not (smooth.max() > upper or smooth.min() < lower):
+            # Rest breathing (most segments): only the slew memory and the refractory period.
+            if too_fast.any():
+                self._last_fast = start + int(np.flatnonzero(too_fast)[-1])
+            if self._refractory_until > start:
+                frozen[:] = start + np.arange(size) < self._refractory_until
+            return states, frozen
+        index = start + np.arange(size)
+        last_fast = np.maximum.accumulate(np.where(too_fast, index, self._last_fast))
+        self._last_fast = int(last_fast[-1])
+        fast = index - last_fast <= self._holdoff_n
+        windows = sliding_window_view(extended[-(size + self._plateau_n - 1):], self._plateau_n)
+        flat = windows.max(axis=1) - windows.min(axis=1) <= c.plateau_band * tidal  # NaN: not flat
+        lag, quick = self._step_lag, self._quick_n
+        speeds = (extended[lag:] - extended[:-lag]) * (self.fs / lag)
+        speed = speeds[-size:]
+        # Only the way out counts: moving away from the centre on its far side (the release
+        # of an expansion falls fast too, but above the centre).
+        side = extended[lag:][-(size + quick - 1):] - self.centre
+        recent = speeds[-(size + quick - 1):]
+        rising = sliding_window_view(np.where(side > 0, recent, -np.inf), quick).max(axis=1)
+        falling = sliding_window_view(np.where(side < 0, recent, np.inf), quick).min(axis=1)
+        step = c.step_speed * tidal
+        release_up = self.centre + c.release * (upper - self.centre)
+        release_down = self.centre - c.release * (self.centre - lower)
+        for i in range(size):
+            value, k = smooth[i], start + i
+            self._k = k
+            reached = rising[i] if self.direction > 0 else -falling[i]
+            if self.phase == IDLE:
+                self.direction = 1 if value > upper else -1 if value < lower else 0
+                if self.direction:
+                    self._excursion, self._was_active = k, False
+                    reached = rising[i] if self.direction > 0 else -falling[i]
+                    self._arm(k, bool(fast[i]), reached)
+                    if self._ended[0] == -self.direction and k - self._ended[1] <= self._rebound_n:
+                        self._reject('rebound')
+            elif self.phase == CANDIDATE:
+                beyond = value > upper if self.direction > 0 else value < lower
+                self._fastest = max(self._fastest, reached)
+                moving = self.direction * speed[i]
+                if moving < 0.5 * step:
+                    self._calm = True
+                elif self._calm and moving >= REARM * step:
+                    # A new step from a pause of the excursion (a breath's top): its own clock.
+                    self._crossing, self._calm, self._fastest = k, False, max(self._fastest, step)
+                if not beyond:
+                    self._end(k)
+                elif fast[i]:
+                    self._reject('artifact', artifact=True)
+                elif flat[i] or k - self._crossing > self._settle_n:
+                    if self._fastest < step:
+                        # Reached slowly: a deep breath or a drift, which the rest level follows.
+                        self._reject('slow')
+                        self._learn = True
+                    elif not flat[i]:
+                        self._reject('no plateau')
+                    else:
+                        self.phase, self._was_active = ACTIVE, True
+                        self._activated, self._activation_level = k, value
+                        self.activations += 1
+                        self._note('active')
+            else:
+                inside = value < release_up if self.direction > 0 else value > release_down
+                beyond = value > upper if self.direction > 0 else value < lower
+                if inside:
+                    self._end(k)
+                elif self.phase == ACTIVE and -self.direction * speed[i] >= step:
+                    # On its way back as fast as a step: released; REST (frozen) until back inside.
+                    self.phase = REJECTED
+                    self._note('released')
+                elif self.phase == ACTIVE:
+                    if k - self._activated <= self._confirm_n and (
+                            self.direction * (value - self._activation_level) < -HOLD_DROP * tidal
+                            or self.direction * speed[i] < -HOLD_SPEED * tidal):
+                        self._reject('not held')
+                    elif k - self._excursion > self._max_hold_n:
+                        self._reject('held too long')  # a new belt level: learnt below
+                elif not self.artifact:
+                    # A new deliberate step on top of a rejected excursion (a breath's top): the
+                    # excursion first stops rising, then moves fast again (a sigh never stops).
+                    moving = self.direction * speed[i]
+                    if moving < 0.5 * step:
+                        self._calm = True
+                    elif beyond and self._calm and moving >= REARM * step and not fast[i]:
+                        self._arm(k, False, step)
+            if self.phase == ACTIVE:
+                states[i] = STATE_FORWARD if self.direction > 0 else STATE_BACKWARD
+            # A candidate is not frozen yet: most are the tops of deep breaths, rejected as slow.
+            frozen[i] = ((self.phase in (ACTIVE, REJECTED) and not self._learn
+                          and k - self._excursion <= self._max_hold_n) or k < self._refractory_until)
+        return states, frozen
+
+
+
+def raised(x):
+    return 0.5 * (1 - np.cos(np.pi * np.clip(x, 0.0, 1.0)))
+
+
+def session(seed):
+    """Breathing with held steps both ways, a sigh, a tug, a deep breath, speech-like wobble,
+    a drift and noise, varied by ``seed``: every branch of the loop is taken."""
+    rng = np.random.default_rng(seed)
+    t = np.arange(round(80.0 * FS)) / FS
+    noise = rng.normal(scale=rng.uniform(0.002, 0.05), size=t.size)
+    x = np.sin(2 * np.pi * rng.uniform(0.2, 0.3) * t) + noise
+    for begin, level in [(25.0, 2.0), (33.0, -1.8), (41.0, 2.4), (44.5, -2.0), (60.0, 1.7), (70.0, 3.0)]:
+        begin += rng.uniform(-0.5, 0.5)
+        edge, hold = rng.uniform(0.15, 1.5), rng.uniform(0.3, 16.0 if level == 3.0 else 3.0)
+        w = raised((t - begin) / edge) * (1 - raised((t - begin - edge - hold) / rng.uniform(0.1, 0.8)))
+        x = (1 - w) * x + w * level
+    x += 1.8 * np.exp(-0.5 * ((t - 37.0) / 0.4) ** 2)                       # a sigh
+    x += 3.0 * ((t > 50.0) & (t < 50.15))                                    # a tug
+    x += 2.2 * np.sin(np.pi * np.clip((t - 54.0) / 4.0, 0, 1)) ** 2          # a deep breath
+    x += 0.4 * np.sin(2 * np.pi * 3.0 * t) * ((t > 57.0) & (t < 59.0))        # speech
+    x += rng.uniform(-0.02, 0.02) * np.clip(t - 62.0, 0, None)              # a drift
+    return 5.0 + x
+
+
+def decode(decoder, belt, chunk):
+    decoder.voluntary.trace = []
+    outs = []
+    for start in range(0, belt.size, chunk):
+        mask = np.arange(start, min(start + chunk, belt.size)) / FS < BASELINE_S
+        outs.append(decoder.process(belt[start:start + chunk], mask))
+        if decoder.baseline is None and (start + chunk) / FS >= BASELINE_S:
+            decoder.finish_baseline()
+    return outs
+
+
+@pytest.mark.parametrize('chunk', [1, 32, 77, 512])
+@pytest.mark.parametrize('seed', range(4))
+def test_classify_equals_the_reference_loop(seed, chunk, monkeypatch):
+    belt = session(seed)[:round(60.0 * FS)] if chunk == 1 else session(seed)
+    fast = RespirationDecoder(RespirationConfig(require_baseline=seed != 3))
+    with monkeypatch.context() as patch:
+        patch.setattr(voluntary, 'VoluntaryCriterion', ReferenceCriterion)
+        import gaze_breath_node.core.respiration as respiration
+        patch.setattr(respiration, 'VoluntaryCriterion', ReferenceCriterion)
+        reference = RespirationDecoder(RespirationConfig(require_baseline=seed != 3))
+    assert type(reference.voluntary) is ReferenceCriterion and type(fast.voluntary) is VoluntaryCriterion
+    got, expected = decode(fast, belt, chunk), decode(reference, belt, chunk)
+    for a, b in zip(got, expected, strict=True):
+        for name in ('filtered', 'upper', 'lower', 'states'):
+            assert np.array_equal(getattr(a, name), getattr(b, name), equal_nan=True)
+        assert (a.quality, a.breathing_rate, a.tidal_amplitude) == (
+            b.quality, b.breathing_rate, b.tidal_amplitude)
+    f, r = fast.voluntary, reference.voluntary
+    assert f.trace == r.trace and f.rejections == r.rejections
+    assert (f.activations, f.artifacts, f.phase, f.direction) == (
+        r.activations, r.artifacts, r.phase, r.direction)
+    # The signals exercise the loop: steps detected and excursions rejected for several reasons.
+    assert f.activations >= 2 and len(f.rejections) >= 2
+
+
+@pytest.mark.parametrize('size', [1, 2, 33, 97, 300])
+def test_windows_is_the_sliding_window_view(size):
+    rng = np.random.default_rng(size)
+    base = rng.standard_normal(size + 20)
+    base[::7] = np.nan
+    reversed_ = base[::-1][:size]  # not contiguous: copied first
+    for values in (base[:size], base[5:5 + size], reversed_, np.where(base[:size] > 0, base[:size], -np.inf)):
+        for n in range(1, size + 1, max(1, size // 6)):
+            got, expected = voluntary._windows(values, n), sliding_window_view(values, n)
+            assert got.shape == expected.shape and not got.flags.writeable
+            assert np.array_equal(got, expected, equal_nan=True)
+            assert np.array_equal(got.max(axis=1), expected.max(axis=1), equal_nan=True)
+            assert np.array_equal(got.min(axis=1), expected.min(axis=1), equal_nan=True)
