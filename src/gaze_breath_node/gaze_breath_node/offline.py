@@ -71,6 +71,8 @@ class GazeBreathCore:
     def _messages(self, out: Outputs) -> list[Output]:
         if out.refusal is not None:
             self.rejected[out.refusal_key] = self.rejected.get(out.refusal_key, 0) + 1
+        if not (out.states or out.selections or out.commands):  # most inputs (the end-effector poses)
+            return []
         t, header, point = self.make.types, self.make.header, self.make.types['geometry_msgs/msg/Point']
         messages: list[Output] = []
         for state in out.states:

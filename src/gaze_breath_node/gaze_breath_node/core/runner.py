@@ -381,14 +381,16 @@ class GazeBreathRunner:
 
     def end_effector(self, msg: Any, now_ns: int) -> Outputs:
         out = Outputs()
-        position = _vector(msg.pose.position)
+        p = msg.pose.position
+        # On floats (100 Hz from the robot: numpy's per-call cost would be most of the work).
+        x, y, z = float(p.x), float(p.y), float(p.z)
         try:
             self._check_frame(msg, 'end-effector pose')
-            if not np.isfinite(position).all():
+            if not (math.isfinite(x) and math.isfinite(y) and math.isfinite(z)):
                 raise InvalidMessage('non_finite', 'end-effector position is not finite')
         except InvalidMessage as error:
             return self._refuse(out, 'end_effector', error, 'end-effector pose ignored')
-        self.end_effector_position = position
+        self.end_effector_position = np.array([x, y, z])
         if self.end_effector_monitor.received(now_ns, stamp_to_nanoseconds(msg.header.stamp)):
             out.resolved.append('end_effector.stale')
         return out

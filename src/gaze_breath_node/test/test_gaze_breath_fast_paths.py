@@ -1,7 +1,10 @@
-"""The voluntary criterion's per-sample loop on Python floats (``VoluntaryCriterion.classify``) equals,
-bit for bit, the reference below: the loop as it was on numpy arrays, kept verbatim. Compared over
-held steps, sighs, tugs, deep breaths, drifts, noise and several chunk sizes, on every output and on
-the criterion's whole state (events, rejections, activations)."""
+"""The decoder's fast paths equal, bit for bit, the references kept verbatim below: the voluntary
+criterion's per-sample loop on Python floats (``VoluntaryCriterion.classify``, against the loop as it
+was on numpy arrays), compared over held steps, sighs, tugs, deep breaths, drifts, noise and several
+chunk sizes, on every output and on the criterion's whole state (events, rejections, activations);
+its sliding windows; the runner's end-effector pose check on floats."""
+
+from types import SimpleNamespace
 
 import numpy as np
 import pytest
@@ -9,6 +12,7 @@ from numpy.lib.stride_tricks import sliding_window_view
 
 from gaze_breath_node.core import voluntary
 from gaze_breath_node.core.respiration import RespirationConfig, RespirationDecoder
+from gaze_breath_node.core.runner import GazeBreathRunner, InvalidMessage, Outputs
 from gaze_breath_node.core.voluntary import (
     ACTIVE,
     CANDIDATE,
@@ -21,6 +25,9 @@ from gaze_breath_node.core.voluntary import (
     STATE_FORWARD,
     VoluntaryCriterion,
 )
+from gaze_breath_node.parameters import SPECS
+from srl_common.conversions import stamp_to_nanoseconds
+from srl_common.parameters import resolve_parameters
 
 FS = 512.0
 BASELINE_S = 20.0
@@ -215,3 +222,48 @@ def test_windows_is_the_sliding_window_view(size):
             assert np.array_equal(got, expected, equal_nan=True)
             assert np.array_equal(got.max(axis=1), expected.max(axis=1), equal_nan=True)
             assert np.array_equal(got.min(axis=1), expected.min(axis=1), equal_nan=True)
+
+
+def reference_end_effector(self, msg, now_ns):
+    """``GazeBreathRunner.end_effector`` as it was (numpy on the three coordinates)."""
+    out = Outputs()
+    position = np.array([msg.pose.position.x, msg.pose.position.y, msg.pose.position.z], dtype=float)
+    try:
+        self._check_frame(msg, 'end-effector pose')
+        if not np.isfinite(position).all():
+            raise InvalidMessage('non_finite', 'end-effector position is not finite')
+    except InvalidMessage as error:
+        return self._refuse(out, 'end_effector', error, 'end-effector pose ignored')
+    self.end_effector_position = position
+    if self.end_effector_monitor.received(now_ns, stamp_to_nanoseconds(msg.header.stamp)):
+        out.resolved.append('end_effector.stale')
+    return out
+
+
+def test_end_effector_equals_the_reference():
+    rng = np.random.default_rng(5)
+    values = [0.0, -0.0, 1e-300, -2.5, np.nan, np.inf, -np.inf, np.float32(0.1), 3]
+    poses = [(rng.choice(len(values), 3), rng.integers(0, 4) == 0) for _ in range(300)]
+    runners = [GazeBreathRunner(resolve_parameters(SPECS, 'gaze_breath_node', (), {})) for _ in range(2)]
+    ns = 10**9
+    seen = set()
+    for indices, wrong_frame in poses:
+        ns += int(rng.integers(1, 4)) * 10**8  # a stale gap now and then
+        stamp = SimpleNamespace(sec=ns // 10**9, nanosec=ns % 10**9)
+        frame = 'world' if wrong_frame else runners[0].params.frame_id
+        x, y, z = (values[i] for i in indices)
+        msg = SimpleNamespace(header=SimpleNamespace(stamp=stamp, frame_id=frame),
+                              pose=SimpleNamespace(position=SimpleNamespace(x=x, y=y, z=z)))
+        runners[0].tick(ns)
+        runners[1].tick(ns)
+        got, expected = runners[0].end_effector(msg, ns), reference_end_effector(runners[1], msg, ns)
+        assert got.refusal_key == expected.refusal_key and got.resolved == expected.resolved
+        seen.update([got.refusal_key, *got.resolved])
+        problems = [[(p.cause, p.message) for p in o.problems] for o in (got, expected)]
+        assert problems[0] == problems[1]
+        a, b = runners[0].end_effector_position, runners[1].end_effector_position
+        assert (a is None) == (b is None)
+        if a is not None:
+            assert a.dtype == b.dtype and np.array_equal(a, b)
+            assert np.array_equal(np.signbit(a), np.signbit(b))
+    assert {'', 'end_effector.non_finite', 'end_effector.frame', 'end_effector.stale'} <= seen
