@@ -402,7 +402,9 @@ class GazeBreathRunner:
 
     def end_effector(self, msg: Any, now_ns: int) -> Outputs:
         out = Outputs()
-        position = _vector(msg.pose.position)
+        p = msg.pose.position
+        # On floats (100 Hz from the robot: numpy's per-call cost would be most of the work).
+        x, y, z = float(p.x), float(p.y), float(p.z)
         try:
             frame = str(msg.header.frame_id)
             if frame != self.end_effector_frame and frame != self.params.frame_id:
@@ -410,13 +412,14 @@ class GazeBreathRunner:
                     f'end-effector pose in frame {frame!r}, expected {self.end_effector_frame!r} '
                     f'(end_effector.frame, with end_effector.transform into {self.params.frame_id!r}) or '
                     f'{self.params.frame_id!r}: set end_effector.frame and end_effector.transform'))
-            if not np.isfinite(position).all():
+            if not (math.isfinite(x) and math.isfinite(y) and math.isfinite(z)):
                 raise InvalidMessage('non_finite', 'end-effector position is not finite')
-            if frame != self.params.frame_id:
-                rotation, translation = self._mounting
-                position = rotation @ position + translation
         except InvalidMessage as error:
             return self._refuse(out, 'end_effector', error, 'end-effector pose ignored')
+        position = np.array([x, y, z])
+        if frame != self.params.frame_id:  # the robot's pose frame, mounted on the body
+            rotation, translation = self._mounting
+            position = rotation @ position + translation
         self.end_effector_position = position
         if self.end_effector_monitor.received(now_ns, stamp_to_nanoseconds(msg.header.stamp)):
             out.resolved.append('end_effector.stale')
@@ -461,6 +464,9 @@ class GazeBreathRunner:
 
     def _quality(self, out: Outputs, flags: int) -> None:
         """Clipping, saturation and a flat belt: reported while they last (once per episode)."""
+        if not (flags or self._quality_flags):  # nothing raised nor to resolve (most blocks)
+            self._quality_flags = flags
+            return
         q = self.decoder.quality
         texts = {
             QUALITY_CLIPPED: f'belt clipped: {100 * q.clipped_share:.0f} % of the last '
