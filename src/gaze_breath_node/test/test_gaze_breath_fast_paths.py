@@ -229,9 +229,17 @@ def reference_end_effector(self, msg, now_ns):
     out = Outputs()
     position = np.array([msg.pose.position.x, msg.pose.position.y, msg.pose.position.z], dtype=float)
     try:
-        self._check_frame(msg, 'end-effector pose')
+        frame = str(msg.header.frame_id)
+        if frame != self.end_effector_frame and frame != self.params.frame_id:
+            raise InvalidMessage('frame', (
+                f'end-effector pose in frame {frame!r}, expected {self.end_effector_frame!r} '
+                f'(end_effector.frame, with end_effector.transform into {self.params.frame_id!r}) or '
+                f'{self.params.frame_id!r}: set end_effector.frame and end_effector.transform'))
         if not np.isfinite(position).all():
             raise InvalidMessage('non_finite', 'end-effector position is not finite')
+        if frame != self.params.frame_id:
+            rotation, translation = self._mounting
+            position = rotation @ position + translation
     except InvalidMessage as error:
         return self._refuse(out, 'end_effector', error, 'end-effector pose ignored')
     self.end_effector_position = position
