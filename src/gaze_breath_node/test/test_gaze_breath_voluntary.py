@@ -13,6 +13,7 @@ from gaze_breath_node.core.respiration import (
     RespirationConfig,
     RespirationDecoder,
 )
+from gaze_breath_node.core.voluntary import VoluntaryConfig
 
 FS = 512.0
 BASELINE_S = 20.0
@@ -165,7 +166,7 @@ def test_a_new_belt_level_is_learnt_after_the_maximum_hold():
     the rest level follows it."""
     signal = Signal(90.0)
     signal.add(lambda t: 3.0 * raised((t - 25.0) / 0.4))
-    _, out = decode(signal.belt, max_hold_s=10.0)
+    _, out = decode(signal.belt, voluntary=VoluntaryConfig(max_hold_s=10.0))
     # Breathing goes on at the new level (no plateau): never FORWARD, and at most max_hold anyway.
     assert np.count_nonzero(out['states'] == STATE_FORWARD) / FS <= 10.0 + 0.1
     assert np.all(out['states'][round(60 * FS):] == STATE_REST)

@@ -46,7 +46,7 @@ Choices of the seed criterion where the seed is silent:
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -89,15 +89,7 @@ class RespirationConfig:
     criterion: str = 'voluntary'
     baseline_statistics: str = 'robust'
     baseline_min_breaths: int = 3
-    plateau_window_s: float = 0.13
-    plateau_band: float = 0.03
-    settle_time_s: float = 0.6
-    release: float = 0.5
-    slew_limit: float = 40.0
-    refractory_s: float = 3.0
-    max_hold_s: float = 15.0
-    step_speed: float = 3.0
-    voluntary_margin: float = 1.25
+    voluntary: VoluntaryConfig = field(default_factory=VoluntaryConfig)  # the held-step criterion
     quality_window_s: float = 10.0
     clip_fraction: float = 0.02
     clip_run: int = 4
@@ -113,7 +105,6 @@ class RespirationConfig:
                              f'{BASELINE_STATISTICS}')
         if self.belt_limits is not None and not self.belt_limits[0] < self.belt_limits[1]:
             raise ValueError(f'belt limits {self.belt_limits} must be (low, high) with low < high')
-        self.voluntary()
         if self.filter_type not in FILTER_TYPES:
             raise ValueError(f'filter type {self.filter_type!r} is not one of {FILTER_TYPES}')
         if self.update_period_s * self.sample_rate_hz < 1.0:
@@ -134,12 +125,6 @@ class RespirationConfig:
     @property
     def window_samples(self) -> int:
         return max(1, round(self.window_s * self.sample_rate_hz))
-
-    def voluntary(self) -> VoluntaryConfig:
-        return VoluntaryConfig(self.voluntary_margin, self.step_speed, self.plateau_window_s,
-                               self.plateau_band,
-                               self.settle_time_s, self.release, self.slew_limit, self.refractory_s,
-                               self.max_hold_s)
 
     def quality(self) -> QualityConfig:
         return QualityConfig(self.sample_rate_hz, self.quality_window_s, self.clip_fraction, self.clip_run,
@@ -217,7 +202,7 @@ class RespirationDecoder:
         self._settle_samples = round(c.settle_s * c.sample_rate_hz)
         self._min_state_samples = round(c.min_state_duration_s * c.sample_rate_hz)
         self.voluntary = (VoluntaryCriterion(c.sample_rate_hz, max(1, round(c.window_s / c.update_period_s)),
-                                             c.voluntary(), self_scale=not c.require_baseline)
+                                             c.voluntary, self_scale=not c.require_baseline)
                           if c.criterion == 'voluntary' else None)
         self.quality = BeltQuality(c.quality())
         self.tracker = BreathTracker(c.sample_rate_hz)

@@ -54,6 +54,7 @@ from gaze_breath_node.core.belt_stream import BeltStream
 from gaze_breath_node.core.command import DOF_EXTENSION, DOF_ROTATION, XraGeometry, xra_command
 from gaze_breath_node.core.gaze_selection import GazeSelector, Target, check_targets
 from gaze_breath_node.core.respiration import STATE_NAMES, STATE_REST, BaselineError, RespirationConfig
+from gaze_breath_node.core.voluntary import VoluntaryConfig
 from srl_common.calibration_phases import EVENT_BEGIN, PhaseError
 from srl_common.commands import CommandOutput
 from srl_common.conversions import (
@@ -153,11 +154,12 @@ def respiration_config(p: SimpleNamespace) -> RespirationConfig:
             baseline_margin=p.thresholds_baseline_margin,
             baseline_min_duration_s=p.baseline_min_duration, require_baseline=p.baseline_required,
             criterion=p.thresholds_criterion, baseline_statistics=p.baseline_statistics,
-            baseline_min_breaths=p.baseline_min_breaths, voluntary_margin=p.voluntary_margin,
-            step_speed=p.voluntary_step_speed, plateau_window_s=p.voluntary_plateau_window,
-            plateau_band=p.voluntary_plateau_band, settle_time_s=p.voluntary_settle_time,
-            release=p.voluntary_release, slew_limit=p.voluntary_slew_limit,
-            refractory_s=p.voluntary_refractory, max_hold_s=p.voluntary_max_hold,
+            baseline_min_breaths=p.baseline_min_breaths, voluntary=VoluntaryConfig(
+                margin=p.voluntary_margin, step_speed=p.voluntary_step_speed,
+                plateau_window_s=p.voluntary_plateau_window, plateau_band=p.voluntary_plateau_band,
+                settle_time_s=p.voluntary_settle_time, release=p.voluntary_release,
+                slew_limit=p.voluntary_slew_limit, refractory_s=p.voluntary_refractory,
+                max_hold_s=p.voluntary_max_hold),
             quality_window_s=p.quality_window, clip_fraction=p.quality_clip_fraction,
             clip_run=p.quality_clip_run, flat_window_s=p.quality_flat_window, flat_level=p.quality_flat_level,
             belt_limits=_limits(p.belt_limits))
