@@ -72,8 +72,8 @@ def test_misspelt_names_on_the_command_line_and_in_a_file_are_warned_about(ros_c
     params_file = tmp_path / 'ikns.yaml'
     params_file.write_text('/**:\n  ros__parameters:\n    output_maping: velocity\n    rho: 0.07\n')
     warnings = []
-    monkeypatch.setattr(IknsNode, 'get_logger',
-                        lambda self: type('L', (), {'name': 'ikns_node', 'warning': staticmethod(warnings.append)})())
+    logger = type('L', (), {'name': 'ikns_node', 'warning': staticmethod(warnings.append)})
+    monkeypatch.setattr(IknsNode, 'get_logger', lambda self: logger())
     node = IknsNode(context=ros_context, cli_args=[
         '--ros-args', '-p', 'n_cluster:=3', '-p', 'autostart:=false', '--params-file', str(params_file)])
     try:

@@ -13,6 +13,11 @@ from collections.abc import Sequence
 import numpy as np
 from scipy import signal
 
+try:  # scipy's C kernel behind sosfilt: in place on (signals, samples) with (signals, sections, 2) state
+    from scipy.signal._sosfilt import _sosfilt
+except ImportError:  # a scipy that moved it: the public sosfilt (the same recursion, slower per call)
+    _sosfilt = None
+
 FILTER_TYPES = ('lowpass', 'highpass', 'bandpass', 'bandstop')
 
 
@@ -48,12 +53,17 @@ class StreamingSosFilter:
     """
 
     def __init__(self, sos: np.ndarray, channels: int) -> None:
-        self.sos = np.asarray(sos, dtype=float)
+        self.sos = np.ascontiguousarray(sos, dtype=float)
+        if self.sos.ndim != 2 or self.sos.shape[1] != 6 or not (self.sos[:, 3] == 1.0).all():
+            raise ValueError(f'sos of shape {self.sos.shape} is not second-order sections with a0 = 1')
         self.channels = int(channels)
         self._state = np.zeros((self.sos.shape[0], 2, self.channels))
+        # The multi-section state channel-major, as scipy's kernel keeps it (sosfilt's own layout).
+        self._channel_state = np.zeros((self.channels, self.sos.shape[0], 2))
 
     def reset(self) -> None:
         self._state[:] = 0.0
+        self._channel_state[:] = 0.0
 
     def process(self, chunk: np.ndarray) -> np.ndarray:
         samples = np.asarray(chunk, dtype=float)
@@ -65,5 +75,13 @@ class StreamingSosFilter:
             out, self._state[0] = signal.lfilter(self.sos[0, :3], self.sos[0, 3:], samples,
                                                  axis=0, zi=self._state[0])
             return out
-        out, self._state = signal.sosfilt(self.sos, samples, axis=0, zi=self._state)
-        return out
+        if _sosfilt is None:
+            out, state = signal.sosfilt(self.sos, samples, axis=0, zi=np.moveaxis(self._channel_state, 0, -1))
+            self._channel_state = np.ascontiguousarray(np.moveaxis(state, -1, 0))
+            return out
+        # What sosfilt(axis=0) does after its checks (done once above): a channel-major copy that
+        # the kernel filters in place along its contiguous rows, the state updated in place. The
+        # same recursion, so the same floats, without ~60 us of per-call array-API overhead.
+        channel_major = np.array(samples.T, order='C')
+        _sosfilt(self.sos, channel_major, self._channel_state)
+        return channel_major.T

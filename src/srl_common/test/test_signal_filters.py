@@ -46,3 +46,43 @@ def test_wrong_channel_count_and_reset():
     first = stream.process(np.ones((10, 2)))
     stream.reset()
     np.testing.assert_array_equal(stream.process(np.ones((10, 2))), first)
+
+
+@pytest.mark.parametrize('kernel', ['direct', 'public'])
+@pytest.mark.parametrize('seed', range(4))
+def test_multi_section_path_equals_public_sosfilt_bit_for_bit(kernel, seed, monkeypatch):
+    """The direct call of scipy's kernel against ``sosfilt(axis=0, zi=...)`` chunk by chunk (the
+    reference, as the filter stood before): the same floats, outputs and state, for any chunking,
+    orders 2-8, Fortran-ordered and sliced inputs, across a reset."""
+    import srl_common.signal_filters as filters
+
+    if kernel == 'public':
+        monkeypatch.setattr(filters, '_sosfilt', None)
+    rng = np.random.default_rng(seed)
+    channels = int(rng.integers(1, 40))
+    order = int(rng.integers(2, 9))
+    sos = butterworth_sos(order, (20.0, 500.0), 2048.0, 'bandpass')
+    stream = filters.StreamingSosFilter(sos, channels)
+    reference = np.zeros((sos.shape[0], 2, channels))
+    for step in range(30):
+        if step == 15:
+            stream.reset()
+            reference = np.zeros_like(reference)
+        count = int(rng.integers(1, 300))
+        chunk = rng.standard_normal((count, channels)) * 10.0 ** rng.uniform(-6, 1)
+        if step % 3 == 1:
+            chunk = np.asfortranarray(chunk)
+        elif step % 3 == 2:
+            chunk = rng.standard_normal((2 * count, channels))[::2]
+        expected, reference = signal.sosfilt(sos, chunk, axis=0, zi=reference)
+        out = stream.process(chunk)
+        assert out.shape == expected.shape
+        np.testing.assert_array_equal(out, expected)
+    np.testing.assert_array_equal(np.moveaxis(stream._channel_state, 0, -1), reference)
+
+
+def test_sections_without_unit_a0_are_refused():
+    sos = butterworth_sos(4, (20.0, 500.0), 2048.0, 'bandpass')
+    sos[1, 3] = 2.0
+    with pytest.raises(ValueError, match='a0 = 1'):
+        StreamingSosFilter(sos, 3)

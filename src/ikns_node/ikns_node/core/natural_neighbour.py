@@ -44,8 +44,18 @@ comparison: for x beside a long face it lands far from x).
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
+from numpy.linalg import _umath_linalg
 from scipy.spatial import ConvexHull, Delaunay, QhullError
+
+# Per-query calls go straight to the kernels the public wrappers end in (np.sum is add.reduce,
+# np.einsum without optimize is c_einsum, np.linalg.det of float64 is the 'd->d' gufunc): the
+# same floats, without the wrappers' ~2-15 us of argument handling per call on small arrays.
+_add = np.add.reduce
+_all = np.logical_and.reduce
+_einsum = np._core.multiarray.c_einsum
 
 _SITE_TOLERANCE = 1e-9
 _PLANE_TOLERANCE = 1e-9
@@ -208,19 +218,21 @@ class NaturalNeighbourInterpolator:
         """The point of the hull's surface nearest to x (closest point over its triangles)."""
         x = np.asarray(x, dtype=float)
         a, e = self._facet_a, self._facet_edges
-        # Plane projection in the triangle's own coordinates (u, v): the 2x2 Gram system.
-        rhs = np.sum(e * (x - a)[:, None, :], axis=2)
-        uv = np.sum(self._facet_gram_inverse * rhs[:, None, :], axis=2)
-        inside = (uv >= 0).all(axis=1) & (uv.sum(axis=1) <= 1)
-        on_plane = a + uv[:, :1] * e[:, 0] + uv[:, 1:] * e[:, 1]
-        # Nearest points of the three edges (a, b), (b, c), (c, a) of every triangle.
         start, edge = self._facet_corners, self._boundary_edges
-        t = np.clip(np.sum((x - start) * edge, axis=2) / self._boundary_lengths2, 0.0, 1.0)
+        to_x = x - start                                       # x - a is its first corner's row
+        # Plane projection in the triangle's own coordinates (u, v): the 2x2 Gram system.
+        rhs = _add(e * to_x[:, :1], axis=2)
+        uv = _add(self._facet_gram_inverse * rhs[:, None, :], axis=2)
+        inside = _all(uv >= 0, axis=1) & (_add(uv, axis=1) <= 1)
+        on_plane = a + uv[:, :1] * e[:, 0] + uv[:, 1:] * e[:, 1]
+        # Nearest points of the three edges (a, b), (b, c), (c, a) of every triangle
+        # (t clipped to [0, 1]: np.clip's max-then-min, without its wrapper).
+        t = np.minimum(np.maximum(_add(to_x * edge, axis=2) / self._boundary_lengths2, 0.0), 1.0)
         on_edges = start + t[..., None] * edge
         candidates = np.concatenate([on_plane[:, None], on_edges], axis=1)
-        distance2 = np.sum((candidates - x) ** 2, axis=2)
+        distance2 = _add((candidates - x) ** 2, axis=2)
         distance2[~inside, 0] = np.inf
-        facet, which = np.unravel_index(int(np.argmin(distance2)), distance2.shape)
+        facet, which = divmod(int(distance2.argmin()), distance2.shape[1])
         return candidates[facet, which]
 
     def hull_distance(self, x: np.ndarray) -> float:
@@ -241,19 +253,20 @@ class NaturalNeighbourInterpolator:
         if not inside:
             boundary = self.nearest_hull_point(x) if self.fallback == 'nearest' else self.radial_hull_point(x)
             if self.fallback == 'nearest':
-                self.last_hull_distance = float(np.linalg.norm(boundary - x))
+                gap = boundary - x
+                self.last_hull_distance = math.sqrt(float(gap.dot(gap)))  # np.linalg.norm's sum
             else:
                 self.last_hull_distance = self.hull_distance(x)
             x = boundary + self.hull_margin * (self._mean - boundary)
         offset = self._points - x
-        distance2 = np.einsum('ij,ij->i', offset, offset)
+        distance2 = _einsum('ij,ij->i', offset, offset)
         sites = len(self.sites)
-        nearest = int(np.argmin(distance2[:sites]))
+        nearest = int(distance2[:sites].argmin())
         if distance2[nearest] <= (_SITE_TOLERANCE * self.scale) ** 2:
             out = np.zeros(sites)
             out[nearest] = 1.0
             return out, inside
-        cavity = np.flatnonzero(distance2[sites:] < self._radius2)
+        cavity = (distance2[sites:] < self._radius2).nonzero()[0]
         if cavity.size == 0:
             # Only possible on the hull boundary up to rounding: use the containing simplex.
             cavity = np.array([max(int(self.triangulation.find_simplex(x)), 0)])
@@ -267,12 +280,12 @@ class NaturalNeighbourInterpolator:
             x = x + _NUDGE * self.scale * self._unit(self.sites[vertices].mean(axis=0) - x)
             q, pairs, denominator = self._face_terms(x, corners)
         count = len(cavity)
-        squared = np.einsum('kvj,kvj->kv', q, q)
+        squared = _einsum('kvj,kvj->kv', q, q)
         # sum over the face's corners v of +-|q_v|^2 times the cross product of the other two.
         numerator = _NUMERATOR @ (squared[:, :, None, None] * pairs[:, None]).reshape(count, 24, 3)
         # s (g_i - c_T) for the face opposite v_i.
         relative = orientation * ((x + numerator / denominator[..., None]) - centre)
-        stolen = np.linalg.det(relative[:, _COFACTOR_ROWS, :])
+        stolen = _umath_linalg.det(relative[:, _COFACTOR_ROWS, :], signature='d->d')
         out = np.bincount(vertices, weights=stolen.ravel(), minlength=len(self.sites))
         # Exact volumes are >= 0; clipping only removes rounding residue of order 1e-15.
         out = np.maximum(out / out.sum(), 0.0)
@@ -285,7 +298,7 @@ class NaturalNeighbourInterpolator:
         q = corners - x
         flat = q.reshape(len(corners), 12)
         pairs = flat[:, _CROSS_A] * flat[:, _CROSS_B] - flat[:, _CROSS_C] * flat[:, _CROSS_D]
-        denominator = 2.0 * np.einsum('kfj,kfj->kf', q[:, _FIRST_CORNER], pairs[:, _OPPOSITE_PAIR])
+        denominator = 2.0 * _einsum('kfj,kfj->kf', q[:, _FIRST_CORNER], pairs[:, _OPPOSITE_PAIR])
         return q, pairs, denominator
 
     @staticmethod
