@@ -179,11 +179,14 @@ class JointNameMap:
             raise InvalidMessage(
                 'length', f'joint state has {len(msg.name)} names but {values.size} {field} values')
         out = values[self.indices(msg.name)]
-        if not np.isfinite(out).all():
+        # One reduction for both checks: the largest |value| is NaN or infinite exactly when a
+        # value is (max propagates NaN), else it is the figure the plausibility limit compares.
+        peak = float(np.abs(out).max()) if out.size else 0.0
+        if not math.isfinite(peak):
             raise InvalidMessage('non_finite', f'joint state {field} contains NaN or infinity')
-        if limit is not None and out.size and float(np.abs(out).max()) > limit:
+        if limit is not None and peak > limit:
             raise InvalidMessage(
-                'implausible', f'joint state |{field}| up to {float(np.abs(out).max()):.4g} is above the '
+                'implausible', f'joint state |{field}| up to {peak:.4g} is above the '
                 f'plausible {limit:.5g}: dropped (check the source\'s units and scaling)')
         return out
 

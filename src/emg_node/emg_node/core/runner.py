@@ -143,7 +143,8 @@ class EmgRunner:
         try:
             block = sample_block_to_array(msg, expected_channels=s.layout.channels,
                                           expected_rate=s.sample_rate, rate_tolerance=1e-3)
-            peak = float(np.abs(block).max())
+            # max |x| as max(max x, -min x): the same figure without an |x| temporary (finite x).
+            peak = max(float(block.max()), -float(block.min()))
             if peak > PLAUSIBLE_EMG_V:
                 raise InvalidMessage('implausible', f'samples up to {peak:.3g} V, beyond the plausible '
                                      f'{PLAUSIBLE_EMG_V:g} V of EMG (check the source\'s units: volts)')

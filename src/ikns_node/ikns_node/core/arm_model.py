@@ -100,7 +100,9 @@ class HumanArmModel:
 
     def hand_position(self, q: np.ndarray) -> np.ndarray:
         """Hand position p (3,) in the shoulder frame, metres."""
-        return self.hand_pose(q).translation.copy()
+        # hand_pose's placement without its SE3 copy (the per-message path).
+        pin.forwardKinematics(self.model, self.data, np.asarray(q, dtype=float))
+        return pin.updateFramePlacement(self.model, self.data, self.hand_frame_id).translation.copy()
 
     def elbow_wrist_positions(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         pin.framesForwardKinematics(self.model, self.data, np.asarray(q, dtype=float))

@@ -192,9 +192,11 @@ class NaturalNeighbourInterpolator:
         indices; the last cavity's are kept (a slowly moving query keeps its cavity)."""
         key = cavity.tobytes()
         if key != self._cache[0]:
-            self._cache = (key, self._corners[cavity], self._circumcentre[cavity][:, None, :],
-                           self._orientation[cavity][:, None, None], self._plane_limit[cavity],
-                           self._tetrahedra[cavity].ravel())
+            self._cache = (key, self._corners.take(cavity, axis=0),
+                           self._circumcentre.take(cavity, axis=0)[:, None, :],
+                           self._orientation.take(cavity)[:, None, None],
+                           self._plane_limit.take(cavity, axis=0),
+                           self._tetrahedra.take(cavity, axis=0).ravel())
         return self._cache[1:]
 
     def inside(self, x: np.ndarray) -> bool:
@@ -285,7 +287,7 @@ class NaturalNeighbourInterpolator:
         numerator = _NUMERATOR @ (squared[:, :, None, None] * pairs[:, None]).reshape(count, 24, 3)
         # s (g_i - c_T) for the face opposite v_i.
         relative = orientation * ((x + numerator / denominator[..., None]) - centre)
-        stolen = _umath_linalg.det(relative[:, _COFACTOR_ROWS, :], signature='d->d')
+        stolen = _umath_linalg.det(relative.take(_COFACTOR_ROWS, axis=1), signature='d->d')
         out = np.bincount(vertices, weights=stolen.ravel(), minlength=len(self.sites))
         # Exact volumes are >= 0; clipping only removes rounding residue of order 1e-15.
         out = np.maximum(out / out.sum(), 0.0)
@@ -297,6 +299,8 @@ class NaturalNeighbourInterpolator:
         2 q_a . (q_b x q_c) (K, 4)."""
         q = corners - x
         flat = q.reshape(len(corners), 12)
+        # Fancy indexing kept here (take() is cheaper): einsum's summation order follows its
+        # operands' memory layout, and take() lays pairs out differently (other floats).
         pairs = flat[:, _CROSS_A] * flat[:, _CROSS_B] - flat[:, _CROSS_C] * flat[:, _CROSS_D]
         denominator = 2.0 * _einsum('kfj,kfj->kf', q[:, _FIRST_CORNER], pairs[:, _OPPOSITE_PAIR])
         return q, pairs, denominator
