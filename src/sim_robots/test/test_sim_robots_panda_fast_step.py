@@ -5,6 +5,7 @@ lazily computed tool pose and gravity torques equal to Pinocchio's at the same q
 
 import numpy as np
 import pinocchio as pin
+import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
@@ -115,3 +116,35 @@ def test_a_run_of_steps_equals_the_steps_one_by_one():
     np.testing.assert_array_equal(one.q, many.q)
     np.testing.assert_array_equal(one.dq, many.dq)
     assert np.abs(one.dq).max() > 0
+
+
+def counted_limited_steps(sim):
+    """Count the steps ``_joint_steps`` leaves to the general (every limit) step."""
+    calls = []
+    general = sim._limited_step
+
+    def counting(*arguments):
+        calls.append(1)
+        return general(*arguments)
+    sim._limited_step = counting
+    return calls
+
+
+@pytest.mark.parametrize('targets', [(0.3, -2.0), (1.70, -0.2), (-1.7, -3.0)])
+def test_free_steps_equal_the_array_steps_far_from_and_near_the_limits(targets):
+    """Planar moves at the node's rates: the free steps of a move (no limit near) and the
+    general steps near the limits (the second and third targets are inside the margins) give
+    the array form's bits, and both kinds of step ran."""
+    sim = PandaSimulator(ARM, PandaParameters(mode='planar', move_duration=1.0))
+    reference = ArrayStep(sim)
+    calls = counted_limited_steps(sim)
+    command = AxisCommand.empty(2)
+    command.position[:] = targets
+    sim.command(command)
+    for _ in range(150):  # 1.5 s at 100 Hz control, 10 internal steps each
+        sim.advance(0.01)
+        for _ in range(10):
+            reference.step()
+        np.testing.assert_array_equal(sim.q, reference.q)
+        np.testing.assert_array_equal(sim.dq, reference.dq)
+    assert (0 < len(calls) < 1500) if targets != (0.3, -2.0) else not calls

@@ -20,6 +20,8 @@ Messages are rosbags dataclasses of the srl_interfaces typestore.
 
 from __future__ import annotations
 
+import contextlib
+import gc
 import heapq
 import importlib
 import itertools
@@ -137,6 +139,35 @@ def check_command(core: OfflineCore, topic: str, time_ns: int, msg: Any) -> None
                        'check its calibration and parameters') from None
 
 
+#: Generation-0 threshold of the collector while the engine runs (CPython's default: 700).
+GC_THRESHOLD = 1_000_000
+
+
+@contextlib.contextmanager
+def deferred_collection(threshold: int = GC_THRESHOLD):
+    """The cyclic garbage collector out of the engine's way, restored afterwards.
+
+    A run keeps every output message (tens of thousands of objects, none of them garbage),
+    and each collection of the older generations walks all of them again: about an eighth
+    of a gaze/breath + XRA run. ``gc.freeze()`` moves what exists at the start (modules, the
+    input messages) out of every collection, and a raised generation-0 threshold makes the
+    collector run once per ``threshold`` allocations instead of once per 700; cycles are
+    still collected. The thresholds are restored on leaving, and what was frozen here is
+    unfrozen (unless the process had frozen objects itself, as the live nodes do after
+    start-up: its freeze is not undone).
+    """
+    thresholds = gc.get_threshold()
+    frozen_before = gc.get_freeze_count()
+    gc.freeze()
+    gc.set_threshold(max(threshold, thresholds[0]), *thresholds[1:])
+    try:
+        yield
+    finally:
+        gc.set_threshold(*thresholds)
+        if frozen_before == 0:
+            gc.unfreeze()
+
+
 @dataclass
 class OfflineResult:
     output_counts: dict[str, int] = field(default_factory=dict)
@@ -159,6 +190,11 @@ def run_cores(
     then written as recorded (no serialisation), and its message may be None when no core
     consumes the topic (``SessionBag.messages_and_records``).
     """
+    with deferred_collection():
+        return _run_cores(messages, cores, copy_inputs)
+
+
+def _run_cores(messages: Iterable[tuple], cores: Sequence[OfflineCore], copy_inputs: bool) -> OfflineResult:
     result = OfflineResult()
     consumers: dict[str, list[OfflineCore]] = {}
     for core in cores:

@@ -19,8 +19,8 @@ class MinimumJerkMove:
         self.goal = np.asarray(goal, dtype=float).copy()
         self.duration = float(duration)
         self.elapsed = 0.0
-        self._start_values = self.start.tolist()
-        self._span_values = (self.goal - self.start).tolist()
+        self.start_values = self.start.tolist()
+        self.span_values = (self.goal - self.start).tolist()
 
     def sample(self, t: float) -> tuple[np.ndarray, np.ndarray]:
         """Position and velocity ``t`` seconds after the start (held at the goal after T)."""
@@ -41,8 +41,15 @@ class MinimumJerkMove:
         s = min(max(self.elapsed / self.duration, 0.0), 1.0)
         shape = s**3 * (10.0 - 15.0 * s + 6.0 * s * s)
         rate = 30.0 * s * s * (1.0 - s) ** 2 / self.duration
-        return ([a + span * shape for a, span in zip(self._start_values, self._span_values, strict=True)],
-                [span * rate for span in self._span_values])
+        return ([a + span * shape for a, span in zip(self.start_values, self.span_values, strict=True)],
+                [span * rate for span in self.span_values])
+
+    def advance_shape(self, dt: float) -> tuple[float, float]:
+        """Advance by ``dt`` and return the profile's (shape, rate) at the new time: per axis
+        position = start + span shape and velocity = span rate (``advance_values``'s operations)."""
+        self.elapsed += dt
+        s = min(max(self.elapsed / self.duration, 0.0), 1.0)
+        return s**3 * (10.0 - 15.0 * s + 6.0 * s * s), 30.0 * s * s * (1.0 - s) ** 2 / self.duration
 
     @property
     def finished(self) -> bool:

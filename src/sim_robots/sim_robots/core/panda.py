@@ -109,7 +109,7 @@ class PandaSimulator:
         self._move: MinimumJerkMove | None = None
         self._set_axes()
         self._joint_step_constants()
-        self._kinematics_q: np.ndarray | None = None  # q of the tool pose and efforts computed
+        self._kinematics_q: list[float] | None = None  # q of the tool pose and efforts computed
         self._effort = np.zeros(7)
         self.update_kinematics()
 
@@ -128,6 +128,13 @@ class PandaSimulator:
         self._half_step2 = (half_step**2).tolist()
         self._two_accel = (2 * accel).tolist()
         self._accel_step = (accel * self.dt).tolist()
+        # Beyond D = v_max (v_max + a dt) / (2 a) from a margin's edge the braking bound
+        # sqrt((a dt / 2)^2 + 2 a d) - a dt / 2 exceeds the URDF speed v_max; 1 % and 1 urad
+        # more keep the rounding of the bound far from deciding it.
+        dq_limit = np.asarray(self.dq_limit, dtype=float)
+        free = dq_limit * (dq_limit + 2 * half_step) / (2 * accel) * 1.01 + 1e-6
+        self._free_lower = (self.q_lower + margin + free).tolist()
+        self._free_upper = (self.q_upper - margin - free).tolist()
 
     def _set_axes(self) -> None:
         """Axes the command map addresses in this mode: names, ranges and max speeds."""
@@ -327,45 +334,85 @@ class PandaSimulator:
         ``rate_limit`` at the max accelerations, ``limit_velocity(braking=False)``, the clipped
         integration), without numpy's per-call cost on 7-element arrays (tested equal, bit for
         bit, with the array form). A joint with no desired velocity and at rest stays exactly
-        where it is (every bound lets 0 through), so it is skipped."""
+        where it is (every bound lets 0 through), so it is skipped.
+
+        A step whose moving joints are all far from their limits (``_free_lower`` < q <
+        ``_free_upper``: there every braking bound exceeds the URDF speed, and no margin stop
+        applies) and asked for no more than their URDF speeds is the rate limit and the
+        integration alone: the bounds it skips would let every value through unchanged, so
+        the result is the same bits."""
         q, dq = self.q.tolist(), self.dq.tolist()
-        lower_edge, upper_edge, limit = self._lower_edge, self._upper_edge, self._dq_limit_list
-        half, half2, two_accel = self._half_step, self._half_step2, self._two_accel
-        accel_step, dt, low, high = self._accel_step, self.dt, self._q_lower_list, self._q_upper_list
-        sqrt, desired_velocity = math.sqrt, self._desired_function()
-        for _ in range(count):
+        limit, accel_step, dt = self._dq_limit_list, self._accel_step, self.dt
+        low, high = self._q_lower_list, self._q_upper_list
+        free_lower, free_upper = self._free_lower, self._free_upper
+        desired_velocity, free_moves = self._desired_function()
+        joints = range(7)
+        done = 0
+        while done < count:
+            if free_moves is not None:
+                done += free_moves(q, dq, count - done)
+                if done == count:
+                    break
+            done += 1
             desired = desired_velocity(q)
-            active = [i for i in range(7) if desired[i] != 0.0 or dq[i] != 0.0]
+            active = [i for i in joints if desired[i] != 0.0 or dq[i] != 0.0]
             if not active:
                 dq = [0.0] * 7  # -0.0 velocities become 0.0, as the array form gives
                 continue
-            limited = []
-            for i in active:  # braking curves, then the margin stop
-                qi = q[i]
-                v = max(desired[i], half[i] - sqrt(half2[i] + two_accel[i] * max(qi - lower_edge[i], 0.0)))
-                v = min(v, sqrt(half2[i] + two_accel[i] * max(upper_edge[i] - qi, 0.0)) - half[i])
-                if (qi <= lower_edge[i] and v < 0) or (qi >= upper_edge[i] and v > 0):
-                    v = 0.0
-                limited.append(v)
-            ratio = max([abs(v) / limit[i] for i, v in zip(active, limited, strict=True)])
-            stepped = []
-            for i, v in zip(active, limited, strict=True):  # URDF speeds, then the acceleration limit
-                if ratio > 1.0:
-                    v = v / ratio
-                v = dq[i] + min(max(v - dq[i], -accel_step[i]), accel_step[i])
-                qi = q[i]  # the safety net's margin stop
-                if (qi <= lower_edge[i] and v < 0) or (qi >= upper_edge[i] and v > 0):
-                    v = 0.0
-                stepped.append(v)
-            ratio = max([abs(v) / limit[i] for i, v in zip(active, stepped, strict=True)])
-            dq = [0.0] * 7
-            for i, v in zip(active, stepped, strict=True):
-                if ratio > 1.0:
-                    v = v / ratio
-                dq[i] = v
-                q[i] = min(max(q[i] + v * dt, low[i]), high[i])
+            for i in active:
+                if not (free_lower[i] < q[i] < free_upper[i] and -limit[i] <= desired[i] <= limit[i]):
+                    break
+            else:  # far from every limit: the rate limit, then the integration
+                stepped = []
+                for i in active:
+                    v = dq[i] + min(max(desired[i] - dq[i], -accel_step[i]), accel_step[i])
+                    if abs(v) > limit[i]:
+                        break
+                    stepped.append(v)
+                else:
+                    dq = [0.0] * 7
+                    for i, v in zip(active, stepped, strict=True):
+                        dq[i] = v
+                        q[i] = min(max(q[i] + v * dt, low[i]), high[i])
+                    continue
+            dq = self._limited_step(q, dq, desired, active)
         self.dq = np.array(dq)
         self.q = np.array(q)
+
+    def _limited_step(self, q: list[float], dq: list[float], desired: list[float], active: list[int]
+                      ) -> list[float]:
+        """One step of ``_joint_steps`` with every limit evaluated: q updated in place, the new
+        joint velocities returned."""
+        lower_edge, upper_edge, limit = self._lower_edge, self._upper_edge, self._dq_limit_list
+        half, half2, two_accel = self._half_step, self._half_step2, self._two_accel
+        accel_step, dt, low, high = self._accel_step, self.dt, self._q_lower_list, self._q_upper_list
+        sqrt = math.sqrt
+        limited = []
+        for i in active:  # braking curves, then the margin stop
+            qi = q[i]
+            v = max(desired[i], half[i] - sqrt(half2[i] + two_accel[i] * max(qi - lower_edge[i], 0.0)))
+            v = min(v, sqrt(half2[i] + two_accel[i] * max(upper_edge[i] - qi, 0.0)) - half[i])
+            if (qi <= lower_edge[i] and v < 0) or (qi >= upper_edge[i] and v > 0):
+                v = 0.0
+            limited.append(v)
+        ratio = max([abs(v) / limit[i] for i, v in zip(active, limited, strict=True)])
+        stepped = []
+        for i, v in zip(active, limited, strict=True):  # URDF speeds, then the acceleration limit
+            if ratio > 1.0:
+                v = v / ratio
+            v = dq[i] + min(max(v - dq[i], -accel_step[i]), accel_step[i])
+            qi = q[i]  # the safety net's margin stop
+            if (qi <= lower_edge[i] and v < 0) or (qi >= upper_edge[i] and v > 0):
+                v = 0.0
+            stepped.append(v)
+        ratio = max([abs(v) / limit[i] for i, v in zip(active, stepped, strict=True)])
+        dq = [0.0] * 7
+        for i, v in zip(active, stepped, strict=True):
+            if ratio > 1.0:
+                v = v / ratio
+            dq[i] = v
+            q[i] = min(max(q[i] + v * dt, low[i]), high[i])
+        return dq
 
     def _desired_function(self):
         """``desired_velocity()`` as a function of q (floats) for ``_joint_steps``: the same
@@ -375,7 +422,7 @@ class PandaSimulator:
         targets = self._target_position.tolist()
         finite = [math.isfinite(t) for t in targets]
         if not any(finite):
-            return lambda q: base
+            return (lambda q: base), None
         if p.mode != 'planar':
             speed, gain = p.single_joint_speed, p.position_gain
             held = [j for j in range(7) if finite[j]]
@@ -385,23 +432,74 @@ class PandaSimulator:
                 for j in held:
                     desired[j] = min(max(gain * (targets[j] - q[j]), -speed), speed)
                 return desired
-            return position_tracking
+            return position_tracking, None
         joints, gain, dt = self.axis_joints, p.position_gain, self.dt
+        # With every axis's target set the goal is the same all along this run of steps, so a
+        # finished move compared with it once needs no second comparison.
+        goal_fixed = all(finite[j] for j in joints)
+        compared: list[MinimumJerkMove | None] = [None]
 
         def minimum_jerk(q: list[float]) -> list[float]:
             move = self._move
-            if move is None or move.finished:  # the goal matters only to start a move
+            if move is None or (move.finished and move is not compared[0]):
                 goal = [targets[j] if finite[j] else q[j] for j in joints]
                 if move is None or max(abs(g - m) for g, m in zip(goal, move.goal.tolist(),
                                                                       strict=True)) > 1e-6:
                     move = self._move = MinimumJerkMove(np.array([q[j] for j in joints]), np.array(goal),
                                                         p.move_duration)
-            position, velocity = move.advance_values(dt)
+                elif goal_fixed:
+                    compared[0] = move
+            shape, rate = move.advance_shape(dt)
             desired = list(base)
-            for axis, j in enumerate(joints):
-                desired[j] = velocity[axis] + gain * (position[axis] - q[j])
+            for j, start, span in zip(joints, move.start_values, move.span_values, strict=True):
+                # velocity + gain (position - q), as ``advance_values`` gives them
+                desired[j] = span * rate + gain * ((start + span * shape) - q[j])
             return desired
-        return minimum_jerk
+
+        others = [j for j in range(7) if j not in joints]
+        (j1, j2), duration = joints, p.move_duration
+        lower1, lower2 = self._free_lower[j1], self._free_lower[j2]
+        upper1, upper2 = self._free_upper[j1], self._free_upper[j2]
+        limit1, limit2 = self._dq_limit_list[j1], self._dq_limit_list[j2]
+        step1, step2 = self._accel_step[j1], self._accel_step[j2]
+        low1, low2, high1, high2 = self._q_lower_list[j1], self._q_lower_list[j2], \
+            self._q_upper_list[j1], self._q_upper_list[j2]
+
+        def free_moves(q: list[float], dq: list[float], count: int) -> int:
+            """Up to ``count`` steps of the move in progress while both axes stay free (see
+            ``_joint_steps``) and the other joints rest: ``minimum_jerk`` and the free step
+            written out for the two axes, the same operations. Returns how many ran (q, dq and
+            the move advanced by them); the step it stopped at is left to the general one."""
+            move = self._move
+            if (move is None or (move.finished and move is not compared[0]) or not goal_fixed
+                    or any(dq[j] != 0.0 or base[j] != 0.0 for j in others)):
+                return 0
+            a1, a2 = move.start_values
+            s1, s2 = move.span_values
+            q1, q2, v1, v2, elapsed = q[j1], q[j2], dq[j1], dq[j2], move.elapsed
+            done = 0
+            while done < count and (elapsed < duration or move is compared[0]):
+                t = elapsed + dt
+                s = min(max(t / duration, 0.0), 1.0)
+                shape = s**3 * (10.0 - 15.0 * s + 6.0 * s * s)
+                rate = 30.0 * s * s * (1.0 - s) ** 2 / duration
+                d1 = s1 * rate + gain * ((a1 + s1 * shape) - q1)
+                d2 = s2 * rate + gain * ((a2 + s2 * shape) - q2)
+                if not (lower1 < q1 < upper1 and lower2 < q2 < upper2 and -limit1 <= d1 <= limit1
+                        and -limit2 <= d2 <= limit2 and (d1 != 0.0 or v1 != 0.0)
+                        and (d2 != 0.0 or v2 != 0.0)):
+                    break
+                w1 = v1 + min(max(d1 - v1, -step1), step1)
+                w2 = v2 + min(max(d2 - v2, -step2), step2)
+                if abs(w1) > limit1 or abs(w2) > limit2:
+                    break
+                v1, v2, elapsed = w1, w2, t
+                q1 = min(max(q1 + w1 * dt, low1), high1)
+                q2 = min(max(q2 + w2 * dt, low2), high2)
+                done += 1
+            q[j1], q[j2], dq[j1], dq[j2], move.elapsed = q1, q2, v1, v2, elapsed
+            return done
+        return minimum_jerk, (free_moves if len(joints) == 2 else None)
 
     @property
     def effort(self) -> np.ndarray:
@@ -412,12 +510,13 @@ class PandaSimulator:
     def update_kinematics(self) -> None:
         """Tool pose (forward kinematics) and gravity torques (RNEA with zero dq, ddq) at q,
         unless they are those of this q already."""
-        if self._kinematics_q is not None and np.array_equal(self._kinematics_q, self.q):
+        q = self.q.tolist()  # a list compares faster than an array (the same == per joint)
+        if q == self._kinematics_q:
             return
         pin.forwardKinematics(self.model, self.data, self.q)
         pin.updateFramePlacement(self.model, self.data, self.tool_frame)
         self._effort = pin.rnea(self.model, self.data, self.q, self._zero, self._zero).copy()
-        self._kinematics_q = self.q.copy()
+        self._kinematics_q = q
 
     def advance(self, seconds: float) -> int:
         """Run as many internal steps as fit in ``seconds``; return how many ran."""
