@@ -152,9 +152,11 @@ def deferred_collection(threshold: int = GC_THRESHOLD):
     of a gaze/breath + XRA run. ``gc.freeze()`` moves what exists at the start (modules, the
     input messages) out of every collection, and a raised generation-0 threshold makes the
     collector run once per ``threshold`` allocations instead of once per 700; cycles are
-    still collected. The thresholds are restored on leaving, and what was frozen here is
-    unfrozen (unless the process had frozen objects itself, as the live nodes do after
-    start-up: its freeze is not undone).
+    still collected. On leaving, what was frozen here and what the run made join the oldest
+    generation (freeze, unfreeze: no young collection walks the run's outputs once more; a
+    cycle made in the run waits for the next full collection) and the thresholds are
+    restored. A process that had frozen objects itself (the live nodes freeze after start-up)
+    keeps its freeze: nothing is unfrozen then.
     """
     thresholds = gc.get_threshold()
     frozen_before = gc.get_freeze_count()
@@ -163,9 +165,10 @@ def deferred_collection(threshold: int = GC_THRESHOLD):
     try:
         yield
     finally:
-        gc.set_threshold(*thresholds)
         if frozen_before == 0:
+            gc.freeze()
             gc.unfreeze()
+        gc.set_threshold(*thresholds)
 
 
 @dataclass

@@ -66,6 +66,9 @@ def test_outputs_equal_those_of_the_engine_without_deferred_collection(messages)
     assert a.duration_s == b.duration_s
     assert serialised(a) == serialised(b)
     assert deferred.seen == {(max(GC_THRESHOLD, thresholds[0]), True)}  # it ran deferred
+    if frozen == 0:  # the run's outputs joined the oldest generation, not the youngest
+        outputs = {id(msg) for _, _, _, msg in a.messages[-10:]}
+        assert outputs <= {id(o) for o in gc.get_objects(generation=2)}
     assert plain.seen == {(thresholds[0], frozen > 0)}
 
 

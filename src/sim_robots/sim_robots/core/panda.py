@@ -164,15 +164,15 @@ class PandaSimulator:
             twist = np.where(np.isfinite(command.velocity), command.velocity, command.position)
             self._twist = np.where(np.isfinite(twist), twist, 0.0)
             return
+        positions, velocities = command.position.tolist(), command.velocity.tolist()
         for axis, joint in enumerate(self.axis_joints):
-            if np.isfinite(command.position[axis]):
-                self._target_position[joint] = command.position[axis]
+            if math.isfinite(positions[axis]):
+                self._target_position[joint] = positions[axis]
                 self._joint_velocity[joint] = 0.0
             else:
                 self._target_position[joint] = np.nan
-                self._joint_velocity[joint] = (command.velocity[axis]
-                                               if np.isfinite(command.velocity[axis]) else 0.0)
-        if self.parameters.mode == 'planar' and not np.isfinite(self._target_position).any():
+                self._joint_velocity[joint] = velocities[axis] if math.isfinite(velocities[axis]) else 0.0
+        if self.parameters.mode == 'planar' and not any(map(math.isfinite, self._target_position.tolist())):
             self._move = None
 
     def hold(self) -> None:
@@ -479,8 +479,10 @@ class PandaSimulator:
             q1, q2, v1, v2, elapsed = q[j1], q[j2], dq[j1], dq[j2], move.elapsed
             done = 0
             while done < count and (elapsed < duration or move is compared[0]):
+                # min(max(x, lo), hi) written as comparisons (the same value, signed zeros too)
                 t = elapsed + dt
-                s = min(max(t / duration, 0.0), 1.0)
+                s = t / duration
+                s = 0.0 if s < 0.0 else (1.0 if s > 1.0 else s)
                 shape = s**3 * (10.0 - 15.0 * s + 6.0 * s * s)
                 rate = 30.0 * s * s * (1.0 - s) ** 2 / duration
                 d1 = s1 * rate + gain * ((a1 + s1 * shape) - q1)
@@ -489,13 +491,15 @@ class PandaSimulator:
                         and -limit2 <= d2 <= limit2 and (d1 != 0.0 or v1 != 0.0)
                         and (d2 != 0.0 or v2 != 0.0)):
                     break
-                w1 = v1 + min(max(d1 - v1, -step1), step1)
-                w2 = v2 + min(max(d2 - v2, -step2), step2)
+                w1, w2 = d1 - v1, d2 - v2
+                w1 = v1 + (-step1 if w1 < -step1 else (step1 if w1 > step1 else w1))
+                w2 = v2 + (-step2 if w2 < -step2 else (step2 if w2 > step2 else w2))
                 if abs(w1) > limit1 or abs(w2) > limit2:
                     break
                 v1, v2, elapsed = w1, w2, t
-                q1 = min(max(q1 + w1 * dt, low1), high1)
-                q2 = min(max(q2 + w2 * dt, low2), high2)
+                q1, q2 = q1 + w1 * dt, q2 + w2 * dt
+                q1 = low1 if q1 < low1 else (high1 if q1 > high1 else q1)
+                q2 = low2 if q2 < low2 else (high2 if q2 > high2 else q2)
                 done += 1
             q[j1], q[j2], dq[j1], dq[j2], move.elapsed = q1, q2, v1, v2, elapsed
             return done
