@@ -148,3 +148,51 @@ def test_free_steps_equal_the_array_steps_far_from_and_near_the_limits(targets):
         np.testing.assert_array_equal(sim.q, reference.q)
         np.testing.assert_array_equal(sim.dq, reference.dq)
     assert (0 < len(calls) < 1500) if targets != (0.3, -2.0) else not calls
+
+
+@pytest.mark.parametrize('as_position', [False, True])
+@pytest.mark.parametrize('value', [1.0, -0.4, 2.8])
+def test_single_axis_free_steps_equal_the_array_steps(as_position, value):
+    """joint_velocity mode at the node's rates, a velocity (rad/s) or a position (rad) command
+    of the last joint (2.8 rad is inside its upper margin, 2.8973 - 0.1; the velocity moves run
+    into the limits): the free steps and the general steps give the array form's bits."""
+    sim = PandaSimulator(ARM, PandaParameters(mode='joint_velocity'))
+    reference = ArrayStep(sim)
+    calls = counted_limited_steps(sim)
+    command = AxisCommand.empty(1)
+    (command.position if as_position else command.velocity)[:] = value
+    sim.command(command)
+    for _ in range(400):  # 4 s at 100 Hz control, 10 internal steps each
+        sim.advance(0.01)
+        for _ in range(10):
+            reference.step()
+        np.testing.assert_array_equal(sim.q, reference.q)
+        np.testing.assert_array_equal(sim.dq, reference.dq)
+    assert np.abs(sim.q - np.array(sim.parameters.initial_positions)).max() > 0.1
+    if value == 2.8 and not as_position:  # beyond the joint's URDF speed (2.61 rad/s): never free
+        assert len(calls) == 4000
+    else:
+        assert len(calls) < 4000
+
+
+def test_runner_tool_quaternion_is_the_rotation_of_the_tool_pose():
+    """``PandaRunner.tool()`` (the quaternion's coefficients read at once) against the x y z w
+    properties it replaces, bit for bit, and against SciPy's conversion of the rotation."""
+    from scipy.spatial.transform import Rotation
+
+    from sim_robots.offline import PandaCore
+    from srl_common.bag_types import srl_typestore
+
+    runner = PandaCore(srl_typestore()).runner
+    rng = np.random.default_rng(3)
+    for _ in range(20):
+        runner.robot.q = ARM.lower_position_limit + rng.random(7) * (ARM.upper_position_limit
+                                                                     - ARM.lower_position_limit)
+        position, quaternion = runner.tool()
+        placement = runner.robot.tool_pose()
+        q = pin.Quaternion(placement.rotation)
+        np.testing.assert_array_equal(quaternion, [q.x, q.y, q.z, q.w])
+        np.testing.assert_array_equal(position, placement.translation)
+        independent = Rotation.from_matrix(placement.rotation).as_quat()
+        sign = np.sign(independent @ quaternion)
+        np.testing.assert_allclose(quaternion, sign * independent, atol=1e-12)

@@ -422,7 +422,7 @@ class PandaSimulator:
         targets = self._target_position.tolist()
         finite = [math.isfinite(t) for t in targets]
         if not any(finite):
-            return (lambda q: base), None
+            return (lambda q: base), self._single_axis_free_steps(base, None)
         if p.mode != 'planar':
             speed, gain = p.single_joint_speed, p.position_gain
             held = [j for j in range(7) if finite[j]]
@@ -432,7 +432,9 @@ class PandaSimulator:
                 for j in held:
                     desired[j] = min(max(gain * (targets[j] - q[j]), -speed), speed)
                 return desired
-            return position_tracking, None
+            axis_target = targets[self.axis_joints[0]] if held == list(self.axis_joints) else None
+            free = self._single_axis_free_steps(base, axis_target) if held == list(self.axis_joints) else None
+            return position_tracking, free
         joints, gain, dt = self.axis_joints, p.position_gain, self.dt
         # With every axis's target set the goal is the same all along this run of steps, so a
         # finished move compared with it once needs no second comparison.
@@ -504,6 +506,42 @@ class PandaSimulator:
             q[j1], q[j2], dq[j1], dq[j2], move.elapsed = q1, q2, v1, v2, elapsed
             return done
         return minimum_jerk, (free_moves if len(joints) == 2 else None)
+
+    def _single_axis_free_steps(self, base: list[float], target: float | None):
+        """For one axis (``joint_velocity`` mode): the free steps of ``_joint_steps`` written
+        out for the axis's joint while it stays free and the other joints rest, its desired
+        velocity the commanded one (``target`` None) or the position tracking of
+        ``position_tracking``, the same operations. None with more than one axis."""
+        if len(self.axis_joints) != 1:
+            return None
+        p, (j,), dt = self.parameters, self.axis_joints, self.dt
+        others = [i for i in range(7) if i != j]
+        lower, upper, limit = self._free_lower[j], self._free_upper[j], self._dq_limit_list[j]
+        step, low, high = self._accel_step[j], self._q_lower_list[j], self._q_upper_list[j]
+        speed, gain, velocity = p.single_joint_speed, p.position_gain, base[j]
+
+        def free_steps(q: list[float], dq: list[float], count: int) -> int:
+            if any(dq[i] != 0.0 or base[i] != 0.0 for i in others):
+                return 0
+            qj, vj, done = q[j], dq[j], 0
+            while done < count:
+                if target is None:
+                    d = velocity
+                else:  # min(max(x, lo), hi) written as comparisons (the same value)
+                    d = gain * (target - qj)
+                    d = -speed if d < -speed else (speed if d > speed else d)
+                if not (lower < qj < upper and -limit <= d <= limit and (d != 0.0 or vj != 0.0)):
+                    break
+                w = d - vj
+                w = vj + (-step if w < -step else (step if w > step else w))
+                if abs(w) > limit:
+                    break
+                vj, qj = w, qj + w * dt
+                qj = low if qj < low else (high if qj > high else qj)
+                done += 1
+            q[j], dq[j] = qj, vj
+            return done
+        return free_steps
 
     @property
     def effort(self) -> np.ndarray:

@@ -57,8 +57,8 @@ class PandaRunner(RobotRunner):
 
     def tool(self) -> tuple[np.ndarray, np.ndarray]:
         placement = self.robot.tool_pose()
-        q = pin.Quaternion(placement.rotation)
-        return placement.translation, np.array([q.x, q.y, q.z, q.w])
+        # coeffs() is the quaternion's storage, x y z w (a copy: the quaternion is temporary)
+        return placement.translation, pin.Quaternion(placement.rotation).coeffs().copy()
 
     def description(self) -> str:
         """The URDF the arm model was loaded from, fingers fixed (read once)."""
