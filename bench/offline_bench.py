@@ -144,6 +144,18 @@ def bench_robots(typestore) -> None:
     report('panda (planar, 30 s of the ViPro session)', seconds, 100.0,
            lambda: run_cores(stretch, [PandaCore(typestore, initial_positions=centre, **panda_options)],
                              typestore, copy_inputs=False))
+    # The other modes on the same commands (dof1, dof2 driving the last joint / the tool's x, z);
+    # the Cartesian mode (a Jacobian and an SVD per internal step) over 5 s of them.
+    report('panda (joint_velocity, the same 30 s)', seconds, 100.0,
+           lambda: run_cores(stretch, [PandaCore(typestore, initial_positions=centre, mode='joint_velocity',
+                                                 command_dofs=['dof1'], control_rate=100.0)],
+                             typestore, copy_inputs=False))
+    short = [m for m in stretch if m[1] - stretch[0][1] <= 5e9]
+    report('panda (cartesian, 5 s of the session)', (short[-1][1] - short[0][1]) * 1e-9, 100.0,
+           lambda: run_cores(short, [PandaCore(typestore, initial_positions=centre, mode='cartesian',
+                                               command_dofs=['dof1', '', 'dof2', '', '', ''],
+                                               control_rate=100.0)],
+                             typestore, copy_inputs=False))
     states, state_seconds = bag_messages(bag, ['/panda/joint_states', '/panda/end_effector'])
     states = [m for m in states if m[1] - states[0][1] <= 30e9]
     state_seconds = (states[-1][1] - states[0][1]) * 1e-9
