@@ -5,6 +5,7 @@ lazily computed tool pose and gravity torques equal to Pinocchio's at the same q
 
 import numpy as np
 import pinocchio as pin
+import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
@@ -115,3 +116,83 @@ def test_a_run_of_steps_equals_the_steps_one_by_one():
     np.testing.assert_array_equal(one.q, many.q)
     np.testing.assert_array_equal(one.dq, many.dq)
     assert np.abs(one.dq).max() > 0
+
+
+def counted_limited_steps(sim):
+    """Count the steps ``_joint_steps`` leaves to the general (every limit) step."""
+    calls = []
+    general = sim._limited_step
+
+    def counting(*arguments):
+        calls.append(1)
+        return general(*arguments)
+    sim._limited_step = counting
+    return calls
+
+
+@pytest.mark.parametrize('targets', [(0.3, -2.0), (1.70, -0.2), (-1.7, -3.0)])
+def test_free_steps_equal_the_array_steps_far_from_and_near_the_limits(targets):
+    """Planar moves at the node's rates: the free steps of a move (no limit near) and the
+    general steps near the limits (the second and third targets are inside the margins) give
+    the array form's bits, and both kinds of step ran."""
+    sim = PandaSimulator(ARM, PandaParameters(mode='planar', move_duration=1.0))
+    reference = ArrayStep(sim)
+    calls = counted_limited_steps(sim)
+    command = AxisCommand.empty(2)
+    command.position[:] = targets
+    sim.command(command)
+    for _ in range(150):  # 1.5 s at 100 Hz control, 10 internal steps each
+        sim.advance(0.01)
+        for _ in range(10):
+            reference.step()
+        np.testing.assert_array_equal(sim.q, reference.q)
+        np.testing.assert_array_equal(sim.dq, reference.dq)
+    assert (0 < len(calls) < 1500) if targets != (0.3, -2.0) else not calls
+
+
+@pytest.mark.parametrize('as_position', [False, True])
+@pytest.mark.parametrize('value', [1.0, -0.4, 2.8])
+def test_single_axis_free_steps_equal_the_array_steps(as_position, value):
+    """joint_velocity mode at the node's rates, a velocity (rad/s) or a position (rad) command
+    of the last joint (2.8 rad is inside its upper margin, 2.8973 - 0.1; the velocity moves run
+    into the limits): the free steps and the general steps give the array form's bits."""
+    sim = PandaSimulator(ARM, PandaParameters(mode='joint_velocity'))
+    reference = ArrayStep(sim)
+    calls = counted_limited_steps(sim)
+    command = AxisCommand.empty(1)
+    (command.position if as_position else command.velocity)[:] = value
+    sim.command(command)
+    for _ in range(400):  # 4 s at 100 Hz control, 10 internal steps each
+        sim.advance(0.01)
+        for _ in range(10):
+            reference.step()
+        np.testing.assert_array_equal(sim.q, reference.q)
+        np.testing.assert_array_equal(sim.dq, reference.dq)
+    assert np.abs(sim.q - np.array(sim.parameters.initial_positions)).max() > 0.1
+    if value == 2.8 and not as_position:  # beyond the joint's URDF speed (2.61 rad/s): never free
+        assert len(calls) == 4000
+    else:
+        assert len(calls) < 4000
+
+
+def test_runner_tool_quaternion_is_the_rotation_of_the_tool_pose():
+    """``PandaRunner.tool()`` (the quaternion's coefficients read at once) against the x y z w
+    properties it replaces, bit for bit, and against SciPy's conversion of the rotation."""
+    from scipy.spatial.transform import Rotation
+
+    from sim_robots.offline import PandaCore
+    from srl_common.bag_types import srl_typestore
+
+    runner = PandaCore(srl_typestore()).runner
+    rng = np.random.default_rng(3)
+    for _ in range(20):
+        runner.robot.q = ARM.lower_position_limit + rng.random(7) * (ARM.upper_position_limit
+                                                                     - ARM.lower_position_limit)
+        position, quaternion = runner.tool()
+        placement = runner.robot.tool_pose()
+        q = pin.Quaternion(placement.rotation)
+        np.testing.assert_array_equal(quaternion, [q.x, q.y, q.z, q.w])
+        np.testing.assert_array_equal(position, placement.translation)
+        independent = Rotation.from_matrix(placement.rotation).as_quat()
+        sign = np.sign(independent @ quaternion)
+        np.testing.assert_allclose(quaternion, sign * independent, atol=1e-12)
