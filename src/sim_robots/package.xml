@@ -25,6 +25,7 @@
   <test_depend>builtin_interfaces</test_depend>
   <test_depend>rosgraph_msgs</test_depend>
   <test_depend>python3-yaml</test_depend>
+  <test_depend>python3-scipy</test_depend>
 
   <export>
     <build_type>ament_python</build_type>
