@@ -62,7 +62,7 @@ def test_the_shipped_urdfs_parse_and_are_the_builders_at_the_defaults(name):
     model = pin.buildModelFromUrdf(str(path))
     assert model.nq == (1 if name.startswith('extra_finger') else 2)
     assert path.read_text() == DEFAULT_URDFS[name](), (
-        f'{path} is stale: python -m sim_robots.core.descriptions {SOURCE_URDF}')
+        f'{path} is stale: python tools/write_urdfs.py')
     # What the node publishes with its shipped parameter file is that same text.
     robot = name.removesuffix('.urdf')
     config = Path(get_package_share_directory('sim_robots')) / 'config' / f'{robot}.yaml'

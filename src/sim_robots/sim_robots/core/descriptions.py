@@ -26,6 +26,7 @@ from pathlib import Path
 
 from sim_robots.core.extra_finger import FingerParameters
 from sim_robots.core.planar_xra import XraParameters
+from srl_common.atomic_files import write_atomically
 
 FINGER_JOINT = 'extra_finger_flexion'
 FINGER_TIP = 'extra_finger_tip'
@@ -182,14 +183,6 @@ def write_default_urdfs(directory: Path | str) -> list[Path]:
     """(Re)write the shipped URDFs (``src/sim_robots/urdf``) from the builders' defaults."""
     written = []
     for name, build in DEFAULT_URDFS.items():
-        path = Path(directory) / name
-        path.write_text(build())
-        written.append(path)
+        text = build().encode()
+        written.append(write_atomically(Path(directory) / name, lambda stream, text=text: stream.write(text)))
     return written
-
-
-if __name__ == '__main__':  # python -m sim_robots.core.descriptions src/sim_robots/urdf
-    import sys
-
-    for written_path in write_default_urdfs(sys.argv[1] if len(sys.argv) > 1 else '.'):
-        print(written_path)
