@@ -199,8 +199,14 @@ def diagnostics_of(messages, robot: str) -> list[tuple[int, str, str]]:
     return out
 
 
-def analyse_robot(messages, robot: str, restore_ns: int, unmute_ns: int) -> dict:
-    """The hold and the resumption of one robot, from the robot host's recording."""
+def analyse_robot(messages, sent_stamps: list[int], robot: str, restore_ns: int, unmute_ns: int) -> dict:
+    """The hold and the resumption of one robot, from the robot host's recording.
+
+    ``sent_stamps`` are the stamps of every command the source published on the robot's topic
+    (the HMI host's recording, which loses nothing): whether a fresh command existed before the
+    robot moved is decided on them, as the robot host's recorder is another DDS participant that
+    may re-match after the robot does and so miss the first commands the robot acted on.
+    """
     topic, joint, expected = ROBOTS[robot]
     commands = [(t, stamp_to_nanoseconds(m.header.stamp)) for tp, t, m in messages if tp == topic]
     states = [(stamp_to_nanoseconds(m.header.stamp), as_float_array(m.velocity).copy())
@@ -213,20 +219,19 @@ def analyse_robot(messages, robot: str, restore_ns: int, unmute_ns: int) -> dict
     stopped = next(t for t, v in states if t >= hold and not v.any())
     after = [c for c in commands if c[0] >= restore_ns]
     moved = next(t for t, v in states if t > stopped and v.any())
-    # The command the robot resumed on: the newest that reached its host before it moved.
-    resumed_receipt, resumed_stamp = max(c for c in after if c[0] <= moved) if any(
-        c[0] <= moved for c in after) else (None, None)
+    fresh_before_move = [s for s in sent_stamps if unmute_ns <= s <= moved]
     return {
         'last_receipt': last_receipt, 'last_stamp': last_stamp, 'steady': steady, 'hold': hold,
-        'stopped': stopped, 'moved': moved, 'resumed_receipt': resumed_receipt,
-        'resumed_stamp': resumed_stamp,
+        'stopped': stopped, 'moved': moved,
+        # The first command published after the unmute: the earliest a robot may resume on.
+        'first_fresh_stamp': fresh_before_move[0] if fresh_before_move else None,
         'still_until_move': all(not v.any() for t, v in states if stopped <= t < moved),
         # States the robot stamped later than the bound and still following the last command:
         # a robot decides to hold at its own control tick, on the clock it stamps with.
         'following_after_bound': [t for t, v in states if restore_ns > t > last_receipt + HOLD_BOUND_NS
                                   and v[joint] >= FOLLOWING * expected],
         'stale_redelivered': sum(1 for r, s in after if r - s > MAX_COMMAND_AGE_S * 1e9),
-        'fresh_before_move': [s for _, s in after if unmute_ns <= s <= moved],
+        'fresh_before_move': fresh_before_move,
         'diagnostics': diagnostics_of(messages, robot),
     }
 
@@ -280,20 +285,24 @@ def test_robots_on_another_host_hold_when_the_link_is_cut_and_resume_only_on_fre
     sent = json.loads(source.output().strip().splitlines()[-1])['sent']
     assert all(code == 0 for _, code in codes), (codes, [p.output()[-2000:] for p in processes])
 
+    with SessionBag(hmi_bag, typestore=STORE) as bag:
+        hmi_commands = [(topic, msg) for topic, _, msg in bag.messages() if topic in command_topics]
     with SessionBag(robot_bag, typestore=STORE) as bag:
         messages = list(bag.messages())
-    report = {robot: analyse_robot(messages, robot, restore_ns, unmute_ns) for robot in ROBOTS}
+    report = {robot: analyse_robot(
+        messages, [stamp_to_nanoseconds(msg.header.stamp) for topic, msg in hmi_commands if topic == ROBOTS[robot][0]],
+        robot, restore_ns, unmute_ns) for robot in ROBOTS}
     (tmp_path / 'two_hosts.json').write_text(json.dumps(
         {'cut_ns': cut_ns, 'restore_ns': restore_ns, 'unmute_ns': unmute_ns, 'stop_ns': stop_ns, **report}))
     for robot, a in report.items():  # the figures, in ms (shown with -s)
-        pairs = (('hold', 'last_receipt'), ('last_stamp', 'hold'), ('stopped', 'hold'),
-                 ('moved', 'resumed_stamp'))
+        pairs = (('hold', 'last_receipt'), ('last_stamp', 'hold'), ('stopped', 'hold'))
         ms = {key: (a[key] - a[base]) * 1e-6 for key, base in pairs}
+        fresh = ('no command published before it' if a['first_fresh_stamp'] is None else
+                 f"{(a['moved'] - a['first_fresh_stamp']) * 1e-6:.1f} ms after the first fresh command's stamp")
         print(f"{robot}: hold {ms['hold']:.1f} ms after the last command reached its host "
               f"({-ms['last_stamp']:.1f} ms after its stamp), zero velocity {ms['stopped']:.1f} ms later; "
-              f"moved {(a['moved'] - unmute_ns) * 1e-6:.0f} ms after the unmute on a command "
-              f"{ms['moved']:.1f} ms old; {a['stale_redelivered']} stale commands redelivered after the "
-              'restore')
+              f"moved {(a['moved'] - unmute_ns) * 1e-6:.0f} ms after the unmute, {fresh}; "
+              f"{a['stale_redelivered']} stale commands redelivered after the restore")
     for robot, a in report.items():
         # Hold within 200 ms + one control period of the last command that reached the robot's
         # host (robot stamps; the robot's receipt is at or after the recorder's up to transport).
@@ -310,10 +319,8 @@ def test_robots_on_another_host_hold_when_the_link_is_cut_and_resume_only_on_fre
         assert active and all(state == 'active' for _, state, _ in active), (robot, active)
 
     # The HMI host's recorder lost nothing published on its host, across the cut.
-    with SessionBag(hmi_bag, typestore=STORE) as bag:
-        recorded = {}
-        for topic, _, msg in bag.messages():
-            if topic in command_topics:
-                recorded.setdefault(topic, []).append(int(msg.header.frame_id))
+    recorded = {}
+    for topic, msg in hmi_commands:
+        recorded.setdefault(topic, []).append(int(msg.header.frame_id))
     for topic in command_topics:
         assert recorded[topic] == list(range(sent[topic])), topic
