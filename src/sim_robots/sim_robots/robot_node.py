@@ -97,6 +97,9 @@ class RobotNode(ManagedNode, abc.ABC):
         self._joints, self._pose = JointState(), PoseStamped()
         self._joints.name = list(self.joint_names)
         self.diagnostics = self.own(DiagnosticsReporter(self))
+        # What a watchdog hold is measured from: when this node last received a fresh valid
+        # command (node clock, s), read once per diagnostics publication.
+        self.diagnostics.add_value_source(lambda: {'last_fresh_command_s': self._last_fresh_command()})
         self.joint_publisher = self.own(self.create_lifecycle_publisher(
             JointState, '~/joint_states', qos.SENSOR_PUBLICATION))
         self.pose_publisher = self.own(self.create_lifecycle_publisher(
@@ -151,6 +154,10 @@ class RobotNode(ManagedNode, abc.ABC):
             self.diagnostics.problem(
                 'no_bound_dof', f'command from {msg.source!r} has DoFs {list(msg.dof_names)}, none of '
                 f'command_dofs {self.params.command_dofs}: holding (remap or set command_dofs)')
+
+    def _last_fresh_command(self) -> str:
+        time_s = self.runner.safety.last_fresh_command_time
+        return '' if time_s is None else f'{time_s:.9f}'
 
     def _on_command_matched(self, info: QoSSubscriptionMatchedInfo) -> None:
         if info.current_count <= 1:

@@ -193,7 +193,7 @@ def test_watchdog_follows_the_sim_clock(graph):
     from rosgraph_msgs.msg import Clock
 
     clock = graph.probe.create_publisher(Clock, '/clock', qos.LATCHED)
-    graph.add(ExtraFingerNode, use_sim_time=True)
+    finger = graph.add(ExtraFingerNode, use_sim_time=True)
     states = watch(graph, '/extra_finger/joint_states')
     pub = graph.probe.create_publisher(SrlCommand, 'srl/command', qos.COMMAND)
     assert graph.spin_until(lambda: pub.get_subscription_count() > 0 and clock.get_subscription_count() > 0)
@@ -221,6 +221,11 @@ def test_watchdog_follows_the_sim_clock(graph):
     tick(0.4, command=False)
     held = [s for s in states if s.velocity[0] == 0.0 and stamp_to_seconds(s.header.stamp) > before * 1e-9]
     assert held and stamp_to_seconds(held[0].header.stamp) - before * 1e-9 <= 0.2 + 0.02
+    # Its diagnostics say what the hold is measured from: the sim time the last command arrived
+    # (the clock was published just before it, the clock's resolution is 10 ms).
+    values = {kv.key: kv.value for kv in finger.diagnostics.status().values}
+    assert values['safety_state'] == 'watchdog'
+    assert float(values['last_fresh_command_s']) == pytest.approx(before * 1e-9, abs=1e-6)
 
 
 def test_lifecycle_without_autostart_waits_for_configure_and_activate(graph):

@@ -8,8 +8,9 @@ two network namespaces with private addresses, discovering each other over the v
 shared memory would bypass the network, as namespaces share /dev/shm). The test cuts the
 link at the HMI's end (``ip link set ... down``) and checks, on the robots' own streams:
 
-* every robot holds within 200 ms + one control period of the last command that reached
-  its host (its joint-state stamps, its node clock) and its diagnostics say why (watchdog);
+* every robot holds within 200 ms + one control period of the last command it received (its
+  joint-state stamps and the receipt time its diagnostics report, both on its node clock) and
+  its diagnostics say why (watchdog);
 * while the link is down and after it is restored, a robot does not move until fresh
   commands come: the source is muted before the restore (its DDS history turns stale), and a
   robot resumes only on commands at most ``max_command_age`` old;
@@ -185,8 +186,9 @@ class RobotStreams:
             time.sleep(0.1)
 
 
-def diagnostics_of(messages, robot: str) -> list[tuple[int, str, str]]:
-    """``(stamp ns, safety_state value, message)`` of the robot's /diagnostics statuses."""
+def diagnostics_of(messages, robot: str) -> list[tuple[int, str, str, str]]:
+    """``(stamp ns, safety_state value, message, last_fresh_command_s value)`` of the robot's
+    /diagnostics statuses."""
     out = []
     for topic, _, msg in messages:
         if topic != '/diagnostics':
@@ -195,7 +197,7 @@ def diagnostics_of(messages, robot: str) -> list[tuple[int, str, str]]:
             if status.name == f'/{robot}':
                 values = {kv.key: kv.value for kv in status.values}
                 out.append((stamp_to_nanoseconds(msg.header.stamp), values.get('safety_state', ''),
-                            status.message))
+                            status.message, values.get('last_fresh_command_s', '')))
     return out
 
 
@@ -220,19 +222,26 @@ def analyse_robot(messages, sent_stamps: list[int], robot: str, restore_ns: int,
     after = [c for c in commands if c[0] >= restore_ns]
     moved = next(t for t, v in states if t > stopped and v.any())
     fresh_before_move = [s for s in sent_stamps if unmute_ns <= s <= moved]
+    diagnostics = diagnostics_of(messages, robot)
+    # When the robot itself last received a fresh valid command (its diagnostics while it holds):
+    # what its watchdog counts from. The recorder beside it may get the same message earlier.
+    held_receipts = {float(d[3]) for d in diagnostics if stopped < d[0] < restore_ns and d[1] == 'watchdog'}
+    robot_receipt = round(min(held_receipts) * 1e9) if held_receipts else None
     return {
         'last_receipt': last_receipt, 'last_stamp': last_stamp, 'steady': steady, 'hold': hold,
-        'stopped': stopped, 'moved': moved,
+        'stopped': stopped, 'moved': moved, 'robot_receipt': robot_receipt,
+        'held_receipts': sorted(held_receipts),
         # The first command published after the unmute: the earliest a robot may resume on.
         'first_fresh_stamp': fresh_before_move[0] if fresh_before_move else None,
         'still_until_move': all(not v.any() for t, v in states if stopped <= t < moved),
         # States the robot stamped later than the bound and still following the last command:
         # a robot decides to hold at its own control tick, on the clock it stamps with.
-        'following_after_bound': [t for t, v in states if restore_ns > t > last_receipt + HOLD_BOUND_NS
-                                  and v[joint] >= FOLLOWING * expected],
+        'following_after_bound': None if robot_receipt is None else [
+            t for t, v in states if restore_ns > t > robot_receipt + HOLD_BOUND_NS
+            and v[joint] >= FOLLOWING * expected],
         'stale_redelivered': sum(1 for r, s in after if r - s > MAX_COMMAND_AGE_S * 1e9),
         'fresh_before_move': fresh_before_move,
-        'diagnostics': diagnostics_of(messages, robot),
+        'diagnostics': diagnostics,
     }
 
 
@@ -289,34 +298,40 @@ def test_robots_on_another_host_hold_when_the_link_is_cut_and_resume_only_on_fre
         hmi_commands = [(topic, msg) for topic, _, msg in bag.messages() if topic in command_topics]
     with SessionBag(robot_bag, typestore=STORE) as bag:
         messages = list(bag.messages())
-    report = {robot: analyse_robot(
-        messages, [stamp_to_nanoseconds(msg.header.stamp) for topic, msg in hmi_commands if topic == ROBOTS[robot][0]],
-        robot, restore_ns, unmute_ns) for robot in ROBOTS}
+    sent_stamps = {robot: [stamp_to_nanoseconds(msg.header.stamp) for topic, msg in hmi_commands
+                           if topic == ROBOTS[robot][0]] for robot in ROBOTS}
+    report = {robot: analyse_robot(messages, sent_stamps[robot], robot, restore_ns, unmute_ns)
+              for robot in ROBOTS}
     (tmp_path / 'two_hosts.json').write_text(json.dumps(
         {'cut_ns': cut_ns, 'restore_ns': restore_ns, 'unmute_ns': unmute_ns, 'stop_ns': stop_ns, **report}))
     for robot, a in report.items():  # the figures, in ms (shown with -s)
         pairs = (('hold', 'last_receipt'), ('last_stamp', 'hold'), ('stopped', 'hold'))
         ms = {key: (a[key] - a[base]) * 1e-6 for key, base in pairs}
+        own = ('' if a['robot_receipt'] is None else
+               f", {(a['hold'] - a['robot_receipt']) * 1e-6:.1f} ms after the robot's own receipt")
         fresh = ('no command published before it' if a['first_fresh_stamp'] is None else
-                 f"{(a['moved'] - a['first_fresh_stamp']) * 1e-6:.1f} ms after the first fresh command's stamp")
-        print(f"{robot}: hold {ms['hold']:.1f} ms after the last command reached its host "
-              f"({-ms['last_stamp']:.1f} ms after its stamp), zero velocity {ms['stopped']:.1f} ms later; "
+                 f"{(a['moved'] - a['first_fresh_stamp']) * 1e-6:.1f} ms after the first fresh command")
+        print(f"{robot}: hold {ms['hold']:.1f} ms after the last command reached its host's recorder"
+              f"{own} ({-ms['last_stamp']:.1f} ms after its stamp), "
+              f"zero velocity {ms['stopped']:.1f} ms later; "
               f"moved {(a['moved'] - unmute_ns) * 1e-6:.0f} ms after the unmute, {fresh}; "
               f"{a['stale_redelivered']} stale commands redelivered after the restore")
     for robot, a in report.items():
-        # Hold within 200 ms + one control period of the last command that reached the robot's
-        # host (robot stamps; the robot's receipt is at or after the recorder's up to transport).
-        assert a['following_after_bound'] == [], (robot, a)
         watchdog = [d for d in a['diagnostics'] if a['stopped'] < d[0] < restore_ns]
-        assert watchdog and all(state == 'watchdog' for _, state, _ in watchdog), (robot, watchdog)
-        assert all('watchdog' in message for _, _, message in watchdog)
+        assert watchdog and all(d[1] == 'watchdog' for d in watchdog), (robot, watchdog)
+        assert all('watchdog' in d[2] for d in watchdog)
+        # The watchdog was not fed while the robot held: one last receipt in every report.
+        assert len(a['held_receipts']) == 1 and a['robot_receipt'] < a['hold'], (robot, a)
+        # Hold within 200 ms + one control period of the last command the robot received (its
+        # joint-state stamps and its reported receipt time, one node clock).
+        assert a['following_after_bound'] == [], (robot, a)
         # Still from the stop until it moved again, and moved only after the source spoke again,
         # on a command at most max_command_age old.
         assert a['still_until_move'] and a['moved'] > unmute_ns, (robot, a)
         # ... on a fresh command: one stamped after the unmute and before the robot moved.
         assert a['fresh_before_move'], (robot, a)
         active = [d for d in a['diagnostics'] if a['moved'] + CONTROL_PERIOD_S * 1e9 < d[0] < stop_ns]
-        assert active and all(state == 'active' for _, state, _ in active), (robot, active)
+        assert active and all(d[1] == 'active' for d in active), (robot, active)
 
     # The HMI host's recorder lost nothing published on its host, across the cut.
     recorded = {}

@@ -72,6 +72,11 @@ class SafetyLayer:
     def estop_active(self) -> bool:
         return self._estop
 
+    @property
+    def last_fresh_command_time(self) -> float | None:
+        """When the watchdog was last fed (the ``now`` of the last fresh valid command), or None."""
+        return self._last_valid
+
     def state(self, now: float) -> SafetyState:
         if self._estop:
             return SafetyState.ESTOP
