@@ -150,6 +150,46 @@ def test_play_publishes_each_message_at_t0_plus_its_bag_offset_over_the_rate(tmp
     assert result.clock_messages == len(clocks)
 
 
+#: A reliable subscriber of /played in its own process (so that it can be frozen with SIGSTOP).
+RELIABLE_SUBSCRIBER = """
+import rclpy
+from rclpy.qos import QoSProfile, ReliabilityPolicy
+from srl_interfaces.msg import SrlCommand
+rclpy.init()
+node = rclpy.create_node('slow_subscriber')
+node.create_subscription(SrlCommand, '/played', lambda m: None,
+                         QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE))
+try:
+    rclpy.spin(node)
+except KeyboardInterrupt:
+    pass
+"""
+
+
+@pytest.mark.graph
+def test_play_waits_for_its_reliable_subscribers_to_acknowledge_the_end_of_the_bag(ros_node, tmp_path):
+    """A player exiting right after its last publish takes what its subscribers have not yet
+    received with it: it waits for their acknowledgement, and names the topic it did not get."""
+    from srl_bringup.live.play import Player
+
+    command_bag(tmp_path / 'bag', count=20, period_ns=10_000_000)
+    subscriber = subprocess.Popen([sys.executable, '-c', RELIABLE_SUBSCRIBER])
+    try:
+        with SessionBag(tmp_path / 'bag') as bag:
+            player = Player(ros_node.node, bag, rate=10.0, remaps={'/bag/command': '/played'})
+            publisher = player.publishers['/bag/command']
+            assert ros_node.spin_until(lambda: publisher.get_subscription_count() == 1, timeout=30)
+            subscriber.send_signal(signal.SIGSTOP)  # its DDS threads too: nothing is acknowledged
+            assert player.play().published == {'/bag/command': 20}
+            assert player.wait_acknowledged(1.0) == ['/played']
+            subscriber.send_signal(signal.SIGCONT)
+            assert player.wait_acknowledged(30.0) == []
+    finally:
+        subscriber.send_signal(signal.SIGCONT)
+        subscriber.send_signal(signal.SIGINT)
+        subscriber.wait(20)
+
+
 @pytest.mark.graph
 def test_record_closes_the_bag_on_sigint_with_every_message(ros_node, tmp_path):
     output = tmp_path / 'recorded'
@@ -321,6 +361,27 @@ def test_graph_command_runs_until_its_duration_and_stops_every_node_cleanly(tmp_
     assert result.returncode == 0, result.stderr
     assert 'started 2 nodes (echo_a, echo_b)' in result.stderr
     assert 'every node exited with 0' in result.stderr
+
+
+def test_graph_runner_counts_a_node_stopped_while_starting_as_stopped_cleanly(tmp_path):
+    """A SIGINT that lands while a node is still importing ends it with -SIGINT: a clean stop,
+    named; any other exit code still fails the graph."""
+    from srl_bringup.graph.runner import Graph, GraphNode, GraphRunner
+    from srl_common.processes import NodeProcess
+
+    logs = tmp_path / 'logs'
+    runner = GraphRunner(Graph(tmp_path / 'two.yaml', '', ()), logs)  # its processes set below
+    script = 'import signal, sys, time\nsignal.signal(signal.SIGINT, lambda *_: sys.exit(3))\n' \
+             "print('ready', flush=True)\ntime.sleep(60)"
+    failing = NodeProcess([sys.executable, '-c', script], logs)
+    starting = NodeProcess([sys.executable, '-c', 'import time; time.sleep(60)'], logs)  # no handler
+    runner.processes = [(GraphNode('srl_bringup', 'starting'), starting),
+                        (GraphNode('srl_bringup', 'failing'), failing)]
+    deadline = time.monotonic() + 30
+    while 'ready' not in failing.output() and time.monotonic() < deadline:
+        time.sleep(0.02)
+    assert runner.stop(20) == {'failing': 3, 'starting': 0}
+    assert runner.unstarted == ['starting']
 
 
 def test_graph_with_an_unknown_executable_is_refused(tmp_path):

@@ -58,6 +58,7 @@ class NodeProcess:
         stem = Path(self.command[0]).name
         self.stdout_path = log_dir / f'{stem}.{os.getpid()}.{time.monotonic_ns()}.out'
         self._log = open(self.stdout_path, 'wb')
+        self._interrupted = False
         self.process = subprocess.Popen(
             self.command, stdout=self._log, stderr=subprocess.STDOUT,
             env={**os.environ, 'PYTHONUNBUFFERED': '1', **(env or {})})
@@ -70,9 +71,21 @@ class NodeProcess:
     def running(self) -> bool:
         return self.process.poll() is None
 
+    @property
+    def interrupted_while_starting(self) -> bool:
+        """Ended by the SIGINT ``stop()`` sent, before it could handle one.
+
+        A node handles Ctrl-C once its imports are done (``srl_common.node_main``) and exits 0;
+        a SIGINT that lands while Python is still starting or importing kills the process with
+        the signal (exit code -SIGINT). Nothing ran yet, so for whoever stopped it that is a
+        clean stop too.
+        """
+        return self._interrupted and self.process.returncode == -signal.SIGINT
+
     def stop(self, timeout: float = 10.0) -> int:
         """SIGINT, wait, return the exit code (SIGKILL and -9 if it does not stop)."""
         if self.process.poll() is None:
+            self._interrupted = True
             self.process.send_signal(signal.SIGINT)
             try:
                 self.process.wait(timeout)

@@ -250,6 +250,7 @@ class GraphRunner:
     def __init__(self, graph: Graph, log_dir: Path, ros_args: Sequence[str] = ()) -> None:
         self.graph, self.log_dir, self.ros_args = graph, Path(log_dir), list(ros_args)
         self.processes: list[tuple[GraphNode, NodeProcess]] = []
+        self.unstarted: list[str] = []
 
     def start(self) -> None:
         from ament_index_python.packages import PackageNotFoundError
@@ -276,9 +277,15 @@ class GraphRunner:
         return [(n, p.process.returncode) for n, p in self.processes if not p.running()]
 
     def stop(self, timeout: float = 10.0) -> dict[str, int]:
+        """Stop every node (reverse order); their exit codes, 0 for a node interrupted while it
+        was still starting (``NodeProcess.interrupted_while_starting``), listed in ``self.unstarted``."""
         codes = {}
         for node, process in reversed(self.processes):
-            codes[node.label] = process.stop(timeout)
+            code = process.stop(timeout)
+            if process.interrupted_while_starting:
+                self.unstarted.append(node.label)
+                code = 0
+            codes[node.label] = code
         self.processes = []
         return codes
 
@@ -317,5 +324,7 @@ def run_graph(
         for sig, handler in handlers.items():
             signal.signal(sig, handler)
     failed = {label: code for label, code in codes.items() if code != 0}
+    if runner.unstarted:
+        report(f'graph: stopped while still starting (a clean stop): {", ".join(runner.unstarted)}')
     report('graph: stopped; ' + (f'exit codes {failed}' if failed else 'every node exited with 0'))
     return 1 if failed or early else 0

@@ -46,6 +46,8 @@ CLOCK_QOS = QoSProfile(
 
 #: Pause after the subscribers matched, before the first message (s).
 SUBSCRIBER_SETTLE_S = 1.0
+#: How long a finished player waits for its reliable subscribers to acknowledge the end (s).
+ACKNOWLEDGE_TIMEOUT_S = 5.0
 
 def message_class(msgtype: str) -> type:
     """The rclpy message class of ``pkg/msg/Type``; ``BagError`` if it is not installed."""
@@ -153,6 +155,22 @@ class Player:
                                      force=True)
             self.progress.finish()
         return self.result
+
+    def wait_acknowledged(self, timeout_s: float) -> list[str]:
+        """Wait up to ``timeout_s`` for every reliable subscriber to acknowledge what was played;
+        the topics still unacknowledged then. A player that exits first takes the messages its
+        subscribers have not yet received (the end of the bag) with it."""
+        from rclpy.duration import Duration
+
+        deadline = time.monotonic() + timeout_s
+        publishers = {**{self.remaps.get(t, t): p for t, p in self.publishers.items()},
+                      '/clock': self.clock_publisher}
+        late = []
+        for topic, publisher in publishers.items():
+            remaining = max(deadline - time.monotonic(), 0.0)
+            if publisher is not None and not publisher.wait_for_all_acked(Duration(seconds=remaining)):
+                late.append(topic)
+        return late
 
     def _play_once(self) -> None:
         start_ns, duration_s = self.bag.start_ns, (self.bag.end_ns - self.bag.start_ns) * 1e-9
@@ -276,6 +294,10 @@ def _play(args: argparse.Namespace, context, stop: list) -> int:
         player.stop_requests = stop
         wait_for_graph(node, player, args.wait_subscribers, args.wait_nodes, stop)
         result = player.play()
+        late = [] if stop else player.wait_acknowledged(ACKNOWLEDGE_TIMEOUT_S)
+    if late:
+        print(f'play: not every reliable subscriber of {", ".join(late)} acknowledged the last messages '
+              f'within {ACKNOWLEDGE_TIMEOUT_S:.0f} s (a slow or stuck subscriber)', file=sys.stderr)
     total = sum(result.published.values())
     clock = f', {result.clock_messages} /clock' if args.clock else ''
     print(f'play: published {total} messages on {len(result.published)} topics{clock}', file=sys.stderr)
