@@ -17,11 +17,13 @@ from __future__ import annotations
 from collections.abc import Sequence
 from typing import Any
 
+import numpy as np
 from rosbags.typesys.store import Typestore
 
 from ikns_node.core.runner import DecoderRunner, EknsRunner, IknsRunner, Step
 from ikns_node.parameters import NODE_NAMES, parameter_specs
 from srl_common.bags import MessageFactory
+from srl_common.conversions import PLAUSIBLE_JOINT_POSITION_RAD, InvalidMessage
 from srl_common.offline import Output
 from srl_common.parameters import ParameterError, resolve_parameters
 
@@ -77,12 +79,39 @@ class IknsCore(DecoderCore):
                  command_topic: str = '/srl/command', node_name: str = '', **overrides: Any) -> None:
         super().__init__(typestore, params_files, overrides, joint_topic, command_topic, node_name)
         self.hand_pose_topic = hand_pose_topic
+        self._received = 0  # joint states received (counted for ``prepare``'s prefetch)
         if self.params.use_hand_pose:
             self.inputs[hand_pose_topic] = 'geometry_msgs/msg/PoseStamped'
+
+    def prepare(self, messages: Sequence[tuple]) -> None:
+        """Before a run over ``messages`` (``srl_common.offline.run_cores``): the hand positions
+        of its joint states (as the runner reads them), for the decoders to prefetch."""
+        if self.params.use_hand_pose:
+            return  # the hand pose topic's positions: left to the per-message path
+        runner, hands = self.runner, []
+        for topic, _, msg, *_ in messages:
+            if topic == self.input_topic and msg is not None:
+                try:
+                    q = runner.joint_map.read(msg, 'position', limit=PLAUSIBLE_JOINT_POSITION_RAD)
+                except InvalidMessage:
+                    hands.append(np.full(3, np.nan))  # refused: keeps the rows aligned with the messages
+                    continue
+                hands.append(runner.arm.hand_position(q))
+        self._hands = np.array(hands).reshape(-1, 3)
+        self._received = 0
+
+        def upcoming() -> np.ndarray:
+            rest = self._hands[self._received:]
+            return rest[np.isfinite(rest[:, 0])]
+
+        runner.upcoming_hands = upcoming
+        runner.prefetch()
 
     def receive(self, topic: str, time_ns: int, msg: Any) -> list[Output]:
         if topic == self.hand_pose_topic:
             return self.outputs_of(self.runner.hand_pose(msg))
+        if topic == self.input_topic:
+            self._received += 1
         return super().receive(topic, time_ns, msg)
 
 

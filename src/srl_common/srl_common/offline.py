@@ -193,6 +193,13 @@ def run_cores(
     then written as recorded (no serialisation), and its message may be None when no core
     consumes the topic (``SessionBag.messages_and_records``).
     """
+    if isinstance(messages, Sequence):
+        # A core may look at the whole run first (``prepare``: e.g. batches of an open-loop
+        # computation whose results equal its per-message ones); a stream is not held for it.
+        for core in cores:
+            prepare = getattr(core, 'prepare', None)
+            if prepare is not None:
+                prepare(messages)
     with deferred_collection():
         return _run_cores(messages, cores, copy_inputs)
 

@@ -168,6 +168,8 @@ class NaturalNeighbourInterpolator:
         self._boundary_lengths2 = np.einsum('fek,fek->fe', self._boundary_edges, self._boundary_edges)
         self._tetrahedra = self.triangulation.simplices
         self._precompute_faces(sites[self._tetrahedra])
+        # Results of ``prefetch``: x's bytes -> (weights, inside, hull distance).
+        self._prefetched: dict[bytes, tuple[np.ndarray, bool, float]] = {}
 
     def _precompute_faces(self, corners: np.ndarray) -> None:
         """The query-independent parts of every tetrahedron and face (module docstring)."""
@@ -250,6 +252,11 @@ class NaturalNeighbourInterpolator:
         """``weights(x)`` and ``inside(x)`` from one hull test; ``last_hull_distance`` is x's
         distance to the hull (0 inside; with the nearest fallback, at no extra cost)."""
         x = np.asarray(x, dtype=float)
+        if self._prefetched:
+            known = self._prefetched.get(x.tobytes())
+            if known is not None:
+                weights, inside, self.last_hull_distance = known
+                return weights.copy(), inside
         inside = self.inside(x)
         self.last_hull_distance = 0.0
         if not inside:
@@ -313,3 +320,97 @@ class NaturalNeighbourInterpolator:
     def interpolate(self, x: np.ndarray, values: np.ndarray) -> np.ndarray:
         """Sum over sites of weight x value: values are (N, ...) per-site arrays."""
         return np.tensordot(self.weights(x), np.asarray(values, dtype=float), axes=1)
+
+    # Batch path (offline) -------------------------------------------------------------------
+    def prefetch(self, points: np.ndarray) -> None:
+        """Compute ``weights_and_inside`` for many points (M, 3) at once and keep the results,
+        which ``weights_and_inside`` then returns for exactly these points (bytes equal).
+
+        The same operations as the per-query path, stacked over the points (elementwise
+        operations, reductions over the same short axes, one matmul / det / bincount per
+        slice), so the results are the per-query ones bit for bit
+        (``test_ikns_natural_neighbour_batch``); points at a site, on a cavity face's plane (the
+        nudge) or with no cavity are left to the per-query path, as is the radial fallback.
+        """
+        points = np.unique(np.asarray(points, dtype=float).reshape(-1, 3), axis=0)
+        points = points[[x.tobytes() not in self._prefetched for x in points]] if self._prefetched else points
+        if len(points) == 0 or self.fallback != 'nearest':
+            return
+        heights = np.matmul(self._hull_normals, points[:, :, None])[..., 0] + self._hull_offsets
+        inside = heights.max(axis=1) <= self._inside_tolerance
+        queries = points.copy()
+        distances = np.zeros(len(points))
+        outside = (~inside).nonzero()[0]
+        if outside.size:
+            boundary = self._nearest_hull_points(points[outside])
+            gap = boundary - points[outside]
+            distances[outside] = [math.sqrt(float(g.dot(g))) for g in gap]
+            queries[outside] = boundary + self.hull_margin * (self._mean - boundary)
+        offset = self._points - queries[:, None, :]
+        distance2 = _einsum('nij,nij->ni', offset, offset)
+        sites = len(self.sites)
+        nearest = distance2[:, :sites].argmin(axis=1)
+        usable = distance2[np.arange(len(points)), nearest] > (_SITE_TOLERANCE * self.scale) ** 2
+        conflicts = distance2[:, sites:] < self._radius2
+        usable &= conflicts.any(axis=1)
+        groups: dict[bytes, list[int]] = {}
+        for index in usable.nonzero()[0]:
+            groups.setdefault(conflicts[index].tobytes(), []).append(int(index))
+        for members in groups.values():
+            cavity = conflicts[members[0]].nonzero()[0]
+            if cavity.size == 1:
+                # One tetrahedron lays the per-query operands out otherwise (einsum's order
+                # with them): the per-query function itself, nudge included.
+                weights = [self._stolen_volume_weights(queries[index], cavity) for index in members]
+                good = [True] * len(members)
+            else:
+                with np.errstate(divide='ignore', invalid='ignore'):  # rows to nudge: not kept
+                    weights, good = self._stolen_volume_weights_batch(queries[members], cavity)
+            for row, index in enumerate(members):
+                if good[row]:
+                    self._prefetched[points[index].tobytes()] = (
+                        np.array(weights[row]), bool(inside[index]), float(distances[index]))
+
+    def _nearest_hull_points(self, x: np.ndarray) -> np.ndarray:
+        """``nearest_hull_point`` of each row of x (M, 3), stacked."""
+        a, e = self._facet_a, self._facet_edges
+        start, edge = self._facet_corners, self._boundary_edges
+        to_x = x[:, None, None, :] - start
+        rhs = _add(e * to_x[:, :, :1], axis=3)
+        uv = _add(self._facet_gram_inverse * rhs[:, :, None, :], axis=3)
+        inside = _all(uv >= 0, axis=2) & (_add(uv, axis=2) <= 1)
+        on_plane = a + uv[..., :1] * e[:, 0] + uv[..., 1:] * e[:, 1]
+        t = np.minimum(np.maximum(_add(to_x * edge, axis=3) / self._boundary_lengths2, 0.0), 1.0)
+        on_edges = start + t[..., None] * edge
+        candidates = np.concatenate([on_plane[:, :, None], on_edges], axis=2)
+        distance2 = _add((candidates - x[:, None, None, :]) ** 2, axis=3)
+        distance2[..., 0][~inside] = np.inf
+        flat = candidates.reshape(len(x), -1, 3)
+        return flat[np.arange(len(x)), distance2.reshape(len(x), -1).argmin(axis=1)]
+
+    def _stolen_volume_weights_batch(self, x: np.ndarray,
+                                     cavity: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """``_stolen_volume_weights`` of the rows of x (M, 3) sharing one cavity, and which
+        rows need no nudge (the others are not valid here).
+
+        The M cavities are stacked along the tetrahedron axis and go through ``_face_terms``
+        and the same expressions as one query's: einsum's summation order follows its
+        operands' memory layout, which this keeps.
+        """
+        corners, centre, orientation, plane_limit, vertices = self._gathered(cavity)
+        count, rows = len(cavity), len(x)
+        stacked = count * rows
+        at = np.repeat(x, count, axis=0)[:, None, :]                      # (M K, 1, 3)
+        q, pairs, denominator = self._face_terms(at, np.tile(corners, (rows, 1, 1)))
+        good = ~(np.abs(denominator) <= np.tile(plane_limit, (rows, 1))).reshape(rows, -1).any(axis=1)
+        squared = _einsum('kvj,kvj->kv', q, q)
+        numerator = _NUMERATOR @ (squared[:, :, None, None] * pairs[:, None]).reshape(stacked, 24, 3)
+        relative = np.tile(orientation, (rows, 1, 1)) * (
+            (at + numerator / denominator[..., None]) - np.tile(centre, (rows, 1, 1)))
+        stolen = _umath_linalg.det(relative.take(_COFACTOR_ROWS, axis=1), signature='d->d')
+        sites = len(self.sites)
+        shifted = (vertices + sites * np.arange(rows)[:, None]).ravel()
+        out = np.bincount(shifted, weights=stolen.ravel(), minlength=rows * sites).reshape(rows, sites)
+        # Row sums as one query's sum over its sites (the same pairwise order along a row).
+        out = np.maximum(out / _add(out, axis=1)[:, None], 0.0)
+        return out / _add(out, axis=1)[:, None], good

@@ -34,6 +34,7 @@ from __future__ import annotations
 
 import abc
 import math
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -349,6 +350,9 @@ class IknsRunner(DecoderRunner):
                                                params.hand_length))
         self.joint_map = JointNameMap(list(params.joint_names))
         self.decoder: IknsDecoder | None = None
+        #: Offline: the hand positions still to come (``ikns_node.offline``), prefetched by
+        #: each new decoder's interpolator (the same weights, computed in batches).
+        self.upcoming_hands: Callable[[], np.ndarray] | None = None
         super().__init__(params, save_calibrations)
 
     def new_session(self) -> IknsSession:
@@ -409,6 +413,12 @@ class IknsRunner(DecoderRunner):
     @calibration.setter
     def calibration(self, calibration: Any) -> None:
         self.decoder = None if calibration is None else IknsDecoder(calibration)
+        self.prefetch()
+
+    def prefetch(self) -> None:
+        """Offline: the decoder's weights at the upcoming hand positions, in batches."""
+        if self.decoder is not None and self.upcoming_hands is not None:
+            self.decoder.interpolator.prefetch(self.upcoming_hands())
 
     def settings(self) -> CalibrationSettings:
         p = self.params
