@@ -105,14 +105,14 @@ class IknsCore(DecoderCore):
             return rest[np.isfinite(rest[:, 0])]
 
         runner.upcoming_hands = upcoming
-        runner.prefetch()
 
     def receive(self, topic: str, time_ns: int, msg: Any) -> list[Output]:
         if topic == self.hand_pose_topic:
             return self.outputs_of(self.runner.hand_pose(msg))
+        outputs = super().receive(topic, time_ns, msg)
         if topic == self.input_topic:
             self._received += 1
-        return super().receive(topic, time_ns, msg)
+        return outputs
 
 
 class EknsCore(DecoderCore):

@@ -322,6 +322,10 @@ class NaturalNeighbourInterpolator:
         return np.tensordot(self.weights(x), np.asarray(values, dtype=float), axes=1)
 
     # Batch path (offline) -------------------------------------------------------------------
+    def prefetched(self, x: np.ndarray) -> bool:
+        """Whether ``prefetch`` holds the result at x."""
+        return np.asarray(x, dtype=float).tobytes() in self._prefetched
+
     def prefetch(self, points: np.ndarray) -> None:
         """Compute ``weights_and_inside`` for many points (M, 3) at once and keep the results,
         which ``weights_and_inside`` then returns for exactly these points (bytes equal).

@@ -61,6 +61,9 @@ from srl_common.conversions import (
 )
 from srl_common.input_monitor import InputMonitor, check_stamp, time_jump_message
 
+#: Offline: hand positions whose interpolation weights are computed per batch.
+PREFETCH_HANDS = 512
+
 #: Diagnostic levels (``diagnostic_msgs/DiagnosticStatus``; srl_common.diagnostics needs rclpy).
 WARN, ERROR = 1, 2
 
@@ -398,6 +401,10 @@ class IknsRunner(DecoderRunner):
 
     def decode(self, row: tuple) -> float:
         q, _, hand = row
+        if self.upcoming_hands is not None and not self.decoder.interpolator.prefetched(hand):
+            # Offline: the weights of the next hand positions in one batch (a new decoder, e.g.
+            # a calibration computed mid-run, prefetches only from here on).
+            self.decoder.interpolator.prefetch(self.upcoming_hands()[:PREFETCH_HANDS])
         decoded = self.decoder.decode(q, hand)
         self.clipped += decoded.clipped
         self.outside += decoded.outside_hull
@@ -413,12 +420,6 @@ class IknsRunner(DecoderRunner):
     @calibration.setter
     def calibration(self, calibration: Any) -> None:
         self.decoder = None if calibration is None else IknsDecoder(calibration)
-        self.prefetch()
-
-    def prefetch(self) -> None:
-        """Offline: the decoder's weights at the upcoming hand positions, in batches."""
-        if self.decoder is not None and self.upcoming_hands is not None:
-            self.decoder.interpolator.prefetch(self.upcoming_hands())
 
     def settings(self) -> CalibrationSettings:
         p = self.params
