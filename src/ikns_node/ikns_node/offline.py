@@ -10,6 +10,12 @@ own table resolved by ``srl_common.parameters.resolve_parameters`` (defaults, th
 refused. ``calibration_file`` is loaded as at configure; a calibration computed from the
 bag's phase markers (``auto_compute``) is used at once but not written (offline runs leave
 files alone).
+
+Given the run's messages as a list (``prepare``), the IKNS core computes the hand positions of
+its joint states up front, and the decoder in use computes the natural-neighbour weights of the
+next ``PREFETCH_HANDS`` of them in one batch at the first one it does not hold (the same bits
+as per message: ``test_ikns_natural_neighbour_batch``); a stream of messages is decoded per
+message.
 """
 
 from __future__ import annotations

@@ -14,6 +14,10 @@ with a ``BagError`` naming the core, the topic and the time; nothing is written.
 cannot start (a damaged or foreign calibration file, a bad parameter) is a ``BagError`` too,
 and so is an output path that cannot be written, checked before the run.
 
+A core may also define ``prepare(messages)``: given a list (not a stream) of the run's
+inputs, ``run_cores`` calls it before the run, so that an open-loop core can compute in
+batches what its per-message path would (results equal bit for bit, proven by its tests).
+
 The built-in cores are listed by name in ``CORES`` (a static table, imported on demand).
 Messages are rosbags dataclasses of the srl_interfaces typestore.
 """
