@@ -90,27 +90,25 @@ class IknsCore(DecoderCore):
             self.inputs[hand_pose_topic] = 'geometry_msgs/msg/PoseStamped'
 
     def prepare(self, messages: Sequence[tuple]) -> None:
-        """Before a run over ``messages`` (``srl_common.offline.run_cores``): the hand positions
-        of its joint states (as the runner reads them), for the decoders to prefetch."""
+        """Before a run over ``messages`` (``srl_common.offline.run_cores``): its joint states,
+        whose hand positions (as the runner reads them) the decoders prefetch in batches."""
         if self.params.use_hand_pose:
             return  # the hand pose topic's positions: left to the per-message path
-        runner, hands = self.runner, []
-        for topic, _, msg, *_ in messages:
-            if topic == self.input_topic and msg is not None:
-                try:
-                    q = runner.joint_map.read(msg, 'position', limit=PLAUSIBLE_JOINT_POSITION_RAD)
-                except InvalidMessage:
-                    hands.append(np.full(3, np.nan))  # refused: keeps the rows aligned with the messages
-                    continue
-                hands.append(runner.arm.hand_position(q))
-        self._hands = np.array(hands).reshape(-1, 3)
+        self._joint_states = [item[2] for item in messages if item[0] == self.input_topic]
         self._received = 0
+        self.runner.upcoming_hands = self.upcoming_hands
 
-        def upcoming() -> np.ndarray:
-            rest = self._hands[self._received:]
-            return rest[np.isfinite(rest[:, 0])]
-
-        runner.upcoming_hands = upcoming
+    def upcoming_hands(self, count: int) -> np.ndarray:
+        """Hand positions (M, 3) of the next ``count`` joint states, from the one being
+        received (refused ones left out)."""
+        runner, hands = self.runner, []
+        for msg in self._joint_states[self._received:self._received + count]:
+            try:
+                q = runner.joint_map.read(msg, 'position', limit=PLAUSIBLE_JOINT_POSITION_RAD)
+            except InvalidMessage:
+                continue
+            hands.append(runner.arm.hand_position(q))
+        return np.array(hands).reshape(-1, 3)
 
     def receive(self, topic: str, time_ns: int, msg: Any) -> list[Output]:
         if topic == self.hand_pose_topic:

@@ -353,9 +353,9 @@ class IknsRunner(DecoderRunner):
                                                params.hand_length))
         self.joint_map = JointNameMap(list(params.joint_names))
         self.decoder: IknsDecoder | None = None
-        #: Offline: the hand positions still to come (``ikns_node.offline``), prefetched by
-        #: each new decoder's interpolator (the same weights, computed in batches).
-        self.upcoming_hands: Callable[[], np.ndarray] | None = None
+        #: Offline: the hand positions of the next n joint states (``ikns_node.offline``), whose
+        #: weights the decoder's interpolator prefetches (the same weights, in batches).
+        self.upcoming_hands: Callable[[int], np.ndarray] | None = None
         super().__init__(params, save_calibrations)
 
     def new_session(self) -> IknsSession:
@@ -404,7 +404,7 @@ class IknsRunner(DecoderRunner):
         if self.upcoming_hands is not None and not self.decoder.interpolator.prefetched(hand):
             # Offline: the weights of the next hand positions in one batch (a new decoder, e.g.
             # a calibration computed mid-run, prefetches only from here on).
-            self.decoder.interpolator.prefetch(self.upcoming_hands()[:PREFETCH_HANDS])
+            self.decoder.interpolator.prefetch(self.upcoming_hands(PREFETCH_HANDS))
         decoded = self.decoder.decode(q, hand)
         self.clipped += decoded.clipped
         self.outside += decoded.outside_hull
