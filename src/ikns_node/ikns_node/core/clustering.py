@@ -56,16 +56,24 @@ class BoundingBox:
         return self.centre + (local * self.half_extents) @ self.axes
 
 
+def _cross3(u: np.ndarray, v: np.ndarray) -> np.ndarray:
+    """u x v of two 3-vectors: np.cross's products and differences, term for term (the same
+    floats), without its ~50 us of argument handling per call (two per hull face)."""
+    (u0, u1, u2), (v0, v1, v2) = u.tolist(), v.tolist()
+    return np.array([u1 * v2 - u2 * v1, u2 * v0 - u0 * v2, u0 * v1 - u1 * v0])
+
+
 def _min_area_rectangle(points: np.ndarray) -> tuple[float, np.ndarray, np.ndarray, np.ndarray]:
     """Minimal-area enclosing rectangle of 2D points: (area, unit axes (2, 2), low, high)."""
     hull = points[ConvexHull(points).vertices]
-    edges = np.roll(hull, -1, axis=0) - hull
+    # np.roll's and np.ptp's operations written out (the same floats, without their wrappers).
+    edges = np.concatenate([hull[1:], hull[:1]]) - hull
     angles = np.unique(np.mod(np.arctan2(edges[:, 1], edges[:, 0]), np.pi / 2))
     c, s = np.cos(angles), np.sin(angles)
     axis_u = np.stack([c, s], axis=1)
     axis_v = np.stack([-s, c], axis=1)
     pu, pv = hull @ axis_u.T, hull @ axis_v.T
-    areas = np.ptp(pu, axis=0) * np.ptp(pv, axis=0)
+    areas = (pu.max(axis=0) - pu.min(axis=0)) * (pv.max(axis=0) - pv.min(axis=0))
     best = int(np.argmin(areas))
     axes = np.stack([axis_u[best], axis_v[best]])
     projected = hull @ axes.T
@@ -86,9 +94,9 @@ def minimal_bounding_box(positions: np.ndarray) -> BoundingBox:
     for normal in np.unique(np.round(hull.equations[:, :3], 12), axis=0):
         normal = normal / np.linalg.norm(normal)
         helper = np.eye(3)[int(np.argmin(np.abs(normal)))]
-        first = np.cross(normal, helper)
+        first = _cross3(normal, helper)
         first /= np.linalg.norm(first)
-        second = np.cross(normal, first)
+        second = _cross3(normal, first)
         plane = vertices @ np.stack([first, second]).T
         try:
             area, axes2d, low, high = _min_area_rectangle(plane)
