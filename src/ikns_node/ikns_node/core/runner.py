@@ -34,6 +34,7 @@ from __future__ import annotations
 
 import abc
 import math
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -59,6 +60,9 @@ from srl_common.conversions import (
     stamp_to_nanoseconds,
 )
 from srl_common.input_monitor import InputMonitor, check_stamp, time_jump_message
+
+#: Offline: hand positions whose interpolation weights are computed per batch.
+PREFETCH_HANDS = 512
 
 #: Diagnostic levels (``diagnostic_msgs/DiagnosticStatus``; srl_common.diagnostics needs rclpy).
 WARN, ERROR = 1, 2
@@ -349,6 +353,9 @@ class IknsRunner(DecoderRunner):
                                                params.hand_length))
         self.joint_map = JointNameMap(list(params.joint_names))
         self.decoder: IknsDecoder | None = None
+        #: Offline: the hand positions of the next n joint states (``ikns_node.offline``), whose
+        #: weights the decoder's interpolator prefetches (the same weights, in batches).
+        self.upcoming_hands: Callable[[int], np.ndarray] | None = None
         super().__init__(params, save_calibrations)
 
     def new_session(self) -> IknsSession:
@@ -394,6 +401,10 @@ class IknsRunner(DecoderRunner):
 
     def decode(self, row: tuple) -> float:
         q, _, hand = row
+        if self.upcoming_hands is not None and not self.decoder.interpolator.prefetched(hand):
+            # Offline: the weights of the next hand positions in one batch (a new decoder, e.g.
+            # a calibration computed mid-run, prefetches only from here on).
+            self.decoder.interpolator.prefetch(self.upcoming_hands(PREFETCH_HANDS))
         decoded = self.decoder.decode(q, hand)
         self.clipped += decoded.clipped
         self.outside += decoded.outside_hull
