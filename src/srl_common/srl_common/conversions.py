@@ -78,12 +78,13 @@ def to_uint8_sequence(values: Sequence[int]) -> bytes | array:
 
 def sample_block_to_array(
     msg: Any, *, expected_channels: int | None = None, expected_rate: float | None = None,
-    rate_tolerance: float = 1e-6,
+    rate_tolerance: float = 1e-6, finite: bool = True,
 ) -> np.ndarray:
     """Return the ``sample_count x channel_count`` samples of a ``SampleBlock``.
 
     Raises ``InvalidMessage`` (causes: ``empty``, ``shape``, ``channel_count``,
-    ``sample_rate``, ``non_finite``) when the block must not be used.
+    ``sample_rate``, ``non_finite``) when the block must not be used. ``finite=False`` leaves
+    the ``non_finite`` check to a caller that folds it into its own pass over the samples.
     """
     channels, samples = int(msg.channel_count), int(msg.sample_count)
     data = as_float_array(msg.data)
@@ -105,7 +106,7 @@ def sample_block_to_array(
         raise InvalidMessage(
             'sample_rate', f'sample block rate {rate} Hz, this node expects {expected_rate} Hz')
     block = data.reshape(samples, channels)
-    if not np.isfinite(block).all():
+    if finite and not np.isfinite(block).all():
         raise InvalidMessage('non_finite', 'sample block contains NaN or infinite samples')
     return block
 

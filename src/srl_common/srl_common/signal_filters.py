@@ -95,3 +95,16 @@ class StreamingSosFilter:
         channel_major = np.array(samples.T, order='C')
         _sosfilt(self.sos, channel_major, self._channel_state)
         return channel_major.T
+
+    def process_channels_first(self, chunk: np.ndarray) -> np.ndarray:
+        """``process`` for an ``S x C`` chunk, returned channels first: a ``C x S`` C-ordered array
+        of the caller's own (the same floats, transposed). With scipy's kernel that is the layout
+        it filters in: no transposing back, and row-wise work on the result runs on contiguous rows."""
+        if self.sos.shape[0] == 1 or _sosfilt is None:
+            return np.ascontiguousarray(self.process(chunk).T)
+        samples = np.asarray(chunk, dtype=float)
+        if samples.ndim != 2 or samples.shape[1] != self.channels:
+            raise ValueError(f'chunk of shape {samples.shape}, expected (samples, {self.channels})')
+        channel_major = np.array(samples.T, order='C')  # as in process: the kernel's own recursion
+        _sosfilt(self.sos, channel_major, self._channel_state)
+        return channel_major

@@ -82,6 +82,38 @@ class SynergyDecoder:
         velocity = proportional_velocity(c_mean, self.c_min, self.c_max, self.v_max)
         return np.where(self.calibrated, velocity, 0.0), c_mean
 
+    def decode_latest(self, frames: np.ndarray) -> tuple[np.ndarray, int]:
+        """What the runner publishes of ``decode(frames)``: the last frame's velocity (``M``) and
+        the number of frames with a saturated DoF, with the same state afterwards.
+
+        The same floats as ``decode`` (the same operations on the same operands: the running sum
+        from a zero row, differences of it, the division by the frames seen), with the velocity
+        law evaluated on the last frame only and the constant work done once.
+        """
+        control = self.control(frames)
+        count, k = control.shape[0], self.mean_frames
+        padded = np.concatenate([self._padded_history(), control])  # [0, history, control]
+        cumulative = np.cumsum(padded, axis=0)
+        sums = cumulative[k:] - cumulative[:-k]
+        seen = self._frames_seen
+        if seen + 1 >= k:
+            c_mean = sums / float(k)  # every frame averages k values (the division decode does)
+        else:
+            c_mean = sums / np.minimum(seen + np.arange(1, count + 1), k)[:, None]
+        self._frames_seen = seen + count
+        self._history = padded[padded.shape[0] - (k - 1):]
+        last = c_mean[-1]
+        speed = proportional_velocity(last, self.c_min, self.c_max, self.v_max)
+        velocity = np.where(self.calibrated, speed, 0.0)
+        saturated = int(((np.abs(c_mean) >= self.c_max) & self.calibrated).any(axis=1).sum())
+        return velocity, saturated
+
+    def _padded_history(self) -> np.ndarray:
+        padded = np.empty((self._history.shape[0] + 1, self.dof_count))
+        padded[0] = 0.0
+        padded[1:] = self._history
+        return padded
+
     def saturated(self, c_mean: np.ndarray) -> np.ndarray:
         """Per frame and calibrated DoF: |c_M| at or above c_max (the velocity is v_max)."""
         return (np.abs(c_mean) >= self.c_max) & self.calibrated

@@ -10,6 +10,7 @@ over channels.
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
 
 import numpy as np
@@ -55,10 +56,13 @@ class RmsEnvelope:
             raise ValueError(f'window {window} must be a multiple of hop {hop}')
         self.channels, self.window, self.hop = int(channels), int(window), int(hop)
         self._hops_per_window = self.window // self.hop
+        self._zeros = np.zeros(self.channels)
+        self._zeros.flags.writeable = False  # shared by every reset partial sum: never written
+        self._indices: dict[tuple[int, int], tuple[np.ndarray, int, bool]] = {}
         self.reset()
 
     def reset(self) -> None:
-        self._partial = np.zeros(self.channels)
+        self._partial = self._zeros
         self._partial_count = 0
         # The last hops_per_window - 1 complete hop sums, oldest first.
         self._history = np.zeros((self._hops_per_window - 1, self.channels))
@@ -70,31 +74,56 @@ class RmsEnvelope:
 
     def process(self, chunk: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Frames completed by ``chunk`` (``F x C``) and their end sample indices (``F``)."""
-        squared = np.square(chunk)
+        return self._process_squared(np.square(chunk))
+
+    def process_channels_first(self, filtered: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """``process`` of the samples of a ``C x S`` C-ordered array, which it overwrites (with
+        their squares): the same frames, bit for bit, as ``process(filtered.T)`` (whose squares
+        have this very layout), without a temporary of the chunk's size."""
+        return self._process_squared(np.square(filtered, out=filtered).T)
+
+    def _hop_indices(self, need: int, count: int) -> tuple[np.ndarray, int, bool]:
+        """``reduceat`` indices of a chunk of ``count`` samples whose first hop needs ``need`` more,
+        the hops it completes and whether samples remain; cached (blocks repeat one size)."""
+        key = (need, count)
+        cached = self._indices.get(key)
+        if cached is None:
+            ends = np.arange(need, count + 1, self.hop)
+            starts = ends - self.hop
+            starts[0] = 0
+            remainder = bool(ends[-1] < count)
+            cached = (np.append(starts, ends[-1]) if remainder else starts, int(ends.size), remainder)
+            if len(self._indices) < 64:  # bounded: a source of ever new sizes recomputes
+                self._indices[key] = cached
+        return cached
+
+    def _process_squared(self, squared: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         count = squared.shape[0]
         need = self.hop - self._partial_count
         if count < need:
-            self._partial += squared.sum(axis=0)
+            self._partial = self._partial + squared.sum(axis=0)
             self._partial_count += count
             return np.empty((0, self.channels)), np.empty(0, dtype=np.int64)
-        ends = np.arange(need, count + 1, self.hop)
-        starts = ends - self.hop
-        starts[0] = 0
-        remainder = ends[-1] < count
-        sums = np.add.reduceat(squared, np.append(starts, ends[-1]) if remainder else starts, axis=0)
-        new_hops = ends.size
+        indices, new_hops, remainder = self._hop_indices(need, count)
+        sums = np.add.reduceat(squared, indices, axis=0)
         hop_sums = sums[:new_hops]
-        hop_sums[0] += self._partial
+        if self._partial_count:
+            # (With no partial hop the partial sum is +0.0, and adding it to these non-negative
+            # sums changes no bit: skipped.)
+            hop_sums[0] += self._partial
         if remainder:
             self._partial = sums[-1].copy()
-            self._partial_count = count - ends[-1]
+            self._partial_count = count - (need + (new_hops - 1) * self.hop)
         else:
-            self._partial = np.zeros(self.channels)
+            self._partial = self._zeros
             self._partial_count = 0
         extended = np.concatenate([self._history, hop_sums])
         # Window sums, added slice by slice in the same order for any chunking (exact repeats).
-        windows = extended[:new_hops].copy()
-        for offset in range(1, self._hops_per_window):
+        if self._hops_per_window == 1:
+            windows = extended.copy()
+        else:
+            windows = extended[:new_hops] + extended[1:1 + new_hops]  # = copy, then += the second
+        for offset in range(2, self._hops_per_window):
             windows += extended[offset:offset + new_hops]
         first_hop = self._hops_done
         self._hops_done += new_hops
@@ -102,7 +131,19 @@ class RmsEnvelope:
         # Frames need a full window: skip those of the first hops_per_window - 1 hops.
         skip = min(max(self._hops_per_window - 1 - first_hop, 0), new_hops)
         frame_ends = (first_hop + 1 + np.arange(skip, new_hops)) * self.hop
-        return np.sqrt(windows[skip:] / self.window), frame_ends
+        frames = windows[skip:] / self.window
+        return np.sqrt(frames, out=frames), frame_ends
+
+
+@functools.lru_cache(maxsize=16)
+def _band_pass_design(order: int, low_hz: float, high_hz: float, sample_rate_hz: float) -> np.ndarray:
+    return butterworth_sos(order, (low_hz, high_hz), sample_rate_hz, 'bandpass')
+
+
+def band_pass_sos(order: int, low_hz: float, high_hz: float, sample_rate_hz: float) -> np.ndarray:
+    """The 20-500 Hz band-pass (Butterworth SOS), designed once per setting (a copy each call:
+    the design costs ~1 ms, a third of building a decoder)."""
+    return _band_pass_design(int(order), float(low_hz), float(high_hz), float(sample_rate_hz)).copy()
 
 
 class EmgPreprocessor:
@@ -110,8 +151,8 @@ class EmgPreprocessor:
 
     def __init__(self, layout: GridLayout, settings: PreprocessingSettings) -> None:
         self.layout, self.settings = layout, settings
-        sos = butterworth_sos(settings.filter_order, (settings.band_low_hz, settings.band_high_hz),
-                              settings.sample_rate_hz, 'bandpass')
+        sos = band_pass_sos(settings.filter_order, settings.band_low_hz, settings.band_high_hz,
+                            settings.sample_rate_hz)
         self.band_pass = StreamingSosFilter(sos, layout.channels)
         self.envelope = RmsEnvelope(layout.channels, settings.rms_window, settings.rms_hop)
 
@@ -121,7 +162,8 @@ class EmgPreprocessor:
 
     def process(self, chunk: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Envelope frames (``F x C``, volts RMS) completed by ``chunk`` and their end samples."""
-        return self.envelope.process(self.band_pass.process(chunk))
+        # Channels first: the layout the band-pass kernel filters in, squared in place.
+        return self.envelope.process_channels_first(self.band_pass.process_channels_first(chunk))
 
     def process_all(self, samples: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """One-shot preprocessing of a whole recording from a reset state."""

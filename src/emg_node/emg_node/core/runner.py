@@ -63,6 +63,10 @@ TIME_BACK_NS = 1_000_000
 #: The largest plausible EMG sample (V): surface EMG stays below ~10 mV, amplifier inputs below
 #: ~1 V; a block beyond this comes from a broken source or wrong units, never from a muscle.
 PLAUSIBLE_EMG_V = 10.0
+#: ``sample_block_to_array``'s refusal of a block with NaN or infinite samples (checked here).
+NON_FINITE_BLOCK = 'sample block contains NaN or infinite samples'
+#: Both DoFs are velocities (``CommandOutput.make``'s conversions, done once).
+VELOCITY_MODES = (MODE_VELOCITY,) * len(DOF_NAMES)
 
 
 @dataclass(frozen=True)
@@ -142,9 +146,12 @@ class EmgRunner:
             return self._refuse(step, error, now_ns)
         try:
             block = sample_block_to_array(msg, expected_channels=s.layout.channels,
-                                          expected_rate=s.sample_rate, rate_tolerance=1e-3)
-            # max |x| as max(max x, -min x): the same figure without an |x| temporary (finite x).
-            peak = max(float(block.max()), -float(block.min()))
+                                          expected_rate=s.sample_rate, rate_tolerance=1e-3, finite=False)
+            # One pass for both checks: max |x| is NaN or infinite exactly when a sample is not
+            # finite (NaN propagates through max), and otherwise the peak refused beyond 10 V.
+            peak = float(np.abs(block).max())
+            if not math.isfinite(peak):
+                raise InvalidMessage('non_finite', NON_FINITE_BLOCK)
             if peak > PLAUSIBLE_EMG_V:
                 raise InvalidMessage('implausible', f'samples up to {peak:.3g} V, beyond the plausible '
                                      f'{PLAUSIBLE_EMG_V:g} V of EMG (check the source\'s units: volts)')
@@ -174,12 +181,14 @@ class EmgRunner:
             step.commands.append(self.command(int(stamps[-1]), None))
             return step
         with np.errstate(over='ignore', invalid='ignore'):  # an overflow is caught right below
-            velocity, c_mean = self.decoder.decode(frames)
-        if not np.isfinite(velocity[-1]).all():
+            velocity, saturated = self.decoder.decode_latest(frames)
+        if not np.isfinite(velocity).all():
             return self._non_finite(step, int(stamps[-1]), 'velocity')
         self.frames_decoded += frames.shape[0]
-        self.saturated_frames += int(self.decoder.saturated(c_mean).any(axis=1).sum())
-        step.commands.append(self.command(int(stamps[-1]), velocity[-1]))
+        self.saturated_frames += saturated
+        # What command(stamp, velocity) makes of a finite velocity, without its conversions.
+        step.commands.append(CommandOutput(int(stamps[-1]), SOURCE, DOF_NAMES, VELOCITY_MODES, velocity,
+                                           True))
         return step
 
     def _refuse(self, step: Step, error: InvalidMessage, stamp_ns: int) -> Step:
