@@ -20,9 +20,10 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 from rosbags.typesys.store import Typestore
 
-from emg_node.core.runner import EmgRunner, Problem, Step, fill_envelope_message
+from emg_node.core.runner import EmgRunner, Problem, Step
 from emg_node.core.settings import EmgSettings
 from emg_node.core.synergies import EmgCalibration
 from emg_node.parameters import resolve
@@ -82,9 +83,14 @@ class EmgCore:
         # The node's publication order: envelope blocks, then commands.
         outputs: list[Output] = []
         for envelope in step.envelopes:
-            msg = self._block_type(header=self.make.header(0), sample_rate=0.0, channel_count=0,
-                                   sample_count=0, sequence=0, channel_names=[], data=None)
-            outputs.append((self.envelope_topic, fill_envelope_message(msg, envelope, numpy_sequences=True)))
+            # fill_envelope_message's fields, given to the constructor (no placeholder to overwrite).
+            frames = np.ascontiguousarray(envelope.frames, dtype=np.float64)
+            count, channels = frames.shape
+            msg = self._block_type(header=self.make.header(envelope.stamp_ns, envelope.frame_id),
+                                   sample_rate=float(envelope.frame_rate), channel_count=int(channels),
+                                   sample_count=int(count), sequence=int(envelope.sequence), channel_names=[],
+                                   data=frames.reshape(-1).copy())
+            outputs.append((self.envelope_topic, msg))
         outputs += [(self.command_topic, self.make.command(command)) for command in step.commands]
         return outputs
 

@@ -18,15 +18,27 @@ from typing import Any
 import numpy as np
 import pytest
 
+from emg_node.core.calibration_io import save_emg_calibration
 from emg_node.core.decoder import SynergyDecoder, proportional_velocity
 from emg_node.core.preprocessing import EmgPreprocessor, RmsEnvelope, band_pass_sos
-from emg_node.core.runner import PLAUSIBLE_EMG_V, EmgRunner, InvalidMessage, Problem, Step
+from emg_node.core.runner import (
+    PLAUSIBLE_EMG_V,
+    EmgRunner,
+    InvalidMessage,
+    Problem,
+    Step,
+    fill_envelope_message,
+)
 from emg_node.core.synergies import CalibrationSettings, calibrate
 from emg_node.core.synthetic import SyntheticEmg, synthetic_synergies
+from emg_node.offline import COMMAND_TOPIC, ENVELOPE_TOPIC, RAW_TOPIC, EmgCore
 from emg_node.parameters import resolve
+from srl_common.bag_types import srl_typestore
+from srl_common.bags import MessageFactory
 from srl_common.calibration_phases import EVENT_BEGIN, EVENT_END
 from srl_common.conversions import sample_block_to_array, stamp_to_nanoseconds
 from srl_common.input_monitor import check_stamp
+from srl_common.offline import run_cores
 from srl_common.signal_filters import StreamingSosFilter, butterworth_sos
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
@@ -470,3 +482,50 @@ def test_a_non_finite_peak_is_the_non_finite_refusal():
             sample_block_to_array(block_msg(samples, 0, BASE_NS))
         assert str(step.refusal) == str(error.value)
     assert runner.refused == {'non_finite': 3}
+
+
+# -- the offline core, end to end -----------------------------------------------------------------
+
+class ReferenceCore(EmgCore):
+    """``EmgCore`` as it was: the reference runner, and ``_outputs`` filling placeholder messages."""
+
+    def __init__(self, typestore, **options) -> None:
+        super().__init__(typestore, **options)
+        reference = ReferenceRunner(self.runner.settings)
+        reference.use(self.runner.calibration)
+        self.runner = reference
+
+    def _outputs(self, step: Step) -> list:
+        outputs = []
+        for envelope in step.envelopes:
+            msg = self._block_type(header=self.make.header(0), sample_rate=0.0, channel_count=0,
+                                   sample_count=0, sequence=0, channel_names=[], data=None)
+            outputs.append((self.envelope_topic, fill_envelope_message(msg, envelope, numpy_sequences=True)))
+        outputs += [(self.command_topic, self.make.command(command)) for command in step.commands]
+        return outputs
+
+
+@pytest.mark.parametrize('sizes', [[128], [128, 100, 31, 300, 1, 64]])
+def test_offline_core_writes_the_same_bytes_as_the_reference(calibration, tmp_path, sizes):
+    """``run_cores`` over a recorded-style stream (every refusal kind, ticks from the engine): the
+    same topics, log times and CDR bytes of every output message as the reference core's."""
+    store = srl_typestore()
+    make = MessageFactory(store)
+    block_type = store.types['srl_interfaces/msg/SampleBlock']
+    path = str(save_emg_calibration(tmp_path / 'calibration.npz', calibration[0]))
+    messages = []
+    for kind, now, msg in session_stream(2, sizes):
+        if kind != 'block':
+            continue
+        header = make.header(stamp_to_nanoseconds(msg.header.stamp), 'grids')
+        messages.append((RAW_TOPIC, now, block_type(
+            header=header, sample_rate=float(msg.sample_rate), channel_count=int(msg.channel_count),
+            sample_count=int(msg.sample_count), sequence=int(msg.sequence), channel_names=[],
+            data=np.asarray(msg.data, dtype=np.float64))))
+    cores = EmgCore(store, calibration_file=path), ReferenceCore(store, calibration_file=path)
+    new, old = (run_cores(messages, [core], store, copy_inputs=False).messages for core in cores)
+    assert len(new) == len(old) > 150
+    assert {topic for topic, *_ in new} == {COMMAND_TOPIC, ENVELOPE_TOPIC}
+    for (topic, msgtype, time_ns, msg), (topic_o, msgtype_o, time_o, msg_o) in zip(new, old, strict=True):
+        assert (topic, msgtype, time_ns) == (topic_o, msgtype_o, time_o)
+        assert bytes(store.serialize_cdr(msg, msgtype)) == bytes(store.serialize_cdr(msg_o, msgtype_o))

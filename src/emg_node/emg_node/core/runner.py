@@ -147,9 +147,10 @@ class EmgRunner:
         try:
             block = sample_block_to_array(msg, expected_channels=s.layout.channels,
                                           expected_rate=s.sample_rate, rate_tolerance=1e-3, finite=False)
-            # One pass for both checks: max |x| is NaN or infinite exactly when a sample is not
-            # finite (NaN propagates through max), and otherwise the peak refused beyond 10 V.
-            peak = float(np.abs(block).max())
+            # Both checks from max x and min x (no temporary): the peak max(max x, -min x) = max |x|
+            # is NaN or infinite exactly when a sample is not finite (NaN propagates through numpy's
+            # max and min, and a NaN first argument through Python's max); else refused beyond 10 V.
+            peak = max(float(block.max()), -float(block.min()))
             if not math.isfinite(peak):
                 raise InvalidMessage('non_finite', NON_FINITE_BLOCK)
             if peak > PLAUSIBLE_EMG_V:
