@@ -104,9 +104,16 @@ class ReferencePreprocessor(EmgPreprocessor):
         return self.envelope.process(self.band_pass.process(chunk))
 
 
+def reference_control(decoder: SynergyDecoder, frames: np.ndarray) -> np.ndarray:
+    """``SynergyDecoder.control`` as it was."""
+    activity = np.maximum(frames - decoder.rest_level, 0.0)
+    components = activity @ decoder.pseudo_inverse.T
+    return decoder.tau[:, 0] * components[:, 0::2] - decoder.tau[:, 1] * components[:, 1::2]
+
+
 def reference_decode(decoder: SynergyDecoder, frames: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """``SynergyDecoder.decode`` as it was."""
-    control = decoder.control(np.atleast_2d(frames))
+    control = reference_control(decoder, np.atleast_2d(frames))
     extended = np.concatenate([decoder._history, control])
     cumulative = np.cumsum(np.vstack([np.zeros(decoder.dof_count), extended]), axis=0)
     k = decoder.mean_frames

@@ -51,6 +51,7 @@ class SynergyDecoder:
         self.tau = calibration.tau
         self.c_min, self.c_max = calibration.c_min, calibration.c_max
         self.mean_frames = calibration.mean_frames
+        self._zero_row = np.zeros((1, self.dof_count))  # the running sum's start (decode's vstack)
         self.reset()
 
     @property
@@ -63,7 +64,8 @@ class SynergyDecoder:
 
     def control(self, frames: np.ndarray) -> np.ndarray:
         """c_i per frame (eqs. 6.4-6.6), ``F x M``, without averaging."""
-        activity = np.maximum(frames - self.rest_level, 0.0)
+        activity = frames - self.rest_level
+        np.maximum(activity, 0.0, out=activity)
         components = activity @ self.pseudo_inverse.T
         return self.tau[:, 0] * components[:, 0::2] - self.tau[:, 1] * components[:, 1::2]
 
@@ -92,7 +94,7 @@ class SynergyDecoder:
         """
         control = self.control(frames)
         count, k = control.shape[0], self.mean_frames
-        padded = np.concatenate([self._padded_history(), control])  # [0, history, control]
+        padded = np.concatenate((self._zero_row, self._history, control))  # [0, history, control]
         cumulative = np.cumsum(padded, axis=0)
         sums = cumulative[k:] - cumulative[:-k]
         seen = self._frames_seen
@@ -107,12 +109,6 @@ class SynergyDecoder:
         velocity = np.where(self.calibrated, speed, 0.0)
         saturated = int(((np.abs(c_mean) >= self.c_max) & self.calibrated).any(axis=1).sum())
         return velocity, saturated
-
-    def _padded_history(self) -> np.ndarray:
-        padded = np.empty((self._history.shape[0] + 1, self.dof_count))
-        padded[0] = 0.0
-        padded[1:] = self._history
-        return padded
 
     def saturated(self, c_mean: np.ndarray) -> np.ndarray:
         """Per frame and calibrated DoF: |c_M| at or above c_max (the velocity is v_max)."""
