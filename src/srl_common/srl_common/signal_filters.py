@@ -105,6 +105,24 @@ class StreamingSosFilter:
         samples = np.asarray(chunk, dtype=float)
         if samples.ndim != 2 or samples.shape[1] != self.channels:
             raise ValueError(f'chunk of shape {samples.shape}, expected (samples, {self.channels})')
-        channel_major = np.array(samples.T, order='C')  # as in process: the kernel's own recursion
+        channel_major = channels_first_copy(samples)  # as in process: the kernel's own recursion
         _sosfilt(self.sos, channel_major, self._channel_state)
         return channel_major
+
+
+#: Samples per piece of ``channels_first_copy`` (its measured best on 64-192 channels).
+TRANSPOSE_PIECE = 64
+
+
+def channels_first_copy(samples: np.ndarray) -> np.ndarray:
+    """``np.array(samples.T, order='C')`` of an ``S x C`` array, the same values, in pieces of 64
+    samples when there are more and at least 32 channels: numpy's one-piece transposing copy of a
+    128 x 192 block strides through the whole block for every channel (~32 us, from L2), pieces
+    stay in L1 (~16 us); with a few channels the one piece is faster."""
+    count, channels = samples.shape
+    if count <= TRANSPOSE_PIECE or channels < 32:
+        return np.array(samples.T, order='C')
+    out = np.empty((channels, count), dtype=samples.dtype)
+    for start in range(0, count, TRANSPOSE_PIECE):
+        out[:, start:start + TRANSPOSE_PIECE] = samples[start:start + TRANSPOSE_PIECE].T
+    return out
