@@ -335,6 +335,37 @@ def test_decode_latest_equals_decode_and_saturated(calibration, mean_frames):
     assert calls > 30
 
 
+@pytest.mark.parametrize('variant', ['zeros', 'non_finite', 'uncalibrated_dof', 'c_max_zero', 'huge'])
+def test_decode_latest_equals_decode_on_edge_values(calibration, variant):
+    """Frames that give c = 0 exactly (the sign of zero), NaN and infinities, overflowing values, a
+    DoF left uncalibrated (it commands 0) and a zero c_max (the division decode does not take)."""
+    from dataclasses import replace
+
+    cal, frames = calibration
+    frames = frames[:40].copy()
+    with np.errstate(all='ignore'):
+        if variant == 'zeros':
+            frames[:] = cal.rest_level  # no activity: c = +-0
+            frames[5] *= 2.0
+        elif variant == 'non_finite':
+            frames[3, 10], frames[9, 0], frames[17, 5] = np.nan, np.inf, -np.inf
+        elif variant == 'uncalibrated_dof':
+            cal = replace(cal, settings=replace(cal.settings, dof_directions=('both', 'none')))
+        elif variant == 'c_max_zero':
+            cal = replace(cal, c_max=np.array([0.0, cal.c_max[1]]), c_min=np.array([0.0, cal.c_min[1]]))
+            frames[7:12] = cal.rest_level
+        else:
+            frames *= 1e305
+        new, old = SynergyDecoder(cal, v_max=1.3), SynergyDecoder(cal, v_max=1.3)
+        for start in range(0, frames.shape[0], 3):
+            chunk = frames[start:start + 3]
+            velocity, saturated = new.decode_latest(chunk)
+            expected, c_mean = reference_decode(old, chunk)
+            assert same_array(velocity, expected[-1]), (variant, start, velocity, expected[-1])
+            assert saturated == int(old.saturated(c_mean).any(axis=1).sum())
+            assert same_array(new._history, old._history)
+
+
 # -- the runner -----------------------------------------------------------------------------------
 
 BASE_NS = 5_000_000_000

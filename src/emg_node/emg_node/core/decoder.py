@@ -29,6 +29,22 @@ def proportional_velocity(c_mean: np.ndarray, c_min: np.ndarray, c_max: np.ndarr
     return np.sign(c_mean) * speed
 
 
+def _proportional_speed(c: float, c_min: float, c_max: float, v_max: float) -> float:
+    """``proportional_velocity`` of one value, the same float (numpy's operations one by one:
+    sign(c) * where(|c| <= c_min, 0, where(|c| >= c_max, v_max, |c| / c_max * v_max)))."""
+    magnitude = abs(c)
+    if magnitude >= c_max:
+        speed = v_max
+    elif magnitude != magnitude:
+        speed = magnitude  # NaN
+    else:
+        speed = magnitude / c_max * v_max  # c_max > |c| >= 0 here: no division by zero
+    if magnitude <= c_min:
+        speed = 0.0
+    sign = 1.0 if c > 0 else -1.0 if c < 0 else 0.0 if c == 0 else c  # np.sign: +0 for both zeros
+    return sign * speed
+
+
 class SynergyDecoder:
     """Stateful decoder of envelope frames (``F x C``) into velocities (``F x M``) in [-1, 1].
 
@@ -51,7 +67,12 @@ class SynergyDecoder:
         self.tau = calibration.tau
         self.c_min, self.c_max = calibration.c_min, calibration.c_max
         self.mean_frames = calibration.mean_frames
-        self._zero_row = np.zeros((1, self.dof_count))  # the running sum's start (decode's vstack)
+        # decode_latest's operands as Python floats (exact conversions).
+        self._tau_p, self._tau_n = self.tau[:, 0].tolist(), self.tau[:, 1].tolist()
+        dofs = self.dof_count
+        self._c_min = np.broadcast_to(np.asarray(self.c_min, dtype=np.float64), (dofs,)).tolist()
+        self._c_max = np.broadcast_to(np.asarray(self.c_max, dtype=np.float64), (dofs,)).tolist()
+        self._calibrated = np.broadcast_to(np.asarray(self.calibrated, dtype=bool), (dofs,)).tolist()
         self.reset()
 
     @property
@@ -88,27 +109,36 @@ class SynergyDecoder:
         """What the runner publishes of ``decode(frames)``: the last frame's velocity (``M``) and
         the number of frames with a saturated DoF, with the same state afterwards.
 
-        The same floats as ``decode`` (the same operations on the same operands: the running sum
-        from a zero row, differences of it, the division by the frames seen), with the velocity
-        law evaluated on the last frame only and the constant work done once.
+        The same floats as ``decode``: after the pseudo-inverse product (numpy's, as ``control``),
+        each of ``control``'s, the running sum's, the mean's and eqs. 6.7-6.8's operations is the
+        same IEEE double operation on the same operands, done on Python floats (a few dozen values
+        per block: numpy's per-call cost, not arithmetic, is what a block of 4 frames spends), with
+        the velocity law evaluated on the last frame only.
         """
-        control = self.control(frames)
-        count, k = control.shape[0], self.mean_frames
-        padded = np.concatenate((self._zero_row, self._history, control))  # [0, history, control]
-        cumulative = np.cumsum(padded, axis=0)
-        sums = cumulative[k:] - cumulative[:-k]
-        seen = self._frames_seen
-        if seen + 1 >= k:
-            c_mean = sums / float(k)  # every frame averages k values (the division decode does)
-        else:
-            c_mean = sums / np.minimum(seen + np.arange(1, count + 1), k)[:, None]
-        self._frames_seen = seen + count
-        self._history = padded[padded.shape[0] - (k - 1):]
-        last = c_mean[-1]
-        speed = proportional_velocity(last, self.c_min, self.c_max, self.v_max)
-        velocity = np.where(self.calibrated, speed, 0.0)
-        saturated = int(((np.abs(c_mean) >= self.c_max) & self.calibrated).any(axis=1).sum())
-        return velocity, saturated
+        activity = frames - self.rest_level
+        np.maximum(activity, 0.0, out=activity)
+        components = (activity @ self.pseudo_inverse.T).tolist()
+        k, tau_p, tau_n = self.mean_frames, self._tau_p, self._tau_n
+        dofs = range(len(tau_p))
+        rows = self._history.tolist()
+        history_rows = len(rows)
+        rows += [[tau_p[i] * row[2 * i] - tau_n[i] * row[2 * i + 1] for i in dofs] for row in components]
+        # decode's cumsum from its zero row: cumulative[0] = 0, cumulative[r + 1] = cumulative[r] + rows[r].
+        cumulative = [[0.0] * len(tau_p)]
+        for row in rows:
+            previous = cumulative[-1]
+            cumulative.append([previous[i] + row[i] for i in dofs])
+        seen, c_max, calibrated = self._frames_seen, self._c_max, self._calibrated
+        saturated, c_mean = 0, []
+        for j in range(len(rows) - history_rows):
+            divisor = min(seen + j + 1, k)  # until k frames were seen, the frames that exist
+            c_mean = [(cumulative[k + j][i] - cumulative[j][i]) / divisor for i in dofs]
+            saturated += any(calibrated[i] and abs(c_mean[i]) >= c_max[i] for i in dofs)
+        self._frames_seen = seen + len(rows) - history_rows
+        self._history = np.array(rows[len(rows) - (k - 1):], dtype=np.float64).reshape(k - 1, len(tau_p))
+        velocity = [_proportional_speed(c, self._c_min[i], c_max[i], self.v_max) if calibrated[i] else 0.0
+                    for i, c in enumerate(c_mean)]
+        return np.array(velocity, dtype=np.float64), saturated
 
     def saturated(self, c_mean: np.ndarray) -> np.ndarray:
         """Per frame and calibrated DoF: |c_M| at or above c_max (the velocity is v_max)."""
