@@ -167,11 +167,66 @@ class ExtraFingerCore(RobotCore):
 
 
 class PlanarXraCore(RobotCore):
-    """``planar_xra`` offline (``PlanarXraNode``: fixed and command targets, contacts, aiming)."""
+    """``planar_xra`` offline (``PlanarXraNode``: fixed and command targets, contacts, aiming).
+
+    Its state messages (100 Hz, most of an XRA run's objects) are built from the runner's
+    floats, and what did not change since the previous tick is reused rather than rebuilt:
+    the position and velocity arrays while the axes' values are equal, the whole ``Pose``
+    while the axes' positions are equal (the pose is a function of them alone), one stamp for
+    both headers; the joint names and the (zero) efforts are one list and one read-only array
+    for every message. Each message equals what ``RobotCore.state_messages`` builds, field for
+    field (``test_sim_robots_xra_fast_messages``); the shared parts are never written to
+    offline (the engine and the bag writer only read messages), and the arrays are read-only
+    so a consumer that tried would fail loudly instead of changing earlier messages.
+    """
 
     name = node = 'planar_xra'
     runner_class = PlanarXraRunner
     specs = staticmethod(lambda params_files, overrides, node_name='': planar_xra_specs())
+
+    def __init__(self, typestore: Typestore, *args: Any, **kwargs: Any) -> None:
+        super().__init__(typestore, *args, **kwargs)
+        t = self.make.types
+        self._time, self._header = t['builtin_interfaces/msg/Time'], t['std_msgs/msg/Header']
+        self._joint_state = t['sensor_msgs/msg/JointState']
+        self._pose_stamped = t['geometry_msgs/msg/PoseStamped']
+        self._names = list(self.runner.joint_names)
+        self._effort = _read_only(np.zeros(len(self._names)))
+        # (values, array) of the last position and velocity; (positions, Pose) of the last pose.
+        self._position: tuple[list[float], np.ndarray] | None = None
+        self._velocity: tuple[list[float], np.ndarray] | None = None
+        self._pose: tuple[list[float], Any] | None = None
+
+    def state_messages(self, time_ns: int) -> list[Output]:
+        robot = self.runner.robot
+        position, velocity = robot.position.tolist(), robot.velocity.tolist()
+        if self._position is None or self._position[0] != position:
+            self._position = position, _read_only(np.array(position, dtype=float))
+        if self._velocity is None or self._velocity[0] != velocity:
+            self._velocity = velocity, _read_only(np.array(velocity, dtype=float))
+        if self._pose is None or self._pose[0] != position:
+            self._pose = position, self.pose(self.runner.tool())
+        sec, nanosec = divmod(int(time_ns), 1_000_000_000)
+        stamp = self._time(sec=sec, nanosec=nanosec)
+        joints = self._joint_state(
+            header=self._header(stamp=stamp, frame_id=''), name=self._names, position=self._position[1],
+            velocity=self._velocity[1], effort=self._effort)
+        pose = self._pose_stamped(header=self._header(stamp=stamp, frame_id=self.params.frame_id),
+                                  pose=self._pose[1])
+        return [(self.joint_topic, joints), (self.pose_topic, pose)]
+
+    def pose(self, tool: tuple[np.ndarray, np.ndarray]) -> Any:
+        """A ``geometry_msgs/Pose`` of the runner's ``tool()`` (position, quaternion x y z w)."""
+        t = self.make.types
+        (x, y, z), (qx, qy, qz, qw) = (np.asarray(a, dtype=float).tolist() for a in tool)
+        return t['geometry_msgs/msg/Pose'](
+            position=t['geometry_msgs/msg/Point'](x=x, y=y, z=z),
+            orientation=t['geometry_msgs/msg/Quaternion'](x=qx, y=qy, z=qz, w=qw))
+
+
+def _read_only(array: np.ndarray) -> np.ndarray:
+    array.flags.writeable = False
+    return array
 
 
 #: The robot cores by executable (node) name.

@@ -126,6 +126,7 @@ class PlanarXraRunner(RobotRunner):
             ids, p.target_positions if ids else [], p.target_radii if ids else [])
         self.tracker = ContactTracker()
         self.command_target: SphereTarget | None = None
+        self._contact_key: tuple | None = None  # what the last contact update saw
         return PlanarXra(XraParameters(
             rotation_span=np.deg2rad(p.rotation_span), rotation_speed=np.deg2rad(p.rotation_speed),
             extension_range=p.extension_range, extension_speed=p.extension_speed,
@@ -152,6 +153,19 @@ class PlanarXraRunner(RobotRunner):
         return position, np.array([0.0, 0.0, np.sin(heading / 2), np.cos(heading / 2)])
 
     def contact_changes(self) -> list[ContactChange]:
+        # The same axis positions against the same targets since the last update (a holding
+        # or settled XRA: most ticks) make and break nothing: the tracker is not consulted.
+        key = (self.robot.position.tolist(), self.fixed_targets, self.command_target, self.tracker.inside)
+        last = self._contact_key
+        self._contact_key = key
+        if (last is not None and key[0] == last[0] and key[1] is last[1] and key[2] == last[2]
+                and key[3] is last[3]):
+            return []
+        changes = self._contact_changes()
+        self._contact_key = (*key[:3], self.tracker.inside)
+        return changes
+
+    def _contact_changes(self) -> list[ContactChange]:
         targets = list(self.fixed_targets)
         if self.command_target is not None and all(
                 t.target_id != self.command_target.target_id for t in targets):
