@@ -231,7 +231,10 @@ def _run_cores(messages: Iterable[tuple], cores: Sequence[OfflineCore], copy_inp
                 check_command(core, topic, time_ns, msg)
             written.append((topic, msgtypes[topic], time_ns, msg))
             counts[topic] = counts.get(topic, 0) + 1
-            push(queue, (time_ns, next(sequence), topic, msg, None))
+            # Only what a core consumes is queued for delivery: an output nobody consumes would
+            # be popped and handed to no one (the robots' joint states, the markers, ...).
+            if topic in consumers:
+                push(queue, (time_ns, next(sequence), topic, msg, None))
 
     def run_tick() -> None:
         tick_ns, index = heapq.heappop(ticks)
