@@ -32,6 +32,7 @@ class VibrotactileFeedback:
         self.catch_trial: CatchTrialPattern | None = None
         self.catch_trial_count = 0
         self._quantities = np.full(encoder.pair_count, np.nan)
+        self._quantity_values: list[float] | None = None  # the quantities as floats once all finite
 
     def set_quantities(self, quantities: np.ndarray) -> bool:
         """Take one value per pair; False (kept out) if unusable."""
@@ -39,6 +40,7 @@ class VibrotactileFeedback:
         valid = values.shape == self._quantities.shape and bool(np.isfinite(values).all())
         if valid:
             np.copyto(self._quantities, values)
+            self._quantity_values = self._quantities.tolist()
         return valid
 
     def start_catch_trial(self, now_ns: int) -> int:
@@ -54,18 +56,24 @@ class VibrotactileFeedback:
 
     def wanted(self, now_ns: int) -> np.ndarray:
         """Duty cycles before the output stage: the encoding, or the catch-trial pattern."""
+        return np.array(self._wanted_values(now_ns), dtype=np.float64)
+
+    def _wanted_values(self, now_ns: int) -> list[float]:
+        # On floats (a handful of motors: numpy's per-call cost would be most of the work);
+        # the quantities are finite exactly when ``set_quantities`` has taken some.
         if self.catch_trial is not None:
-            return self.encoder.duty_cycles_from_normalised(self.catch_trial.normalised(now_ns))
-        if not np.isfinite(self._quantities).all():
-            return np.zeros(2 * self.encoder.pair_count)
-        return self.encoder.encode(self._quantities)
+            return self.encoder.duty_values(
+                np.asarray(self.catch_trial.normalised(now_ns), dtype=np.float64).tolist())
+        if self._quantity_values is None:
+            return [0.0] * (2 * self.encoder.pair_count)
+        return self.encoder.encode_values(self._quantity_values)
 
     def update(self, now_ns: int, ramp_start_ns: int | None, robot_still: bool = False) -> np.ndarray:
         """Duty cycles to send at ``now_ns`` (clamped, rate limited, ramped off since
         ``ramp_start_ns`` when the input is unusable). While ``robot_still`` the motors are
         wanted off (seed 001 7.3.2: they stop when the robot stops), down at the rate limit."""
-        wanted = np.zeros(2 * self.encoder.pair_count) if robot_still else self.wanted(now_ns)
-        return self.output.step(wanted, now_ns, ramp_start_ns)
+        wanted = [0.0] * (2 * self.encoder.pair_count) if robot_still else self._wanted_values(now_ns)
+        return self.output.step_values(wanted, now_ns, ramp_start_ns)
 
 
 class HapticDisplay:
@@ -112,6 +120,6 @@ class HapticDisplay:
     def update(self, now_ns: int, ramp_start_ns: int | None) -> tuple[float, float, float]:
         """(tactor angle in rad, left intensity, right intensity) at ``now_ns``; the tactor
         ramps to rest since ``ramp_start_ns`` when the pose is unusable."""
-        distance = float(self.output.step(np.array([self._distance]), now_ns, ramp_start_ns)[0])
+        distance = float(self.output.step_values([float(self._distance)], now_ns, ramp_start_ns)[0])
         left, right = self.pulses.intensities(now_ns)
         return tactor_angle(distance, self.angle_min_rad, self.angle_max_rad), left, right

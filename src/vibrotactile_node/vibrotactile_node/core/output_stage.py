@@ -42,6 +42,10 @@ class OutputStage:
     def step(self, wanted: np.ndarray, now_ns: int, ramp_start_ns: int | None) -> np.ndarray:
         """The outputs at ``now_ns``: towards ``wanted`` while ``ramp_start_ns`` is None,
         else ramping off since ``ramp_start_ns`` (``wanted`` ignored)."""
+        return self.step_values(np.asarray(wanted, dtype=np.float64).tolist(), now_ns, ramp_start_ns)
+
+    def step_values(self, wanted: list[float], now_ns: int, ramp_start_ns: int | None) -> np.ndarray:
+        """``step`` of ``wanted`` given as Python floats (the feedback's own float path)."""
         dt = 0.0 if self._time_ns is None or now_ns < self._time_ns else (now_ns - self._time_ns) * 1e-9
         self._time_ns = now_ns
         if ramp_start_ns is not None:
@@ -58,8 +62,7 @@ class OutputStage:
         # On floats, element by element as np.clip does (a handful of outputs: numpy's per-call
         # cost would be most of the work).
         lower, upper = self.lower, self.upper
-        limited = [min(max(min(max(w, lower), upper), o - step), o + step)
-                   for w, o in zip(np.asarray(wanted, dtype=np.float64).tolist(), self.output.tolist(),
-                                   strict=True)]
+        limited = np.array([min(max(min(max(w, lower), upper), o - step), o + step)
+                            for w, o in zip(wanted, self.output.tolist(), strict=True)])
         self.output[:] = limited
-        return np.array(limited)
+        return limited.copy()

@@ -119,29 +119,40 @@ class ViProEncoder:
         return np.array(self._normalised_values(quantities))
 
     def _normalised_values(self, quantities: np.ndarray) -> list[float]:
+        return self._normalised_from_values(np.asarray(quantities, dtype=np.float64).tolist())
+
+    def _normalised_from_values(self, quantities: list[float]) -> list[float]:
         # On floats (one value per pair): the same operations as the array form
         # clip((q - centre) / span, -1, 1), span by the side of the centre.
         out = []
-        for value, centre, upper, lower in zip(np.asarray(quantities, dtype=np.float64).tolist(),
-                                               self._centre, self._upper_values, self._lower_values,
-                                               strict=True):
+        for value, centre, upper, lower in zip(quantities, self._centre, self._upper_values,
+                                               self._lower_values, strict=True):
             offset = value - centre
             out.append(min(max(offset / (upper if offset >= 0.0 else lower), -1.0), 1.0))
         return out
 
     def duty_cycles_from_normalised(self, normalised: np.ndarray) -> np.ndarray:
         """Duty cycles ``[A0, B0, A1, B1, ...]`` of signed normalised values in [-1, 1]."""
+        out = self.duty_values(np.asarray(normalised, dtype=np.float64).tolist())
+        return np.array(out) if out else self._out.copy()
+
+    def duty_values(self, normalised: list[float]) -> list[float]:
+        """``duty_cycles_from_normalised`` on Python floats, in and out."""
         low, width, dead_band = self.duty_cycle_min, self.duty_cycle_max - self.duty_cycle_min, self.dead_band
         out = []
-        for value in np.asarray(normalised, dtype=np.float64).tolist():
+        for value in normalised:
             magnitude = abs(value)
             duty = low + width * magnitude if magnitude > dead_band else 0.0
             out += (duty if value > 0.0 else 0.0, duty if value < 0.0 else 0.0)
-        return np.array(out) if out else self._out.copy()
+        return out
 
     def encode(self, quantities: np.ndarray) -> np.ndarray:
         """Duty cycles ``[A0, B0, A1, B1, ...]`` (fractions of T) of one value per pair."""
         return self.duty_cycles_from_normalised(self._normalised_values(quantities))
+
+    def encode_values(self, quantities: list[float]) -> list[float]:
+        """``encode`` on Python floats, in and out."""
+        return self.duty_values(self._normalised_from_values(quantities))
 
 
 
