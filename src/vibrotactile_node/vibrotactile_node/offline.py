@@ -22,7 +22,7 @@ from srl_common.bags import MessageFactory
 from srl_common.conversions import InvalidMessage
 from srl_common.offline import Output
 from srl_common.parameters import resolve_parameters
-from vibrotactile_node.core.messages import display_fields, vibrotactile_fields
+from vibrotactile_node.core.messages import display_fields, time_message, vibrotactile_fields
 from vibrotactile_node.core.runner import CONTACTS, END_EFFECTOR, JOINT_STATES, FeedbackRunner, FeedbackTick
 from vibrotactile_node.parameters import NODE_NAME, SPECS
 
@@ -77,15 +77,19 @@ class FeedbackCore:
         return self.messages(self.runner.tick(time_ns))
 
     def messages(self, tick: FeedbackTick) -> list[Output]:
-        """The messages the node publishes for ``tick``."""
+        """The messages the node publishes for ``tick`` (both stamped at the tick: one stamp
+        serves the two headers; messages are only read offline)."""
         t = self.make.types
+        time, header = t['builtin_interfaces/msg/Time'], t['std_msgs/msg/Header']
+        stamp = time_message(time, tick.display.stamp_ns)
         display = t['srl_interfaces/msg/HapticDisplayCommand'](
-            header=self.make.header(tick.display.stamp_ns),
-            **display_fields(tick.display, t['srl_interfaces/msg/VibrationEvent'],
-                             t['builtin_interfaces/msg/Time']))
+            header=header(stamp=stamp, frame_id=''),
+            **display_fields(tick.display, t['srl_interfaces/msg/VibrationEvent'], time))
         if not self.params.publish_vipro:
             return [(self.display_topic, display)]
+        if tick.vibrotactile.stamp_ns != tick.display.stamp_ns:
+            stamp = time_message(time, tick.vibrotactile.stamp_ns)
         vibrotactile = t['srl_interfaces/msg/VibrotactileCommand'](
-            header=self.make.header(tick.vibrotactile.stamp_ns),
+            header=header(stamp=stamp, frame_id=''),
             **vibrotactile_fields(tick.vibrotactile, numpy_sequences=True))
         return [(self.vibrotactile_topic, vibrotactile), (self.display_topic, display)]
