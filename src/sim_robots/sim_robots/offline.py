@@ -21,7 +21,7 @@ from sim_robots.core.runners import ExtraFingerRunner, PandaRunner, PlanarXraRun
 from sim_robots.parameters import PANDA_MODE, extra_finger_specs, panda_specs, planar_xra_specs
 from srl_common.bags import MessageFactory
 from srl_common.conversions import InvalidMessage
-from srl_common.markers import marker_array, rosbags_kit
+from srl_common.markers import Marker, marker_array, rosbags_kit
 from srl_common.offline import Output
 from srl_common.parameters import ParameterSpec, resolve_parameters
 
@@ -196,6 +196,57 @@ class PlanarXraCore(RobotCore):
         self._position: tuple[list[float], np.ndarray] | None = None
         self._velocity: tuple[list[float], np.ndarray] | None = None
         self._pose: tuple[list[float], Any] | None = None
+        # What every marker holds alike: an empty texture and mesh file, lifetime 0.
+        empty = _read_only(np.empty(0, np.uint8))
+        self._marker_constants = (
+            t['sensor_msgs/msg/CompressedImage'](
+                header=self._header(stamp=self._time(sec=0, nanosec=0), frame_id=''), format='', data=empty),
+            t['visualization_msgs/msg/MeshFile'](filename='', data=empty),
+            t['builtin_interfaces/msg/Duration'](sec=0, nanosec=0))
+
+    def tick(self, time_ns: int) -> list[Output]:
+        """``RobotCore.tick``, with the markers built by ``marker_message``."""
+        described = [] if self._described else [self.description_message()]
+        self._described = True
+        runner = self.runner
+        if runner.step(time_ns * 1e-9) is None:
+            return described  # first tick: the node only starts its timing
+        outputs = described + self.state_messages(time_ns)
+        changes = runner.contact_changes()
+        if changes:
+            outputs += [self.contact_message(time_ns, change) for change in changes]
+        if runner.markers_due(time_ns * 1e-9):
+            outputs.append((self.marker_topic, self.marker_message(runner.markers(), time_ns)))
+        return outputs
+
+    def marker_message(self, markers: Sequence[Marker], time_ns: int) -> Any:
+        """``srl_common.markers.marker_array(markers, time_ns, kit)``, field for field, built
+        directly (not a blank marker filled in) and with the parts every marker has alike (the
+        lifetime, the empty texture and mesh) built once; one stamp for the array's headers."""
+        t = self.make.types
+        sec, nanosec = divmod(int(time_ns), 1_000_000_000)
+        stamp = self._time(sec=sec, nanosec=nanosec)
+        marker_type, point = t['visualization_msgs/msg/Marker'], t['geometry_msgs/msg/Point']
+        header = self._header
+        pose_type, quaternion = t['geometry_msgs/msg/Pose'], t['geometry_msgs/msg/Quaternion']
+        vector, colour_type = t['geometry_msgs/msg/Vector3'], t['std_msgs/msg/ColorRGBA']
+        texture, mesh_file, lifetime = self._marker_constants
+        messages = []
+        for m in markers:
+            # The conversions of fill_marker: floats for pose, scale and colour, points as given.
+            x, y, z = (float(v) for v in m.position)
+            qx, qy, qz, qw = (float(v) for v in m.orientation)
+            sx, sy, sz = (float(v) for v in m.scale)
+            r, g, b, a = (float(v) for v in m.colour)
+            messages.append(marker_type(
+                header=header(stamp=stamp, frame_id=m.frame_id), ns=m.namespace, id=int(m.marker_id),
+                type=m.kind, action=m.action,
+                pose=pose_type(position=point(x=x, y=y, z=z), orientation=quaternion(x=qx, y=qy, z=qz, w=qw)),
+                scale=vector(x=sx, y=sy, z=sz), color=colour_type(r=r, g=g, b=b, a=a), lifetime=lifetime,
+                frame_locked=False, points=[point(*v) for v in m.points], colors=[], texture_resource='',
+                texture=texture, uv_coordinates=[], text=m.text, mesh_resource='', mesh_file=mesh_file,
+                mesh_use_embedded_materials=False))
+        return t['visualization_msgs/msg/MarkerArray'](markers=messages)
 
     def state_messages(self, time_ns: int) -> list[Output]:
         robot = self.runner.robot

@@ -1,9 +1,10 @@
 """The planar XRA's offline state messages (``PlanarXraCore.state_messages``: floats, reused
-arrays and poses) and its memoised contact update (``PlanarXraRunner.contact_changes``) against
-the code they replace, kept verbatim below: every output of the core, over the bundled
-gaze/breath session closing the loop and over random command sequences (position and velocity
-modes, invalid and target-carrying commands, stale gaps, the e-stop), equal message by message:
-the same topics and times, the same field values and dtypes, the same CDR bytes."""
+arrays and poses), its markers (``marker_message``, built directly) and its memoised contact
+update (``PlanarXraRunner.contact_changes``) against the code they replace, kept verbatim below:
+every output of the core, over the bundled gaze/breath session closing the loop and over random
+command sequences (position and velocity modes, invalid and target-carrying commands, stale
+gaps, the e-stop), equal message by message: the same topics and times, the same field values
+and dtypes, the same CDR bytes."""
 
 import dataclasses
 from pathlib import Path
@@ -19,6 +20,7 @@ from sim_robots.offline import PlanarXraCore
 from srl_common.bag_types import srl_typestore
 from srl_common.bags import MessageFactory, SessionBag
 from srl_common.conversions import MODE_POSITION, MODE_VELOCITY
+from srl_common.markers import marker_array
 from srl_common.offline import run_cores
 
 BAG = Path(__file__).resolve().parents[3] / 'bags' / 'gaze_breath_session'
@@ -39,9 +41,22 @@ class ReferenceRunner(PlanarXraRunner):
 
 
 class ReferenceCore(PlanarXraCore):
-    """``state_messages`` as ``RobotCore`` built it (every message from scratch)."""
+    """``tick`` and ``state_messages`` as ``RobotCore`` built them (every message from scratch,
+    markers by ``srl_common.markers.marker_array``)."""
 
     runner_class = ReferenceRunner
+
+    def tick(self, time_ns):  # RobotCore.tick, verbatim
+        described = [] if self._described else [self.description_message()]
+        self._described = True
+        if self.runner.step(time_ns * 1e-9) is None:
+            return described  # first tick: the node only starts its timing
+        outputs = described + self.state_messages(time_ns) + [
+            self.contact_message(time_ns, change) for change in self.runner.contact_changes()
+        ]
+        if self.runner.markers_due(time_ns * 1e-9):
+            outputs.append((self.marker_topic, marker_array(self.runner.markers(), time_ns, self.kit)))
+        return outputs
 
     def state_messages(self, time_ns):  # RobotCore.state_messages, verbatim
         t = self.make.types
