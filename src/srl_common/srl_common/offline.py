@@ -27,7 +27,7 @@ import importlib
 import itertools
 import math
 import zipfile
-from collections.abc import Callable, Iterable, Sequence
+from collections.abc import Callable, Iterable, Iterator, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Protocol
@@ -37,6 +37,7 @@ from rosbags.typesys.store import Typestore
 from srl_common.bag_types import srl_typestore
 from srl_common.bags import BagError, SessionBag, check_output_path, write_bag
 from srl_common.conversions import InvalidMessage, command_arrays
+from srl_common.fast_decode import JOINT_STATE, JointStateDecoder
 from srl_common.parameters import ParameterError
 from srl_common.qos import live_offered_qos
 
@@ -274,6 +275,27 @@ def _run_cores(messages: Iterable[tuple], cores: Sequence[OfflineCore], copy_inp
     return result
 
 
+def decoded_records(bag: SessionBag, decoded: frozenset[str]
+                    ) -> Iterator[tuple[str, int, Any, tuple[str, bytes]]]:
+    """``bag.messages_and_records(decoded)``, with joint-state streams decoded by a
+    ``JointStateDecoder`` (rosbags' messages, their repeated names decoded once; a record it
+    does not take is the bag's to decode, and to refuse with the bag's error)."""
+    decoders: dict[str, JointStateDecoder] = {}
+    for connection, time_ns, data in bag.raw_messages():
+        topic = connection.topic
+        msg = None
+        if topic in decoded:
+            if connection.msgtype == JOINT_STATE:
+                decoder = decoders.get(topic) or decoders.setdefault(topic, JointStateDecoder(bag.typestore))
+                try:
+                    msg = decoder.decode(data)
+                except Exception:  # rosbags' error, reported as the bag reports it
+                    msg = bag.decode(connection, data)
+            else:
+                msg = bag.decode(connection, data)
+        yield topic, time_ns, msg, (connection.msgtype, data)
+
+
 def run_offline(
     bag_path: Path | str,
     output_path: Path | str,
@@ -301,7 +323,7 @@ def run_offline(
         recorded = selected.offered_qos
         try:
             # Only what a core consumes is deserialised; copies are written as recorded.
-            records = selected.messages_and_records(frozenset(needed))
+            records = decoded_records(selected, frozenset(needed))
             result = run_cores(records, cores, typestore, copy_inputs=copy_inputs)
         except InvalidOutput as error:
             files = _files((options or {}).get(error.core, {}))
