@@ -4,16 +4,25 @@ Starts ``graphs/full_system.yaml`` as the demo does (``srl_bringup.live.session`
 files, ``use_sim_time``, every node its own process) and plays the bundled sessions merged on
 one ``/clock`` at rate 1 (their nominal rates: joint states 100 Hz, belt and EMG 16 blocks/s,
 gaze rays 20 Hz, ...). Over a steady window (``WINDOW_S``, starting ``SETTLE_S`` after the first
-``/clock``: every decoder is decoding by then) it reads utime + stime of each node process
-from ``/proc/<pid>/stat`` and prints each node's and the graph's total CPU as % of one core
+``/clock``: every decoder is decoding by then) with the graph alone, it reads utime + stime of
+each node process from ``/proc/<pid>/stat`` and prints each node's and the graph's total CPU as % of one core
 (the player, not a node of the graph, on its own line). A bare rclpy node on ``use_sim_time``
 that does nothing else (``IDLE_NODE``) runs beside them: its CPU is the floor every node of the
-graph pays for the ``/clock`` it receives (the player sends one at 100 Hz and one before every
-message).
+graph pays for the ``/clock`` it receives (``play`` sends one at least every 10 ms and one
+before each message of a new log time).
+
+The floor rclpy itself allows: beside the graph, one bare rclpy process per graph node
+(``STAND_IN``, its own process, ``use_sim_time``, the EventsExecutor) with that node's
+subscriptions (topics, types and reliability read from the running graph) and its timers
+(periods from the node's parameters, ``timer_periods``), every callback empty and nothing
+published. Their total is what the same topology costs before any of the project's work. They
+run in a second window of the same run (started after the first, so the graph's own figure is
+not raised by the stand-ins' extra DDS readers and participants), beside the graph that feeds them.
 """
 
 from __future__ import annotations
 
+import json
 import os
 import signal
 import subprocess
@@ -25,7 +34,8 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 TARGET_PERCENT = 30.0
 SETTLE_S = 8.0
-WINDOW_S = 30.0
+WINDOW_S = 20.0
+STAND_IN_SETTLE_S = 3.0  # the stand-ins started, discovered and matched
 TICKS_PER_S = os.sysconf('SC_CLK_TCK')
 IDLE_NODE = """
 import rclpy
@@ -41,6 +51,45 @@ try:
 except KeyboardInterrupt:
     pass
 """
+
+#: A bare stand-in: argv[1] is JSON {name, subscriptions: [[topic, type, reliable]], timers: [s]}.
+STAND_IN = """
+import importlib, json, sys
+import rclpy
+from rclpy.experimental import EventsExecutor
+from rclpy.parameter import Parameter
+from rclpy.qos import QoSProfile, ReliabilityPolicy
+from srl_common.node_main import spin
+spec = json.loads(sys.argv[1])
+rclpy.init()
+node = rclpy.create_node(spec['name'], parameter_overrides=[Parameter('use_sim_time', value=True)])
+for topic, type_name, reliable in spec['subscriptions']:
+    package, _, name = type_name.split('/')
+    kind = getattr(importlib.import_module(package + '.msg'), name)
+    reliability = ReliabilityPolicy.RELIABLE if reliable else ReliabilityPolicy.BEST_EFFORT
+    node.create_subscription(kind, topic, lambda msg: None, QoSProfile(depth=10, reliability=reliability))
+for period in spec['timers']:
+    node.create_timer(period, lambda: None)
+executor = EventsExecutor()
+executor.add_node(node)
+try:
+    spin(executor)
+except KeyboardInterrupt:
+    pass
+"""
+#: Timers of each executable of the graph: (parameter, period from its value) per timer, and
+#: the 1 s diagnostics timer every node has (``srl_common.diagnostics``).
+TIMERS = {
+    'extra_finger': [('control_rate', lambda v: 1.0 / v)],
+    'planar_xra': [('control_rate', lambda v: 1.0 / v)],
+    'panda': [('control_rate', lambda v: 1.0 / v)],
+    'vibrotactile_node': [('publish_rate', lambda v: 1.0 / v)],
+    'gaze_breath_node': [('watchdog_period', lambda v: v)],
+    'ikns_node': [('input_timeout', lambda v: v / 2)],
+    'ekns_node': [('input_timeout', lambda v: v / 2)],
+    'emg_node': [('input_timeout', lambda v: v / 2), (None, lambda v: 1.0)],  # + its statistics
+}
+DIAGNOSTICS_PERIOD_S = 1.0
 
 
 def cpu_seconds(pid: int) -> float:
@@ -79,6 +128,46 @@ class ClockWatch:
             self.executor.spin_once(timeout_sec=0.05)
         return bool(self.received)
 
+    def measure(self, processes: dict[str, int], seconds: float) -> tuple[dict[str, float], float]:
+        """CPU of each process over ``seconds`` spun here (% of one core), and the /clock rate (Hz)."""
+        before = {label: cpu_seconds(pid) for label, pid in processes.items()}
+        start, clocks = time.monotonic(), len(self.received)
+        self.spin_for(seconds)
+        elapsed = time.monotonic() - start
+        after = {label: cpu_seconds(pid) for label, pid in processes.items()}
+        percent = {label: 100.0 * (after[label] - before[label]) / elapsed for label in processes}
+        return percent, (len(self.received) - clocks) / elapsed
+
+    def parameter(self, node: str, name: str) -> float:
+        """The value of ``name`` on the running node ``node`` (its parameter service)."""
+        from rclpy.parameter import parameter_value_to_python
+        from rclpy.parameter_client import AsyncParameterClient
+
+        client = AsyncParameterClient(self.node, node)
+        if not client.wait_for_services(timeout_sec=10.0):
+            raise RuntimeError(f'no parameter service of {node}')
+        future = client.get_parameters([name])
+        self.executor.spin_until_future_complete(future, timeout_sec=10.0)
+        if not future.done():
+            raise RuntimeError(f'{node} did not answer for {name}')
+        return float(parameter_value_to_python(future.result().values[0]))
+
+    def stand_in_spec(self, label: str, executable: str) -> dict:
+        """What ``STAND_IN`` needs to copy the node ``label``: its subscriptions and timers."""
+        from rclpy.qos import ReliabilityPolicy
+
+        subscriptions = []
+        for topic, types in self.node.get_subscriber_names_and_types_by_node(label, '/'):
+            if topic == '/clock':
+                continue  # the stand-in's own use_sim_time subscribes it
+            infos = [i for i in self.node.get_subscriptions_info_by_topic(topic) if i.node_name == label]
+            reliable = bool(infos) and infos[0].qos_profile.reliability == ReliabilityPolicy.RELIABLE
+            subscriptions.append([topic, types[0], reliable])
+        timers = [DIAGNOSTICS_PERIOD_S]
+        for name, period in TIMERS[executable]:
+            timers.append(period(self.parameter(label, name) if name else 0.0))
+        return {'name': f'bare_{label}', 'subscriptions': subscriptions, 'timers': timers}
+
     def close(self) -> None:
         import rclpy
 
@@ -101,7 +190,7 @@ def main() -> None:
         graph = live_graph(session)
         logs = out / 'logs'
         runner = GraphRunner(graph, logs)
-        player, idle, watch = None, None, ClockWatch()
+        player, idle, watch, stand_ins = None, None, ClockWatch(), []
         try:
             runner.start()
             idle = subprocess.Popen([sys.executable, '-c', IDLE_NODE], stdout=subprocess.DEVNULL,
@@ -115,33 +204,48 @@ def main() -> None:
             processes = {node.label: process.process.pid for node, process in runner.processes}
             processes['(play)'] = player.process.pid
             processes['(idle sim-time node)'] = idle.pid
-            before = {label: cpu_seconds(pid) for label, pid in processes.items()}
-            start = time.monotonic()
-            clocks = len(watch.received)
-            watch.spin_for(WINDOW_S)
-            elapsed = time.monotonic() - start
-            clock_hz = (len(watch.received) - clocks) / elapsed
-            after = {label: cpu_seconds(pid) for label, pid in processes.items()}
+            alone, clock_hz = watch.measure(processes, WINDOW_S)
+            # Second window: the stand-ins beside the graph, on the same traffic.
+            specs = [watch.stand_in_spec(node.label, node.executable) for node in graph.nodes]
+            stand_ins = [subprocess.Popen([sys.executable, '-c', STAND_IN, json.dumps(spec)],
+                                          stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+                         for spec in specs]
+            watch.spin_for(STAND_IN_SETTLE_S)
+            for spec, process in zip(specs, stand_ins, strict=True):
+                processes[spec['name']] = process.pid
+            beside, _ = watch.measure(processes, WINDOW_S)
             if not player.running():
-                raise RuntimeError('the sessions ended inside the window: shorten WINDOW_S')
-            dead = runner.exited()
+                raise RuntimeError('the sessions ended inside the windows: shorten WINDOW_S')
+            dead = runner.exited() or [s for s in stand_ins if s.poll() is not None]
             if dead:
-                raise RuntimeError(f'{[n.label for n, _ in dead]} exited during the run; logs in {logs}')
+                raise RuntimeError(f'{dead} exited during the run; logs in {logs}')
         finally:
             watch.close()
-            if idle is not None:
-                idle.send_signal(signal.SIGINT)
-                idle.wait(10)
+            for process in [idle, *stand_ins]:
+                if process is not None:
+                    process.send_signal(signal.SIGINT)
+                    process.wait(10)
             if player is not None:
                 player.stop()
             runner.stop()
-    percent = {label: 100.0 * (after[label] - before[label]) / elapsed for label in processes}
-    print(f'full_system.yaml, {len(graph.nodes)} node processes, {elapsed:.1f} s window at rate 1 '
-          f'({SETTLE_S:g} s after the first /clock; /clock at {clock_hz:.0f} Hz), % of one core:')
-    for label, value in sorted(percent.items(), key=lambda item: -item[1]):
-        print(f'  {label:<24} {value:6.1f} %')
-    total = sum(v for k, v in percent.items() if not k.startswith('('))
-    floor = len(graph.nodes) * percent['(idle sim-time node)']
-    print(f'  graph total {total:.1f} % of one core (target {TARGET_PERCENT:g} %, ratio '
-          f'{total / TARGET_PERCENT:.2f}); the player and the idle node are not counted; '
-          f'/clock floor of {len(graph.nodes)} nodes: {floor:.1f} %')
+    labels = [node.label for node in graph.nodes]
+    print(f'full_system.yaml, {len(labels)} node processes at rate 1, /clock at {clock_hz:.0f} Hz; two '
+          f'{WINDOW_S:g} s windows ({SETTLE_S:g} s after the first /clock): the graph alone, then beside '
+          f'its bare rclpy stand-ins; % of one core:')
+    print(f'  {"node":<20} {"alone":>7} {"beside":>7} {"bare":>7}')
+    for label in sorted(labels, key=lambda name: -alone[name]):
+        print(f'  {label:<20} {alone[label]:7.1f} {beside[label]:7.1f} {beside["bare_" + label]:7.1f}')
+    for label in ('(play)', '(idle sim-time node)'):
+        print(f'  {label:<20} {alone[label]:7.1f} {beside[label]:7.1f}')
+    total = sum(alone[name] for name in labels)
+    bare = sum(beside['bare_' + name] for name in labels)
+    print(f'  graph total {total:.1f} % of one core alone (target {TARGET_PERCENT:g} %, ratio '
+          f'{total / TARGET_PERCENT:.2f}; in the second window, beside the stand-ins, '
+          f'{sum(beside[n] for n in labels):.1f} %); '
+          f'the player and the idle node are not counted')
+    idle_floor = len(labels) * alone['(idle sim-time node)']
+    total_beside = sum(beside[n] for n in labels)
+    print(f'  floors: /clock of {len(labels)} idle sim-time nodes {idle_floor:.1f} %; {len(labels)} bare '
+          f'rclpy stand-ins (the nodes\' subscriptions and timers, empty callbacks) {bare:.1f} % in the '
+          f'second window: graph / bare {total_beside / bare:.2f} there, target / bare '
+          f'{TARGET_PERCENT / bare:.2f}')

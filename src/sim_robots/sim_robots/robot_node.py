@@ -7,8 +7,8 @@ validates and maps commands onto the robot's axes with ``command_dofs``, ``comma
 ``control_rate`` and publishes what it reports: ``~/joint_states``, ``~/end_effector`` and,
 for robots with contacts, ``~/contacts``; for viewers ``~/robot_description`` (the URDF,
 std_msgs/String, transient local as robot_state_publisher publishes it, on every activation)
-and ``~/markers`` (visualization_msgs/MarkerArray every 1 / ``marker_rate`` s). The offline
-cores drive the same runners.
+and ``~/markers`` (visualization_msgs/MarkerArray every 1 / ``marker_rate`` s, while a viewer
+subscribes). The offline cores drive the same runners.
 
 A robot has one commander: more than one publisher matched on ``srl/command`` (counted from
 the subscription's matched events) or commands from two ``source``s within the watchdog
@@ -182,7 +182,9 @@ class RobotNode(ManagedNode, abc.ABC):
         self.publish_state(stamp)
         if self.contact_publisher is not None:
             self.publish_contacts(stamp)
-        if self.runner.markers_due(now_s):
+        # Built only for a viewer that listens (~0.1-0.4 ms a time); the marker clock keeps its
+        # ticks either way, so a viewer that subscribes later gets the same ones.
+        if self.runner.markers_due(now_s) and self.marker_publisher.get_subscription_count() > 0:
             self.marker_publisher.publish(marker_array(self.runner.markers(), stamp_to_nanoseconds(stamp)))
 
     def publish_state(self, stamp: Any) -> None:

@@ -66,3 +66,22 @@ def test_marker_rate_zero_publishes_no_markers(graph):
     markers = watch(graph, '/extra_finger/markers', MarkerArray)
     assert graph.spin_until(lambda: len(poses) > 20)
     assert markers == []
+
+
+def test_markers_are_built_only_while_a_viewer_subscribes(graph):
+    node = graph.add(ExtraFingerNode, marker_rate=50.0)
+    poses = watch(graph, '/extra_finger/end_effector', PoseStamped)
+    assert graph.spin_until(lambda: len(poses) > 20)  # 0.2 s of ticks: 10 marker ticks due
+    built = []
+    markers_of = node.runner.markers
+
+    def counted():
+        built.append(1)
+        return markers_of()
+
+    node.runner.markers = counted
+    assert graph.spin_until(lambda: len(poses) > 40)
+    assert built == []  # nobody listens on ~/markers
+    markers = watch(graph, '/extra_finger/markers', MarkerArray)
+    assert graph.spin_until(lambda: len(markers) > 2)
+    assert len(built) >= len(markers) and markers[-1].markers

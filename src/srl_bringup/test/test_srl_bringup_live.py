@@ -1,6 +1,7 @@
 """play, record and graph files against the live graph (separate processes, real DDS)."""
 
 import ast
+import itertools
 import math
 import signal
 import subprocess
@@ -148,6 +149,55 @@ def test_play_publishes_each_message_at_t0_plus_its_bag_offset_over_the_rate(tmp
     between = [t for t, _ in clocks if t < 100.0 + 39 * 0.05 / rate]
     assert len(between) >= 0.9 * 100.0 * (39 * 0.05 / rate)
     assert result.clock_messages == len(clocks)
+
+
+class ClockRecordingNode(RecordingNode):
+    """``RecordingNode`` that keeps the value of each ``/clock`` (the player reuses one message)."""
+
+    def create_publisher(self, msg_type, topic, qos_profile):
+        if topic != '/clock':
+            return super().create_publisher(msg_type, topic, qos_profile)
+        node = self
+
+        class Publisher:
+            def publish(self, msg) -> None:
+                value = msg.clock.sec * 1_000_000_000 + msg.clock.nanosec
+                node.published.append(('/clock', node.clock.now, value))
+
+        return Publisher()
+
+
+def test_play_sends_each_message_after_a_clock_at_its_time_and_no_more_clocks_than_needed(tmp_path,
+                                                                                          monkeypatch):
+    """Every message follows a /clock saying its log time (messages of one time share it), and
+    /clock goes out at least every 1 / --clock-rate s, counting the message clocks: 100 Hz for
+    a 20 Hz bag merged with a 10 Hz one on the same times, not 100 Hz plus one per message."""
+    from srl_bringup.live import play
+    from srl_common.bags import MergedBags
+
+    command_bag(tmp_path / 'a', count=40, period_ns=50_000_000)
+    command_bag(tmp_path / 'b', count=20, period_ns=100_000_000)  # every other time of bag a
+    clock = SteppedTime()
+    monkeypatch.setattr(play, 'time', clock)
+    node = ClockRecordingNode(clock)
+    with SessionBag(tmp_path / 'a') as a, SessionBag(tmp_path / 'b') as b:
+        result = play.Player(node, MergedBags([a, b]), clock=True, clock_rate=100.0).play()
+    assert result.published == {'/bag/command': 60}
+    last_clock, clock_at_message = None, []
+    for topic, _, data in node.published:
+        if topic == '/clock':
+            last_clock = data
+        else:
+            clock_at_message.append(last_clock)
+    log_times = sorted([5_000_000_000 + i * 50_000_000 for i in range(40)]
+                       + [5_000_000_000 + i * 100_000_000 for i in range(20)])
+    assert clock_at_message == log_times
+    values = [data for topic, _, data in node.published if topic == '/clock']
+    walls = [t for topic, t, _ in node.published if topic == '/clock']
+    assert all(b > a for a, b in itertools.pairwise(values))  # no /clock said twice
+    assert max(np.diff(walls)) <= 0.01 + 1e-9  # sim-time timers of 100 Hz fire every period
+    duration_s = 39 * 0.05
+    assert result.clock_messages == len(values) <= 1.05 * 100.0 * duration_s + 1
 
 
 @pytest.mark.graph

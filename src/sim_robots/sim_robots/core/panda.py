@@ -103,6 +103,7 @@ class PandaSimulator:
         self.blending = False     # the twist changed direction: blending joint velocities
         self.stopping = False     # a hold is in progress (controlled stop, then hold)
         self._zero = np.zeros(7)
+        self._zero_bytes = self._zero.tobytes()
         self._target_position = np.full(7, np.nan)   # per joint, joint-space position targets
         self._joint_velocity = np.zeros(7)           # per joint, direct velocity commands
         self._twist = np.zeros(6)
@@ -561,13 +562,25 @@ class PandaSimulator:
         self._kinematics_q = q
 
     def advance(self, seconds: float) -> int:
-        """Run as many internal steps as fit in ``seconds``; return how many ran."""
+        """Run as many internal steps as fit in ``seconds``; return how many ran.
+
+        In a stop and in the Cartesian mode a step is a function of q and dq alone (the twist
+        is fixed between commands; the values it leaves in ``condition``, ``speed_scale``,
+        ``twist_scale`` and ``blending`` depend on q, dq and the twist only), so a step that
+        leaves q and dq bit for bit as they were (a finished stop, a zero twist at rest, a
+        halt) would do so again: the remaining steps are skipped, with the same result as
+        running them (tested against running every step)."""
         steps = round(seconds / self.dt)
         if not self.stopping and self.parameters.mode != 'cartesian':
             self._joint_steps(steps)  # the steps of ``step``, on floats throughout
             return steps
+        if self.stopping and self.dq.tobytes() == self._zero_bytes:
+            return steps  # stopped: a stop step from dq = +0.0 at rest gives dq = +0.0, q as it is
         for _ in range(steps):
+            before = self.q.tobytes() + self.dq.tobytes()
             self.step()
+            if self.q.tobytes() + self.dq.tobytes() == before:
+                break  # a fixed point of the step
         return steps
 
     def tool_pose(self) -> pin.SE3:

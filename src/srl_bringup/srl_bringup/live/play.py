@@ -2,12 +2,16 @@
 
 Messages go out as the recorded CDR bytes (``Publisher.publish(bytes)``), nothing is
 re-encoded. Message k is published at wall time t0 + (log_time_k - log_time_0) / rate.
-With ``--clock`` the bag's time is published on ``/clock`` (rosgraph_msgs/Clock) at
-``--clock-rate`` and just before every message, so nodes with ``use_sim_time`` run on the
-bag's time base. Several bags play as one, merged in log-time order on their shared time
-base (one ``/clock``), e.g. one session per HMI for the full graph. Progress (bag time
-played of total, messages published) goes to stderr: a bar on a terminal, else a line every
-``--progress-period`` s (``srl_bringup.live.progress``).
+With ``--clock`` the bag's time is published on ``/clock`` (rosgraph_msgs/Clock), so nodes
+with ``use_sim_time`` run on the bag's time base: just before a message, its log time (a node
+takes the message at the time offline runs it at), unless the last ``/clock`` already said that
+time (messages of one log time share one); and between messages whenever ``1 / --clock-rate``
+s passed since the last ``/clock`` of either kind, so sim-time timers up to that rate fire every
+period while the bag's messages go out at no more than the ``/clock`` rate they need (every
+node of the graph pays for each ``/clock`` it receives). Several bags play as one, merged in
+log-time order on their shared time base (one ``/clock``), e.g. one session per HMI for the
+full graph. Progress (bag time played of total, messages published) goes to stderr: a bar
+on a terminal, else a line every ``--progress-period`` s (``srl_bringup.live.progress``).
 
 Each topic is published with the QoS its recorded publishers offered (``offered_qos_profiles``
 in the bag, ``srl_common.qos.player_qos``), under its own name or a ``--remap``ped one: a
@@ -157,7 +161,8 @@ class Player:
     def _play_once(self) -> None:
         start_ns, duration_s = self.bag.start_ns, (self.bag.end_ns - self.bag.start_ns) * 1e-9
         wall0 = time.monotonic()
-        last_clock = -1.0
+        last_clock = -1.0  # wall time of the last /clock (either kind)
+        last_clock_ns = -1  # the bag time it said
         for connection, time_ns, data in self.bag.raw_messages():
             due = wall0 + (time_ns - start_ns) * 1e-9 / self.rate
             while True:
@@ -167,14 +172,19 @@ class Player:
                 if now >= due:
                     break
                 if self.clock_publisher is not None and now - last_clock >= self.clock_period:
-                    self.publish_clock(start_ns + int((now - wall0) * self.rate * 1e9))
+                    last_clock_ns = start_ns + int((now - wall0) * self.rate * 1e9)
+                    self.publish_clock(last_clock_ns)
                     last_clock = now
                 pause = due - now
                 if self.clock_publisher is not None:
                     pause = min(pause, max(last_clock + self.clock_period - now, 0.0))
                 time.sleep(min(pause, 0.05))
             self.result.max_lateness_s = max(self.result.max_lateness_s, time.monotonic() - due)
-            self.publish_clock(time_ns)
+            if self.clock_publisher is not None and time_ns > last_clock_ns:
+                # The message's own time (a periodic /clock before it is earlier, not later:
+                # it went out while the message was not due yet).
+                self.publish_clock(time_ns)
+                last_clock, last_clock_ns = time.monotonic(), time_ns
             self.publishers[connection.topic].publish(data)
             self.result.published[connection.topic] = self.result.published.get(connection.topic, 0) + 1
             if self.progress:
