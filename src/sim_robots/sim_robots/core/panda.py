@@ -129,6 +129,7 @@ class PandaSimulator:
         self._half_step2 = (half_step**2).tolist()
         self._two_accel = (2 * accel).tolist()
         self._accel_step = (accel * self.dt).tolist()
+        self._max_accel_list = accel.tolist()
         # Beyond D = v_max (v_max + a dt) / (2 a) from a margin's edge the braking bound
         # sqrt((a dt / 2)^2 + 2 a d) - a dt / 2 exceeds the URDF speed v_max; 1 % and 1 urad
         # more keep the rounding of the bound far from deciding it.
@@ -280,7 +281,7 @@ class PandaSimulator:
         accel = np.asarray(self.parameters.max_acceleration)
         return self.limit_velocity(rate_limit_whole(self.dq, self._zero, accel, self.dt))
 
-    def _cartesian_step(self) -> np.ndarray:
+    def _cartesian_step(self) -> np.ndarray | list[float]:
         """Next joint velocity for the twist: sigma w on the commanded line, else a blend.
 
         w = J^DLS v (singularity slow-down included). sigma is the largest value in [0, 1]
@@ -289,31 +290,63 @@ class PandaSimulator:
         the joint velocity moves as a whole towards the bounded sigma w. The braking curves
         use each joint's deceleration in a whole-vector stop, a_i' = |w_i| / max_j(|w_j| / a_j)
         (<= a_i), so the motion can always halt on its line before any joint's margin.
+
+        On Python floats: per joint the IEEE operations of the array form (``braking_bounds``
+        and the quotients, as they stood; the blend keeps the arrays), without numpy's per-call
+        cost on 7-element arrays; equal to the array form (tested; a zero may differ in sign).
         """
-        max_accel = np.asarray(self.parameters.max_acceleration)
-        accel = max_accel * self.dt
-        w = self._cartesian_velocity()
-        stop_time = float(np.max(np.abs(w) / max_accel))   # of sigma = 1, per unit sigma
-        together = np.abs(w) / stop_time if stop_time > 0 else max_accel
-        lower, upper = self.braking_bounds(np.maximum(together, 1e-9))
-        lower, upper = np.maximum(lower, -self.dq_limit), np.minimum(upper, self.dq_limit)
-        # A tiny (even subnormal) but valid twist gives w ~ 1e-320: the quotients overflow to
-        # infinity, which the clip and the min/max below take as "no bound".
-        with np.errstate(divide='ignore', invalid='ignore', over='ignore'):
-            bound = np.where(w > 0, upper / w, np.where(w < 0, lower / w, np.inf))
-            sigma_max = float(np.clip(np.min(bound), 0.0, 1.0))
-            first, second = (self.dq - accel) / w, (self.dq + accel) / w
-        moving = w != 0
-        feasible = bool(np.all(np.abs(self.dq[~moving]) <= accel[~moving]))
-        low = max(0.0, float(np.max(np.minimum(first, second)[moving], initial=0.0)))
-        high = min(sigma_max, float(np.min(np.maximum(first, second)[moving], initial=sigma_max)))
+        w = self._cartesian_velocity().tolist()
+        q, dq = self.q.tolist(), self.dq.tolist()
+        max_accel, accel, dt = self._max_accel_list, self._accel_step, self.dt
+        lower_edge, upper_edge, limit = self._lower_edge, self._upper_edge, self._dq_limit_list
+        sqrt, inf = math.sqrt, math.inf
+        stop_time = max([abs(wi) / ai for wi, ai in zip(w, max_accel, strict=True)])  # per unit sigma
+        bound, feasible, moving_any = inf, True, False
+        firsts, seconds = [], []
+        for i in range(7):
+            wi, ai = w[i], max_accel[i]
+            acc = max(abs(wi) / stop_time if stop_time > 0 else ai, 1e-9)
+            half = acc * dt / 2
+            if wi > 0:
+                upper = min(sqrt(half * half + 2 * acc * max(upper_edge[i] - q[i], 0.0)) - half, limit[i])
+                bound = min(bound, upper / wi)  # overflows to infinity for a subnormal w: no bound
+            elif wi < 0:
+                lower = max(half - sqrt(half * half + 2 * acc * max(q[i] - lower_edge[i], 0.0)), -limit[i])
+                bound = min(bound, lower / wi)
+            if wi != 0:
+                moving_any = True
+                first, second = (dq[i] - accel[i]) / wi, (dq[i] + accel[i]) / wi
+                firsts.append(min(first, second))
+                seconds.append(max(first, second))
+            elif not abs(dq[i]) <= accel[i]:
+                feasible = False
+        sigma_max = min(max(bound, 0.0), 1.0)
+        low = max(0.0, max(firsts, default=0.0))
+        high = min(sigma_max, min(seconds, default=sigma_max))
         # On line unless the command changed direction (no sigma within the accelerations).
-        self.blending = not (feasible and low <= high) or not (moving.any() or not self.dq.any())
+        self.blending = not (feasible and low <= high) or not (moving_any or not any(dq))
         if not self.blending:
             self.twist_scale = high * self.speed_scale
-            return high * w
+            return [high * wi for wi in w]
         self.twist_scale = sigma_max * self.speed_scale
-        return self.limit_velocity(rate_limit_whole(self.dq, sigma_max * w, accel / self.dt, self.dt))
+        accel_array = np.asarray(self.parameters.max_acceleration) * self.dt
+        return self.limit_velocity(rate_limit_whole(self.dq, sigma_max * np.array(w), accel_array / self.dt,
+                                                    self.dt))
+
+    def _cartesian_integration(self, dq: np.ndarray | list[float]) -> None:
+        """The safety net (``limit_velocity(braking=False)``) and the clipped integration of
+        ``step`` on floats, the same operations per joint."""
+        q, dq = self.q.tolist(), list(dq) if isinstance(dq, list) else dq.tolist()
+        lower_edge, upper_edge, limit = self._lower_edge, self._upper_edge, self._dq_limit_list
+        for i in range(7):
+            if (q[i] <= lower_edge[i] and dq[i] < 0) or (q[i] >= upper_edge[i] and dq[i] > 0):
+                dq[i] = 0.0
+        ratio = max([abs(v) / limit[i] for i, v in enumerate(dq)])
+        if ratio > 1.0:
+            dq = [v / ratio for v in dq]
+        dt, low, high = self.dt, self._q_lower_list, self._q_upper_list
+        self.dq = np.array(dq)
+        self.q = np.array([min(max(q[i] + dq[i] * dt, low[i]), high[i]) for i in range(7)])
 
     def step(self) -> None:
         """One internal step of 1 / rate s: command -> limits -> integration (the tool pose and
@@ -321,7 +354,8 @@ class PandaSimulator:
         if self.stopping:
             dq = self._stop_velocity()
         elif self.parameters.mode == 'cartesian':
-            dq = self._cartesian_step()
+            self._cartesian_integration(self._cartesian_step())
+            return
         else:
             self._joint_steps(1)
             return
