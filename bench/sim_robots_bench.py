@@ -44,6 +44,12 @@ def main() -> None:
         sim = panda(arm, mode, small)
         print(summary(f'panda step ({mode}: FK + RNEA + integration)', time_calls(sim.step, 3000),
                       PANDA_STEP_TARGET_S))
+    # What any Cartesian step pays before its limits: the Jacobian, its SVD and the DLS solve,
+    # once per internal step (1 kHz); 1 ms over it is the best real-time factor that mode allows.
+    sim = panda(arm, 'cartesian', small)
+    floor = time_calls(sim._cartesian_velocity, 3000)
+    print(summary('panda Cartesian floor (Jacobian + SVD + DLS)', floor, PANDA_STEP_TARGET_S))
+    print(f'{"panda Cartesian real-time factor at that floor":<48} {sim.dt / np.median(floor):8.1f} x')
     # A controlled stop (hold): the stop is held at speed by re-commanding between calls.
     sim = panda(arm, 'cartesian', small * 5)
     sim.advance(0.2)
