@@ -96,12 +96,16 @@ class IknsCore(DecoderCore):
             return  # the hand pose topic's positions: left to the per-message path
         self._joint_states = [item[2] for item in messages if item[0] == self.input_topic]
         self._received = 0
+        self._prefetch_decoder, self._prefetch_until = None, 0  # the last batch handed out
         self.runner.upcoming_hands = self.upcoming_hands
 
     def upcoming_hands(self, count: int) -> np.ndarray:
         """Hand positions (M, 3) of the next ``count`` joint states, from the one being
         received (refused ones left out)."""
         runner, hands = self.runner, []
+        if runner.decoder is self._prefetch_decoder and self._received < self._prefetch_until:
+            return np.empty((0, 3))  # this decoder has had these: a miss among them is per message
+        self._prefetch_decoder, self._prefetch_until = runner.decoder, self._received + count
         for msg in self._joint_states[self._received:self._received + count]:
             try:
                 q = runner.joint_map.read(msg, 'position', limit=PLAUSIBLE_JOINT_POSITION_RAD)

@@ -131,3 +131,18 @@ def test_offline_core_with_prefetch_equals_per_message(session, with_file, tmp_p
     assert prefetched.runner.decoder.interpolator._prefetched  # the batch path was taken
     assert sum(c[7] for c in expected) > 900  # valid commands decoded, not holds only
     assert got == expected
+
+
+def test_each_decoder_gets_each_batch_once(session, tmp_path):
+    """A point the batch leaves to the per-query path does not ask for the same batch again;
+    a new decoder (a new calibration) gets the coming hand positions anew."""
+    bag, messages = session
+    path = tmp_path / 'ikns.npz'
+    assert calibrate_main([str(bag), str(path)]) == 0
+    core = IknsCore(STORE, calibration_file=str(path))
+    core.prepare(messages)
+    first = core.upcoming_hands(8)
+    assert first.shape == (8, 3)
+    assert core.upcoming_hands(8).shape == (0, 3)
+    core.runner.calibration = core.runner.calibration  # a new decoder of the same calibration
+    np.testing.assert_array_equal(core.upcoming_hands(8), first)

@@ -336,7 +336,10 @@ class NaturalNeighbourInterpolator:
         (``test_ikns_natural_neighbour_batch``); points at a site, on a cavity face's plane (the
         nudge) or with no cavity are left to the per-query path, as is the radial fallback.
         """
-        points = np.unique(np.asarray(points, dtype=float).reshape(-1, 3), axis=0)
+        points = np.asarray(points, dtype=float).reshape(-1, 3)
+        if len(points) == 0:
+            return
+        points = np.unique(points, axis=0)
         points = points[[x.tobytes() not in self._prefetched for x in points]] if self._prefetched else points
         if len(points) == 0 or self.fallback != 'nearest':
             return
