@@ -7,8 +7,9 @@ gaze rays 20 Hz, ...). Over a steady window (``WINDOW_S``, starting ``SETTLE_S``
 ``/clock``: every decoder is decoding by then) with the graph alone, it reads utime + stime of
 each node process from ``/proc/<pid>/stat`` and prints each node's and the graph's total CPU as % of one core
 (the player, not a node of the graph, on its own line). A bare rclpy node on ``use_sim_time``
-that does nothing else (``IDLE_NODE``) runs beside them: its CPU is the floor every node of the
-graph pays for the ``/clock`` it receives (``play`` sends one at least every 10 ms and one
+that does nothing else (``IDLE_NODE``) runs beside them, and one on wall time: the first is the
+floor every node of the graph pays as an rclpy process on sim time, their difference what it pays
+for the ``/clock`` it receives (``play`` sends one at least every 10 ms and one
 before each message of a new log time).
 
 The floor rclpy itself allows: beside the graph, one bare rclpy process per graph node
@@ -18,6 +19,8 @@ subscriptions (topics, types and reliability read from the running graph) and it
 published. Their total is what the same topology costs before any of the project's work. They
 run in a second window of the same run (started after the first, so the graph's own figure is
 not raised by the stand-ins' extra DDS readers and participants), beside the graph that feeds them.
+Last, the same graph composed in one process (``srl_bringup.graph.composed``) on the sessions
+played again: its CPU over the same window of the sessions.
 """
 
 from __future__ import annotations
@@ -43,7 +46,7 @@ from rclpy.parameter import Parameter
 from rclpy.experimental import EventsExecutor
 from srl_common.node_main import spin
 rclpy.init()
-node = rclpy.create_node('cpu_bench_idle', parameter_overrides=[Parameter('use_sim_time', value=True)])
+node = rclpy.create_node('cpu_bench_idle', parameter_overrides=[Parameter('use_sim_time', value=SIM_TIME)])
 executor = EventsExecutor()
 executor.add_node(node)
 try:
@@ -76,6 +79,17 @@ try:
     spin(executor)
 except KeyboardInterrupt:
     pass
+"""
+#: The demo's graph composed in one process: argv[1] is JSON {out, calibration: {hmi: file}}.
+COMPOSED = """
+import json, sys
+from pathlib import Path
+from srl_bringup.graph.composed import run_composed
+from srl_bringup.live.session import LiveRun, live_graph
+spec = json.loads(sys.argv[1])
+run = LiveRun(Path(spec['out']))
+run.calibration = {hmi: Path(path) for hmi, path in spec['calibration'].items()}
+sys.exit(run_composed(live_graph(run), ros_args=['composed']))
 """
 #: Timers of each executable of the graph: (parameter, period from its value) per timer, and
 #: the 1 s diagnostics timer every node has (``srl_common.diagnostics``).
@@ -176,6 +190,38 @@ class ClockWatch:
         rclpy.try_shutdown(context=self.context)
 
 
+def measure_composed(session, graph, logs: Path) -> tuple[float, float]:
+    """The same graph composed in one process (``srl_bringup.graph.composed``, one
+    EventsExecutor) on the same sessions: its CPU over the same window (% of one core), and the
+    /clock rate."""
+    from srl_bringup.live.session import PAIRS
+    from srl_common.processes import NodeProcess, executable_path
+
+    spec = {'out': str(session.out), 'calibration': {k: str(v) for k, v in session.calibration.items()}}
+    log = open(logs / 'composed.log', 'w')
+    composed = subprocess.Popen([sys.executable, '-c', COMPOSED, json.dumps(spec)], stdout=log,
+                                stderr=subprocess.STDOUT)
+    player, watch = None, ClockWatch()
+    try:
+        player = NodeProcess(
+            [str(executable_path('srl_bringup', 'play')), *(str(session.played[p.hmi]) for p in PAIRS),
+             '--clock', '--rate', '1', '--quiet', '--wait-subscribers', '60', '--wait-nodes',
+             *(n.label for n in graph.nodes)], logs)
+        if not watch.wait_flowing(SETTLE_S, timeout=120):
+            raise RuntimeError(f'no /clock from the player (composed graph); logs in {logs}')
+        percent, clock_hz = watch.measure({'composed': composed.pid}, WINDOW_S)
+        if composed.poll() is not None:
+            raise RuntimeError(f'the composed graph exited: {(logs / "composed.log").read_text()}')
+    finally:
+        watch.close()
+        if player is not None:
+            player.stop()
+        composed.send_signal(signal.SIGINT)
+        composed.wait(20)
+        log.close()
+    return percent['composed'], clock_hz
+
+
 def main() -> None:
     from srl_bringup.graph.runner import GraphRunner
     from srl_bringup.live.session import PAIRS, live_graph, prepare
@@ -190,11 +236,13 @@ def main() -> None:
         graph = live_graph(session)
         logs = out / 'logs'
         runner = GraphRunner(graph, logs)
-        player, idle, watch, stand_ins = None, None, ClockWatch(), []
+        player, idle, idle_wall, watch, stand_ins = None, None, None, ClockWatch(), []
         try:
             runner.start()
-            idle = subprocess.Popen([sys.executable, '-c', IDLE_NODE], stdout=subprocess.DEVNULL,
-                                    stderr=subprocess.DEVNULL)
+            idle = subprocess.Popen([sys.executable, '-c', 'SIM_TIME = True\n' + IDLE_NODE],
+                                    stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+            idle_wall = subprocess.Popen([sys.executable, '-c', 'SIM_TIME = False\n' + IDLE_NODE],
+                                         stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
             player = NodeProcess(
                 [str(executable_path('srl_bringup', 'play')), *(str(session.played[p.hmi]) for p in PAIRS),
                  '--clock', '--rate', '1', '--quiet', '--wait-subscribers', '60', '--wait-nodes',
@@ -204,6 +252,7 @@ def main() -> None:
             processes = {node.label: process.process.pid for node, process in runner.processes}
             processes['(play)'] = player.process.pid
             processes['(idle sim-time node)'] = idle.pid
+            processes['(idle node, wall time)'] = idle_wall.pid
             alone, clock_hz = watch.measure(processes, WINDOW_S)
             # Second window: the stand-ins beside the graph, on the same traffic.
             specs = [watch.stand_in_spec(node.label, node.executable) for node in graph.nodes]
@@ -221,13 +270,14 @@ def main() -> None:
                 raise RuntimeError(f'{dead} exited during the run; logs in {logs}')
         finally:
             watch.close()
-            for process in [idle, *stand_ins]:
+            for process in [idle, idle_wall, *stand_ins]:
                 if process is not None:
                     process.send_signal(signal.SIGINT)
                     process.wait(10)
             if player is not None:
                 player.stop()
             runner.stop()
+        composed_percent, composed_clock_hz = measure_composed(session, graph, logs)
     labels = [node.label for node in graph.nodes]
     print(f'full_system.yaml, {len(labels)} node processes at rate 1, /clock at {clock_hz:.0f} Hz; two '
           f'{WINDOW_S:g} s windows ({SETTLE_S:g} s after the first /clock): the graph alone, then beside '
@@ -235,7 +285,7 @@ def main() -> None:
     print(f'  {"node":<20} {"alone":>7} {"beside":>7} {"bare":>7}')
     for label in sorted(labels, key=lambda name: -alone[name]):
         print(f'  {label:<20} {alone[label]:7.1f} {beside[label]:7.1f} {beside["bare_" + label]:7.1f}')
-    for label in ('(play)', '(idle sim-time node)'):
+    for label in ('(play)', '(idle sim-time node)', '(idle node, wall time)'):
         print(f'  {label:<20} {alone[label]:7.1f} {beside[label]:7.1f}')
     total = sum(alone[name] for name in labels)
     bare = sum(beside['bare_' + name] for name in labels)
@@ -244,8 +294,13 @@ def main() -> None:
           f'{sum(beside[n] for n in labels):.1f} %); '
           f'the player and the idle node are not counted')
     idle_floor = len(labels) * alone['(idle sim-time node)']
+    clock_floor = idle_floor - len(labels) * alone['(idle node, wall time)']
     total_beside = sum(beside[n] for n in labels)
-    print(f'  floors: /clock of {len(labels)} idle sim-time nodes {idle_floor:.1f} %; {len(labels)} bare '
+    print(f'  the same graph composed in one process (one EventsExecutor, /clock at '
+          f'{composed_clock_hz:.0f} Hz), the same window of the sessions: {composed_percent:.1f} % '
+          f'(target ratio {composed_percent / TARGET_PERCENT:.2f})')
+    print(f'  floors: {len(labels)} idle sim-time nodes {idle_floor:.1f} % (of which /clock '
+          f'{clock_floor:.1f} %: over idle nodes on wall time); {len(labels)} bare '
           f'rclpy stand-ins (the nodes\' subscriptions and timers, empty callbacks) {bare:.1f} % in the '
           f'second window: graph / bare {total_beside / bare:.2f} there, target / bare '
           f'{TARGET_PERCENT / bare:.2f}')
