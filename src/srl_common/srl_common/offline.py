@@ -5,7 +5,10 @@ A core (``OfflineCore``) consumes some topics and produces others, as its node w
 messages and the cores' outputs into one time-ordered stream: a message at time t is
 delivered to every core that consumes its topic (an output of one core feeds the next,
 e.g. the Panda's joint states feed the feedback), and a core's ticks up to t run before it.
-Every output is written, with its log time, to a new MCAP bag (inputs are copied too).
+Every output is written, with its log time, to a new MCAP bag (inputs are copied too, as
+recorded). Only the topics a core consumes are deserialised; joint-state streams by
+``srl_common.fast_decode.JointStateDecoder`` (rosbags' messages, the repeated names decoded
+once). Only outputs that some core consumes are queued for delivery.
 
 The engine trusts no core: every ``SrlCommand`` a core produces is checked as a robot checks
 it (``srl_common.conversions.command_arrays``: one mode per value, values finite and within
