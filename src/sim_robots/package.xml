@@ -23,6 +23,7 @@
   <test_depend>python3-hypothesis</test_depend>
   <test_depend>ament_index_python</test_depend>
   <test_depend>builtin_interfaces</test_depend>
+  <test_depend>gaze_breath_node</test_depend>
   <test_depend>rosgraph_msgs</test_depend>
   <test_depend>python3-yaml</test_depend>
   <test_depend>python3-scipy</test_depend>
