@@ -5,6 +5,7 @@ start."""
 import os
 import subprocess
 import sys
+import time
 from pathlib import Path
 
 import pytest
@@ -48,9 +49,13 @@ def test_node_process_with_remaps_exchanges_messages_and_stops_on_sigint(ros_nod
                                and ros_node.node.count_publishers('/harness/out') > 0)
     command = fill_command(SrlCommand(), source='emg', dof_names=['x', 'y'],
                            dof_modes=[MODE_VELOCITY] * 2, values=[0.25, -0.5])
-    publisher.publish(command)
-    assert ros_node.spin_until(lambda: received, timeout=10)
-    assert received[0] == command
+    # Our writer can see the echo's reader before that reader has matched our writer, and a
+    # volatile message sent in between reaches no one: send until one comes back.
+    deadline = time.monotonic() + 20.0
+    while not received and time.monotonic() < deadline:
+        publisher.publish(command)
+        ros_node.spin_until(lambda: received, timeout=0.5)
+    assert received and received[0] == command
     assert echo.stop() == 0
 
 
