@@ -422,13 +422,17 @@ def test_graph_runner_counts_a_node_stopped_while_starting_as_stopped_cleanly(tm
     logs = tmp_path / 'logs'
     runner = GraphRunner(Graph(tmp_path / 'two.yaml', '', ()), logs)  # its processes set below
     script = 'import signal, sys, time\nsignal.signal(signal.SIGINT, lambda *_: sys.exit(3))\n' \
-             "print('ready', flush=True)\ntime.sleep(60)"
+             'from srl_common.processes import announce_sigint_handled\nannounce_sigint_handled()\n' \
+             'time.sleep(60)'
     failing = NodeProcess([sys.executable, '-c', script], logs)
-    starting = NodeProcess([sys.executable, '-c', 'import time; time.sleep(60)'], logs)  # no handler
+    # No handler, nothing announced: whether the SIGINT lands in Python's start-up (exit code 1)
+    # or later (-SIGINT), the node was stopped before it could handle it.
+    starting = NodeProcess([sys.executable, '-c', 'import time; time.sleep(60)'], logs)
     runner.processes = [(GraphNode('srl_bringup', 'starting'), starting),
                         (GraphNode('srl_bringup', 'failing'), failing)]
     deadline = time.monotonic() + 30
-    while 'ready' not in failing.output() and time.monotonic() < deadline:
+    while not failing.handles_sigint:
+        assert time.monotonic() < deadline and failing.running(), failing.output()
         time.sleep(0.02)
     assert runner.stop(20) == {'failing': 3, 'starting': 0}
     assert runner.unstarted == ['starting']

@@ -19,6 +19,7 @@ from rclpy.experimental import EventsExecutor
 from rclpy.node import Node
 
 from srl_common.parameters import ParameterError
+from srl_common.processes import announce_sigint_handled
 
 #: Exit code of a node that refused its configuration at start.
 EXIT_BAD_CONFIGURATION = 2
@@ -33,6 +34,7 @@ def run_node(node_factory: Callable[[], Node], args: Sequence[str] | None = None
     node = None
     code = 0
     try:
+        announce_sigint_handled()  # inside the try that makes a Ctrl-C a clean stop
         rclpy.init(args=args)  # inside: a Ctrl-C here is a clean stop too
         node = node_factory()
         freeze_startup_objects()

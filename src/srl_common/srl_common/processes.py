@@ -5,6 +5,7 @@ Used by the test harness, the demo and graph runners (launch is not installable 
 
 from __future__ import annotations
 
+import contextlib
 import os
 import signal
 import subprocess
@@ -12,6 +13,9 @@ import time
 from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
+
+#: The environment variable naming the pipe a child announces on that it handles SIGINT.
+SIGINT_HANDLED_FD = 'SRL_SIGINT_HANDLED_FD'
 
 
 def executable_path(package: str, executable: str) -> Path:
@@ -48,8 +52,30 @@ def _param_literal(value: Any) -> str:
     return repr(value)
 
 
+def announce_sigint_handled() -> None:
+    """Tell the ``NodeProcess`` that started this process that a SIGINT is handled from now on.
+
+    Called where a process's own stop handling begins (``srl_common.node_main.run_node``);
+    nothing happens in a process not started by a ``NodeProcess``. Grandchildren do not inherit
+    the pipe's name.
+    """
+    fd = os.environ.pop(SIGINT_HANDLED_FD, None)
+    if fd is None:
+        return
+    try:
+        os.write(int(fd), b'1')
+        os.close(int(fd))
+    except (OSError, ValueError):
+        pass  # the parent is gone or the name is not ours: there is no one to tell
+
+
 class NodeProcess:
-    """A node executable running as a separate process, stopped with SIGINT."""
+    """A node executable running as a separate process, stopped with SIGINT.
+
+    The child gets a pipe (its descriptor in ``SRL_SIGINT_HANDLED_FD``) on which it announces,
+    with ``announce_sigint_handled()``, that it handles SIGINT from then on: ``stop()`` can then
+    tell a node it stopped while it was still starting from one that failed to stop.
+    """
 
     def __init__(self, command: Sequence[str], log_dir: Path, env: Mapping[str, str] | None = None
                  ) -> None:
@@ -59,9 +85,25 @@ class NodeProcess:
         self.stdout_path = log_dir / f'{stem}.{os.getpid()}.{time.monotonic_ns()}.out'
         self._log = open(self.stdout_path, 'wb')
         self._interrupted = False
-        self.process = subprocess.Popen(
-            self.command, stdout=self._log, stderr=subprocess.STDOUT,
-            env={**os.environ, 'PYTHONUNBUFFERED': '1', **(env or {})})
+        self._handled_sigint_when_interrupted = False
+        self._killed = False
+        self._handles_sigint = False
+        self._announcement, announce = os.pipe()
+        os.set_blocking(self._announcement, False)
+        try:
+            self.process = subprocess.Popen(
+                self.command, stdout=self._log, stderr=subprocess.STDOUT, pass_fds=(announce,),
+                env={**os.environ, 'PYTHONUNBUFFERED': '1', SIGINT_HANDLED_FD: str(announce), **(env or {})})
+        finally:
+            os.close(announce)
+
+    @property
+    def handles_sigint(self) -> bool:
+        """Whether the process has announced that it handles SIGINT (``announce_sigint_handled``)."""
+        if not self._handles_sigint and self._announcement >= 0:
+            with contextlib.suppress(BlockingIOError):  # nothing announced yet
+                self._handles_sigint = bool(os.read(self._announcement, 1))
+        return self._handles_sigint
 
     def output(self) -> str:
         if not self._log.closed:
@@ -73,30 +115,40 @@ class NodeProcess:
 
     @property
     def interrupted_while_starting(self) -> bool:
-        """Ended by the SIGINT ``stop()`` sent, before it could handle one.
+        """Ended by the SIGINT ``stop()`` sent, before it announced that it handles one.
 
-        A node handles Ctrl-C once its imports are done (``srl_common.node_main``) and exits 0;
-        a SIGINT that lands while Python is still starting or importing kills the process with
-        the signal (exit code -SIGINT). Nothing ran yet, so for whoever stopped it that is a
-        clean stop too.
+        A node handles Ctrl-C once its imports are done (``srl_common.node_main``) and exits 0.
+        A SIGINT that lands earlier ends it some other way: killed by the signal (exit code
+        -SIGINT) while Python starts or imports, or exit code 1 with "Fatal Python error:
+        init_import_site" while Python imports ``site`` (measured here: a SIGINT 10-30 ms after
+        the start). Nothing ran yet, so for whoever stopped it that is a clean stop too.
         """
-        return self._interrupted and self.process.returncode == -signal.SIGINT
+        return (self._interrupted and not self._handled_sigint_when_interrupted and not self._killed
+                and self.process.returncode != 0)
 
     def stop(self, timeout: float = 10.0) -> int:
         """SIGINT, wait, return the exit code (SIGKILL and -9 if it does not stop)."""
         if self.process.poll() is None:
             self._interrupted = True
+            self._handled_sigint_when_interrupted = self.handles_sigint
             self.process.send_signal(signal.SIGINT)
             try:
                 self.process.wait(timeout)
             except subprocess.TimeoutExpired:
+                self._killed = True
                 self.process.kill()
                 self.process.wait()
-        self._log.close()
+        self._close_files()
         return self.process.returncode
 
     def wait(self, timeout: float = 20.0) -> int:
         """Wait for the process to exit on its own; return its exit code."""
         code = self.process.wait(timeout)
-        self._log.close()
+        self._close_files()
         return code
+
+    def _close_files(self) -> None:
+        self._log.close()
+        if self._announcement >= 0:
+            os.close(self._announcement)  # handles_sigint keeps what it read
+            self._announcement = -1

@@ -35,6 +35,7 @@ from rclpy.signals import SignalHandlerOptions
 from srl_bringup.graph.runner import Graph, GraphError, GraphNode, node_ros_args, unknown_package
 from srl_common.node_main import ConfigurationError
 from srl_common.parameters import ParameterError
+from srl_common.processes import announce_sigint_handled
 
 NodeFactory = Callable[..., Node]
 
@@ -138,6 +139,7 @@ def run_composed(graph: Graph, duration: float = 0.0, report: Callable[[str], No
                signal_handler_options=SignalHandlerOptions.NO)
     stop: list[bool] = []
     handlers = {s: signal.signal(s, lambda *_: stop.append(True)) for s in (signal.SIGINT, signal.SIGTERM)}
+    announce_sigint_handled()
     try:
         with ComposedGraph(graph, context) as composed:
             report(f'graph {graph.path.name}: composed {len(composed.nodes)} nodes in one process '
