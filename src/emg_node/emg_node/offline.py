@@ -83,7 +83,7 @@ class EmgCore:
         # The node's publication order: envelope blocks, then commands.
         outputs: list[Output] = []
         for envelope in step.envelopes:
-            # fill_envelope_message's fields, given to the constructor (no placeholder to overwrite).
+            # fill_envelope_message's fields, given to the constructor (not set on an empty message).
             frames = np.ascontiguousarray(envelope.frames, dtype=np.float64)
             count, channels = frames.shape
             msg = self._block_type(header=self.make.header(envelope.stamp_ns, envelope.frame_id),

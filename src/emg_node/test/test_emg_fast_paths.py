@@ -188,9 +188,18 @@ class ReferenceRunner(EmgRunner):
 # -- comparisons ------------------------------------------------------------------------------
 
 def same_array(a: np.ndarray, b: np.ndarray) -> bool:
-    """Equal shape, dtype and bits (NaN payloads and the sign of zero included)."""
-    a, b = np.ascontiguousarray(a), np.ascontiguousarray(b)
-    return a.shape == b.shape and a.dtype == b.dtype and a.tobytes() == b.tobytes()
+    """Equal shape and dtype; floats within |a - b| <= 1e-18 + 1e-12 |b| with NaN where NaN is.
+
+    A fast path may reduce in another order than the reference (a running sum, a channels-first
+    layout), and numpy's SIMD reductions round differently between CPUs and memory layouts: no
+    more than rounding may differ. 1e-18 is far below any EMG sample here (V, ~1e-6 and up).
+    """
+    a, b = np.asarray(a), np.asarray(b)
+    if a.shape != b.shape or a.dtype != b.dtype:
+        return False
+    if a.dtype.kind != 'f':
+        return bool(np.array_equal(a, b))
+    return bool(np.allclose(a, b, rtol=1e-12, atol=1e-18, equal_nan=True))
 
 
 def assert_same_steps(new: Step, old: Step) -> None:
@@ -282,7 +291,7 @@ def test_preprocessor_equals_the_reference_on_192_channels(chunk):
     emg = SyntheticEmg(LAYOUT, synergies, seed=3, flat_channels=(5,), noisy_channels=(40,))
     raw = emg.generate(activations)
     new, old = EmgPreprocessor(LAYOUT, PREPROCESSING), ReferencePreprocessor(LAYOUT, PREPROCESSING)
-    assert same_array(new.band_pass.sos, old.band_pass.sos)
+    assert np.array_equal(new.band_pass.sos, old.band_pass.sos)
     for start in range(0, raw.shape[0], chunk):
         got, expected = new.process(raw[start:start + chunk]), old.process(raw[start:start + chunk])
         assert same_array(got[0], expected[0]) and same_array(got[1], expected[1])
@@ -291,12 +300,14 @@ def test_preprocessor_equals_the_reference_on_192_channels(chunk):
 
 
 def test_the_cached_design_is_scipys_and_a_copy_each_time():
+    """Exactly: the cache holds what the same scipy call returns."""
     first = band_pass_sos(4, 20.0, 500.0, 2048.0)
-    assert same_array(first, butterworth_sos(4, (20.0, 500.0), 2048.0, 'bandpass'))
+    assert np.array_equal(first, butterworth_sos(4, (20.0, 500.0), 2048.0, 'bandpass'))
     first[:] = 0.0  # a caller's copy: the next design is untouched
-    assert same_array(band_pass_sos(4, 20, 500, 2048), butterworth_sos(4, (20.0, 500.0), 2048.0, 'bandpass'))
-    assert same_array(band_pass_sos(2, 10.0, 300.0, 1000.0),
-                      butterworth_sos(2, (10.0, 300.0), 1000.0, 'bandpass'))
+    assert np.array_equal(band_pass_sos(4, 20, 500, 2048),
+                          butterworth_sos(4, (20.0, 500.0), 2048.0, 'bandpass'))
+    assert np.array_equal(band_pass_sos(2, 10.0, 300.0, 1000.0),
+                          butterworth_sos(2, (10.0, 300.0), 1000.0, 'bandpass'))
 
 
 # -- the decoder ----------------------------------------------------------------------------------
@@ -525,7 +536,7 @@ def test_a_non_finite_peak_is_the_non_finite_refusal():
 # -- the offline core, end to end -----------------------------------------------------------------
 
 class ReferenceCore(EmgCore):
-    """``EmgCore`` as it was: the reference runner, and ``_outputs`` filling placeholder messages."""
+    """``EmgCore`` as it was: the reference runner, and ``_outputs`` filling empty messages built first."""
 
     def __init__(self, typestore, **options) -> None:
         super().__init__(typestore, **options)

@@ -45,12 +45,20 @@ def _is_float(value: Any) -> bool:
 
 
 def differences(expected: Any, actual: Any, path: str = 'msg', atol: float = FLOAT64_ATOL,
-                rtol: float = FLOAT64_RTOL, limit: int = 10) -> list[str]:
-    """Where ``actual`` differs from ``expected`` beyond the contract (at most ``limit`` lines)."""
+                rtol: float = FLOAT64_RTOL, limit: int = 10, types: bool = False) -> list[str]:
+    """Where ``actual`` differs from ``expected`` beyond the contract (at most ``limit`` lines).
+
+    ``types``: also the Python type of every value and the dtype of every array, for a rewrite
+    that must build the very same message as the code it replaces (``float`` not ``np.float64``).
+    """
     found: list[str] = []
 
     def walk(a: Any, b: Any, where: str) -> None:
         if len(found) >= limit:
+            return
+        if types and (type(a) is not type(b) or (isinstance(a, np.ndarray) and a.dtype != b.dtype)):
+            found.append(f'{where}: {type(a).__name__} {getattr(a, "dtype", "")} != '
+                         f'{type(b).__name__} {getattr(b, "dtype", "")}')
             return
         if dataclasses.is_dataclass(a) and not isinstance(a, type):
             if type(a).__name__ != type(b).__name__ or getattr(a, '__msgtype__', None) != getattr(
@@ -96,6 +104,15 @@ def differences(expected: Any, actual: Any, path: str = 'msg', atol: float = FLO
 
     walk(expected, actual, path)
     return found
+
+
+def assert_built_alike(expected: Any, actual: Any, where: str = 'msg') -> None:
+    """Raise ``AssertionError`` where ``actual`` was built unlike ``expected``: another type,
+    dtype, length or exact value, or a float beyond the contract's tolerance (a rewrite may sum
+    in another order; numpy's SIMD kernels round differently between CPUs and memory layouts)."""
+    found = differences(expected, actual, where, types=True, limit=3)
+    if found:
+        raise AssertionError('built differently:\n  ' + '\n  '.join(found))
 
 
 def assert_messages_match(expected: Sequence[Row], actual: Sequence[Row], atol: float = FLOAT64_ATOL,

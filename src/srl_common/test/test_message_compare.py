@@ -7,6 +7,7 @@ from srl_common.bag_types import srl_typestore
 from srl_common.bags import MessageFactory
 from srl_common.message_compare import (
     FLOAT64_ATOL,
+    assert_built_alike,
     assert_messages_match,
     differences,
     map_floats,
@@ -61,6 +62,23 @@ def test_float32_fields_allow_a_few_float32_ulps():
     nudged = np.nextafter(np.float32(0.95), np.float32(1.0))
     assert differences(gaze(0.95), gaze(nudged)) == []
     assert differences(gaze(0.95), gaze(0.951)) != []
+
+
+def test_built_alike_also_compares_types_and_dtypes():
+    """For a rewrite checked against the code it replaced: a float where the reference built a
+    float, the same dtypes; the last bits of a float may differ (another summation order)."""
+    a = joint_state([0.1, 1.5])
+    assert_built_alike(a, map_floats(a, lambda v: ulps_away(v, 4)))
+    assert_built_alike([0.25, (1, 'x')], [0.25 + 1e-17, (1, 'x')])
+    widened = joint_state([0.1, 1.5])
+    widened.position = widened.position.astype(np.float32)
+    assert differences(a, widened) == []  # the contract alone takes the float32 array
+    with pytest.raises(AssertionError, match='ndarray float64 != ndarray float32'):
+        assert_built_alike(a, widened)
+    with pytest.raises(AssertionError, match=r'msg\[0\]: float  != float64'):
+        assert_built_alike([0.5], [np.float64(0.5)])
+    with pytest.raises(AssertionError, match=r'1\.5 != 1\.5001'):
+        assert_built_alike(a, joint_state([0.1, 1.5001]))
 
 
 def test_rows_compare_topics_log_times_and_counts():
