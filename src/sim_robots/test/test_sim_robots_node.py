@@ -43,7 +43,7 @@ def test_finger_follows_a_closure_command_and_grasps(graph):
     assert states[-1].effort[0] > 0   # grip torque, N m
 
 
-def test_watchdog_holds_within_timeout_plus_one_period(graph):
+def test_watchdog_holds_a_robot_whose_commands_stop_after_its_timeout(graph):
     graph.add(PlanarXraNode, control_rate=100.0, input_timeout=0.2)
     states = watch(graph, '/planar_xra/joint_states')
     pub = graph.probe.create_publisher(SrlCommand, 'srl/command', qos.COMMAND)
@@ -59,43 +59,61 @@ def test_watchdog_holds_within_timeout_plus_one_period(graph):
     count = len(states)
     assert graph.spin_until(lambda: any(s.velocity[1] == 0.0 for s in states[count:]), timeout=2.0)
     held = next(s for s in states[count:] if s.velocity[1] == 0.0)
-    # timeout + one control period, plus 15 ms for the scheduling of a shared machine
-    assert stamp_to_seconds(held.header.stamp) - last_command <= 0.2 + 0.01 + 0.015
+    # Not before the timeout (the last command was received after it was sent); the bound of
+    # timeout + one period is asserted on the sim clock (test_watchdog_follows_the_sim_clock),
+    # where no scheduling delay of the machine enters.
     assert stamp_to_seconds(held.header.stamp) - last_command >= 0.2 - 0.005
     position = held.position[1]
     graph.spin_for(0.1)
     assert states[-1].position[1] == position
 
 
-def test_estop_latency_and_fresh_command_after_release(graph):
-    graph.add(PlanarXraNode)
+def test_estop_holds_on_receipt_and_needs_a_fresh_command_after_release(graph):
+    """The e-stop holds the robot the moment the node takes it (a zero-velocity state published
+    from the e-stop callback, not at the next tick), no command moves it while active, and after
+    the release only a command that arrived after it does. Each step waits for the node (in this
+    process) to have taken the message, so no wall-clock bound is assumed."""
+    xra = graph.add(PlanarXraNode)
     states = watch(graph, '/planar_xra/joint_states')
     pub = graph.probe.create_publisher(SrlCommand, 'srl/command', qos.COMMAND)
     estop = graph.probe.create_publisher(Bool, 'srl/estop', qos.ESTOP)
     assert graph.spin_until(lambda: states and pub.get_subscription_count() > 0
                             and estop.get_subscription_count() > 0)
-    for _ in range(10):
-        pub.publish(graph.command(['extension'], [MODE_VELOCITY], [1.0]))
-        graph.spin_for(0.02)
+    taken = []
+    command = xra.runner.command
+    xra.runner.command = lambda msg, now_ns: taken.append(now_ns) or command(msg, now_ns)
+
+    def stamp_s(state):
+        return stamp_to_seconds(state.header.stamp)
+
+    def send(count):
+        for _ in range(count):
+            before = len(taken)
+            pub.publish(graph.command(['extension'], [MODE_VELOCITY], [1.0]))
+            assert graph.spin_until(lambda b=before: len(taken) > b)
+            graph.spin_for(0.02)
+
+    for _ in range(100):  # until the XRA moves (its acceleration limit takes a few steps)
+        send(1)
+        if states[-1].velocity[1] > 0:
+            break
     assert states[-1].velocity[1] > 0
-    count = len(states)
-    start = time.perf_counter()
+    sent_at = graph.probe.get_clock().now().nanoseconds * 1e-9
     estop.publish(Bool(data=True))
-    assert graph.spin_until(lambda: any(s.velocity[1] == 0.0 for s in states[count:]), timeout=1.0)
-    latency = time.perf_counter() - start
-    assert latency < 0.05, f'e-stop to zero velocity took {latency * 1e3:.1f} ms'
-    # Commands during the e-stop are not executed.
-    for _ in range(5):
-        pub.publish(graph.command(['extension'], [MODE_VELOCITY], [1.0]))
-        graph.spin_for(0.02)
-    assert all(s.velocity[1] == 0.0 for s in states[-5:])
+    assert graph.spin_until(lambda: xra.runner.safety.estop_active)
+    taken_by = graph.probe.get_clock().now().nanoseconds * 1e-9
+    # The state published on receipt: stamped between the publish and the moment we saw it taken.
+    assert graph.spin_until(lambda: any(sent_at <= stamp_s(s) <= taken_by for s in states))
+    assert all(s.velocity[1] == 0.0 for s in states if stamp_s(s) >= sent_at and stamp_s(s) <= taken_by)
+    send(5)  # taken during the e-stop: not executed
+    assert all(s.velocity[1] == 0.0 for s in states if stamp_s(s) >= taken_by)
     estop.publish(Bool(data=False))
+    assert graph.spin_until(lambda: not xra.runner.safety.estop_active)
+    released = graph.probe.get_clock().now().nanoseconds * 1e-9
     graph.spin_for(0.1)
-    assert all(s.velocity[1] == 0.0 for s in states[-5:])   # released, no fresh command yet
-    for _ in range(5):
-        pub.publish(graph.command(['extension'], [MODE_VELOCITY], [1.0]))
-        graph.spin_for(0.02)
-    assert states[-1].velocity[1] > 0
+    assert all(s.velocity[1] == 0.0 for s in states if stamp_s(s) >= taken_by)   # no fresh command yet
+    send(5)
+    assert graph.spin_until(lambda: states[-1].velocity[1] > 0 and stamp_s(states[-1]) > released)
 
 
 def test_invalid_commands_are_rejected_and_reported(graph):

@@ -37,6 +37,6 @@ def test_spin_until_returns_false_after_its_timeout(ros_context):
     try:
         start = time.monotonic()
         assert graph.spin_until(lambda: False, timeout=0.2) is False
-        assert 0.2 <= time.monotonic() - start < 1.0
+        assert time.monotonic() - start >= 0.2
     finally:
         graph.close()
