@@ -72,14 +72,16 @@ class Graph:
         self.sample += len(values)
         if len(values):
             self.last = float(np.asarray(values)[-1])
-        assert self.ros.spin_until(lambda: self.handled('breath/belt') > before, 5.0)
+        assert self.ros.spin_until(lambda: self.handled('breath/belt') > before, 20.0)
         return self.node.runner.blocks_processed > processed
 
     def send_phase(self, event, stamp_ns):
         msg = CalibrationPhase(hmi='gaze_breath', phase='baseline', event=event)
         set_stamp(msg.header.stamp, stamp_ns)
+        before = self.handled('srl/calibration/phase')
         self.phase.publish(msg)
-        self.ros.spin_for(0.05)
+        # Taken before the next belt block is sent (a marker taken after it would misplace the phase).
+        assert self.ros.spin_until(lambda: self.handled('srl/calibration/phase') > before, 20.0)
 
     def send_targets(self):
         msg = GazeTargetArray()
@@ -88,14 +90,14 @@ class Graph:
         msg.targets[0].position.x, msg.targets[0].position.y = TARGET[0], TARGET[1]
         msg.targets[1].position.x, msg.targets[1].position.y = 0.2, -0.1
         self.targets.publish(msg)
-        assert self.ros.spin_until(lambda: len(self.node.runner.selector.targets) == 2, 5)
+        assert self.ros.spin_until(lambda: len(self.node.runner.selector.targets) == 2, 20)
 
     def send_pose(self, x=0.15, y=0.0):
         msg = PoseStamped()
         msg.header.frame_id = 'chest'
         msg.pose.position.x, msg.pose.position.y = x, y
         self.pose.publish(msg)
-        assert self.ros.spin_until(lambda: self.node.runner.end_effector_position is not None, 5)
+        assert self.ros.spin_until(lambda: self.node.runner.end_effector_position is not None, 20)
 
     def send_gaze(self, stamp_ns, direction, origin=(0.0, 0.0, 0.4), frame='chest'):
         msg = GazeRay(confidence=1.0)
@@ -105,7 +107,7 @@ class Graph:
         msg.direction.x, msg.direction.y, msg.direction.z = direction
         before = self.handled('gaze/ray')
         self.gaze.publish(msg)
-        assert self.ros.spin_until(lambda: self.handled('gaze/ray') > before, 5.0)
+        assert self.ros.spin_until(lambda: self.handled('gaze/ray') > before, 20.0)
 
     def handled(self, topic):
         """Messages the node took from ``topic``, used or refused."""
@@ -152,7 +154,7 @@ def select_by_gaze(graph, target=TARGET):
     start = T0_NS + int(graph.sample * 1e9 / FS)
     for k in range(31):  # 0.6 s at 50 Hz
         graph.send_gaze(start + k * 20_000_000, np.asarray(target) - eye)
-    assert graph.ros.spin_until(lambda: graph.selections and graph.selections[-1].selected, 3)
+    assert graph.ros.spin_until(lambda: graph.selections and graph.selections[-1].selected, 20)
 
 
 def test_end_to_end_belt_and_gaze_to_command(graph):
@@ -166,7 +168,7 @@ def test_end_to_end_belt_and_gaze_to_command(graph):
     before = len(graph.commands)
     assert graph.send_belt(held(graph, 8.0))
     assert graph.send_belt(held(graph, 8.0))
-    assert graph.ros.spin_until(lambda: len(graph.commands) >= before + 2, 3)
+    assert graph.ros.spin_until(lambda: len(graph.commands) >= before + 2, 20)
     command = graph.commands[-1]
     modes, values = command_arrays(command)
     assert command.valid and command.source == SrlCommand.SOURCE_GAZE_BREATH
@@ -182,7 +184,7 @@ def test_end_to_end_belt_and_gaze_to_command(graph):
         assert graph.send_belt(held(graph, 5.0))
     assert graph.send_belt(held(graph, 2.0))
     assert graph.send_belt(held(graph, 2.0))
-    assert graph.ros.spin_until(lambda: command_arrays(graph.commands[-1])[1][1] == -1.0, 3)
+    assert graph.ros.spin_until(lambda: command_arrays(graph.commands[-1])[1][1] == -1.0, 20)
     assert graph.states[-1].state == BreathingState.STATE_BACKWARD
 
 
@@ -195,7 +197,7 @@ def test_auto_target_mode_selects_the_trial_target(ros_node):
         assert graph.send_belt(held(graph, 8.0))
         assert graph.send_belt(held(graph, 8.0))
         assert graph.ros.spin_until(lambda: graph.commands and graph.commands[-1].valid
-                                    and command_arrays(graph.commands[-1])[1][1] == 1.0, 3)
+                                    and command_arrays(graph.commands[-1])[1][1] == 1.0, 20)
     finally:
         graph.close()
 
@@ -229,7 +231,7 @@ def test_bad_input_is_reported_once_and_never_commanded(graph):
     assert problems.total['belt.non_finite'] == 2
     # The node keeps running: a good block is processed; no target selected -> hold only.
     assert graph.send_belt(tidal(CHUNK / FS, graph.sample))
-    assert graph.ros.spin_until(lambda: graph.commands, 2)
+    assert graph.ros.spin_until(lambda: graph.commands, 20)
     for command in graph.commands:
         command_arrays(command)  # well-formed, values finite and in range
         assert not command.valid
@@ -247,22 +249,22 @@ def test_lifecycle_cleanup_and_reconfigure(graph):
     node = graph.node
     calibrate(graph)
     # Every processed block has produced its command before the node is deactivated.
-    assert graph.ros.spin_until(lambda: len(graph.commands) >= node.runner.blocks_processed, 3)
+    assert graph.ros.spin_until(lambda: len(graph.commands) >= node.runner.blocks_processed, 20)
     assert node.trigger_deactivate() == TransitionCallbackReturn.SUCCESS
     count = len(graph.commands)
     assert graph.send_belt(tidal(CHUNK / FS, graph.sample))  # processed, not published
     graph.ros.spin_for(0.1)
     assert len(graph.commands) == count
     assert node.trigger_cleanup() == TransitionCallbackReturn.SUCCESS
-    assert graph.ros.spin_until(lambda: node.count_publishers('srl/command') == 0, 5)
+    assert graph.ros.spin_until(lambda: node.count_publishers('srl/command') == 0, 20)
     assert node.trigger_configure() == TransitionCallbackReturn.SUCCESS
     assert node.trigger_activate() == TransitionCallbackReturn.SUCCESS
     assert node.runner.decoder.baseline is None  # a new configuration starts uncalibrated
     graph.sequence = 0
-    assert graph.ros.spin_until(lambda: node.count_publishers('srl/command') == 1, 5)
-    assert graph.ros.spin_until(lambda: graph.belt.get_subscription_count() > 0, 5)
+    assert graph.ros.spin_until(lambda: node.count_publishers('srl/command') == 1, 20)
+    assert graph.ros.spin_until(lambda: graph.belt.get_subscription_count() > 0, 20)
     assert graph.send_belt(tidal(CHUNK / FS, graph.sample))
-    assert graph.ros.spin_until(lambda: len(graph.commands) > count, 5)
+    assert graph.ros.spin_until(lambda: len(graph.commands) > count, 20)
 
 
 def test_stale_belt_publishes_hold(graph):
@@ -272,8 +274,8 @@ def test_stale_belt_publishes_hold(graph):
     graph.node.runner.selector.select('t1')
     count = len(graph.commands)
     # No belt block for longer than input_timeout (0.5 s): the watchdog holds.
-    assert graph.ros.spin_until(lambda: 'belt.stale' in graph.node.diagnostics.tracker.problems, 3)
-    assert graph.ros.spin_until(lambda: len(graph.commands) > count, 2)
+    assert graph.ros.spin_until(lambda: 'belt.stale' in graph.node.diagnostics.tracker.problems, 20)
+    assert graph.ros.spin_until(lambda: len(graph.commands) > count, 20)
     assert not graph.commands[-1].valid
 
 
@@ -322,25 +324,25 @@ def test_executable_with_config_file_holds_without_calibration(ros_node, node_pr
     belt = ros_node.node.create_publisher(SampleBlock, 'breath/belt', qos.SENSOR_PUBLICATION)
     node_process('gaze_breath_node', 'gaze_breath_node', params_file=params_file,
                  ready=lambda: ros_node.wait_for_node('/gaze_breath_node', timeout=0.5))
-    assert ros_node.spin_until(lambda: belt.get_subscription_count() > 0, 10)
+    assert ros_node.spin_until(lambda: belt.get_subscription_count() > 0, 20)
     def from_belt():
         return [c for c in commands if c.header.stamp.sec * 10**9 + c.header.stamp.nanosec >= T0_NS]
 
     # Discovery may still be completing: send blocks until the node has decoded some.
-    for sequence in range(40):
+    for sequence in range(200):
         msg = SampleBlock()
         msg.header.frame_id = 'belt'
         set_stamp(msg.header.stamp, T0_NS + sequence * 500_000_000)
         fill_sample_block(msg, tidal(CHUNK / FS, sequence * CHUNK).reshape(-1, 1), FS, sequence)
         belt.publish(msg)
-        if ros_node.spin_until(lambda: len(from_belt()) >= 3, 0.1):
+        if ros_node.spin_until(lambda: len(from_belt()) >= 3, 0.2):
             break
     assert len(from_belt()) >= 3
     for command in commands:
         command_arrays(command)
         assert command.source == SrlCommand.SOURCE_GAZE_BREATH and not command.valid
     assert ros_node.spin_until(lambda: any(
-        {v.key for v in s.values} >= {'state', 'calibrated', 'command'} for s in statuses), 5)
+        {v.key for v in s.values} >= {'state', 'calibrated', 'command'} for s in statuses), 20)
     values = {v.key: v.value for v in statuses[-1].values}
     assert values['calibrated'] == 'False' and values['command'].startswith('hold')
 
@@ -355,20 +357,20 @@ def test_a_clock_jump_to_2038_and_back_does_not_lock_the_belt(graph):
     assert decoded == [True, True, True, True]  # the glitch was dropped: the stream never moved
     tracker = graph.node.diagnostics.tracker
     assert tracker.total['belt.time_future'] == 5 and 'belt.time_reset' not in tracker.total
-    assert graph.ros.spin_until(lambda: graph.states and graph.states[-1].calibrated, 3)
+    assert graph.ros.spin_until(lambda: graph.states and graph.states[-1].calibrated, 20)
 
 
 def test_belt_quality_rate_and_depth_reach_breathing_state_and_diagnostics(graph):
     calibrate(graph)
     for _ in range(14):  # two whole breaths after the baseline
         assert graph.send_belt(tidal(CHUNK / FS, graph.sample))
-    assert graph.ros.spin_until(lambda: graph.states and graph.states[-1].breathing_rate > 0, 3)
+    assert graph.ros.spin_until(lambda: graph.states and graph.states[-1].breathing_rate > 0, 20)
     state = graph.states[-1]
     assert state.breathing_rate == pytest.approx(15.0, abs=0.05)
     assert state.tidal_amplitude == pytest.approx(1.0, abs=0.01) and state.quality == 0
     for _ in range(24):  # deeper breathing against the ADC rails
         assert graph.send_belt(np.clip(5.0 + 2.5 * (tidal(CHUNK / FS, graph.sample) - 5.0), 3.5, 6.5))
-    assert graph.ros.spin_until(lambda: graph.states[-1].quality & BreathingState.QUALITY_CLIPPED, 3)
+    assert graph.ros.spin_until(lambda: graph.states[-1].quality & BreathingState.QUALITY_CLIPPED, 20)
     diagnostics = graph.node.diagnostics
     assert 'belt.clipped' in diagnostics.tracker.problems
     values = {v.key: v.value for v in diagnostics.status().values}

@@ -42,6 +42,24 @@ class Graph:
         while time.monotonic() < deadline:
             self.executor.spin_once(timeout_sec=0.005)
 
+    def publish_until(self, publish: Callable[[], None], predicate: Callable[[], bool],
+                      timeout: float = 20.0) -> bool:
+        """``publish()`` then spin 20 ms, again, until ``predicate()`` (a wait, bounded by
+        ``timeout`` s for a broken node only: how fast the effect comes is not asserted)."""
+        deadline = time.monotonic() + timeout
+        while not predicate():
+            if time.monotonic() > deadline:
+                return predicate()
+            publish()
+            self.spin_for(0.02)
+        return True
+
+    def spy(self, obj, name: str) -> list:
+        return spy(obj, name)
+
+    def sim_clock(self, start_s: float = 1000.0) -> SimClock:
+        return SimClock(self, start_s)
+
     def command(self, names, modes, values, *, valid=True, source='emg') -> SrlCommand:
         msg = SrlCommand()
         fill_command(msg, source=source, dof_names=names, dof_modes=modes, values=values, valid=valid)
@@ -52,6 +70,50 @@ class Graph:
         self.executor.shutdown()
         for node in [*self.nodes, self.probe]:
             node.destroy_node()
+
+
+def spy(obj, name: str) -> list:
+    """Wrap ``obj.name`` (a node's runner method) to record its arguments at each call: a test
+    waits for the node to have taken a message rather than for wall time."""
+    calls = []
+    method = getattr(obj, name)
+
+    def recorded(*args, **kwargs):
+        calls.append(args)
+        return method(*args, **kwargs)
+
+    setattr(obj, name, recorded)
+    return calls
+
+
+class SimClock:
+    """A ``/clock`` the test advances; each step waits until every node given has taken it."""
+
+    def __init__(self, graph: Graph, start_s: float = 1000.0) -> None:
+        from rosgraph_msgs.msg import Clock
+
+        from srl_common import qos
+
+        self.graph = graph
+        self.ns = round(start_s * 1e9)
+        self.nodes: list = []
+        self.publisher = graph.probe.create_publisher(Clock, '/clock', qos.LATCHED)
+
+    def stamp(self):
+        from builtin_interfaces.msg import Time
+
+        return Time(sec=self.ns // 10**9, nanosec=self.ns % 10**9)
+
+    def advance(self, seconds: float):
+        """Move the clock on by ``seconds``; its stamp once every node's clock reads it."""
+        from rosgraph_msgs.msg import Clock
+
+        self.ns += round(seconds * 1e9)
+        self.publisher.publish(Clock(clock=self.stamp()))
+        now = self.ns
+        assert self.graph.spin_until(
+            lambda: all(n.get_clock().now().nanoseconds >= now for n in self.nodes), timeout=20.0)
+        return self.stamp()
 
 
 @pytest.fixture

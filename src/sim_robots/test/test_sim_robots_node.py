@@ -33,14 +33,23 @@ def test_finger_follows_a_closure_command_and_grasps(graph):
     pub = graph.probe.create_publisher(SrlCommand, 'srl/command', qos.COMMAND)
     assert graph.spin_until(lambda: states and pub.get_subscription_count() > 0)
     assert list(states[-1].name) == ['extra_finger_flexion']
-    deadline = time.monotonic() + 3.0
-    while time.monotonic() < deadline and not contacts:
+
+    def close():
         pub.publish(graph.command(['closure'], [MODE_POSITION], [1.0], source='ikns'))
-        graph.spin_for(0.02)
-    assert contacts and contacts[0].kind == ContactEvent.KIND_MAKE
+
+    assert graph.publish_until(close, lambda: contacts)
+    assert contacts[0].kind == ContactEvent.KIND_MAKE
+    made = stamp_to_seconds(contacts[0].header.stamp)
+
+    def gripping():
+        return [s for s in states if stamp_to_seconds(s.header.stamp) >= made]
+
+    # Still commanded to close: from the contact on the finger stays where the object stops it.
+    assert graph.publish_until(close, lambda: len(gripping()) >= 5)
     # The 4 cm object in the 10 cm aperture stops the closure at 0.6: flexion 0.6 pi/2 rad.
-    assert states[-1].position[0] == pytest.approx(0.6 * math.pi / 2, abs=1e-3)
-    assert states[-1].effort[0] > 0   # grip torque, N m
+    for state in gripping():
+        assert state.position[0] == pytest.approx(0.6 * math.pi / 2, abs=1e-3)
+        assert state.effort[0] > 0   # grip torque, N m
 
 
 def test_watchdog_holds_a_robot_whose_commands_stop_after_its_timeout(graph):
@@ -129,17 +138,18 @@ def test_invalid_commands_are_rejected_and_reported(graph):
            graph.command(['extension', 'rotation'], [MODE_VELOCITY], [1.0, 0.5])]
     old = graph.command(['extension'], [MODE_VELOCITY], [1.0])
     old.header.stamp.sec -= 10
-    for _ in range(10):
-        for msg in [*bad, old]:
-            pub.publish(msg)
-        graph.spin_for(0.02)
-    assert all(s.position[1] == 0.0 for s in states)
 
     def reported():
         values = {v.key for a in diagnostics for s in a.status if s.name == '/planar_xra' for v in s.values}
         return {'count.non_finite', 'count.range', 'count.length', 'count.stale'} <= values
 
-    assert graph.spin_until(reported, timeout=3.0)
+    def send_bad():
+        for msg in [*bad, old]:
+            pub.publish(msg)
+
+    # Sent until every rejection is reported: the node has taken each kind, and none moved it.
+    assert graph.publish_until(send_bad, reported)
+    assert all(s.position[1] == 0.0 for s in states)
 
 
 def test_panda_node_publishes_gravity_efforts_and_drives_the_last_joint(graph):
@@ -154,10 +164,10 @@ def test_panda_node_publishes_gravity_efforts_and_drives_the_last_joint(graph):
     q = np.array(first.position)
     assert np.allclose(first.effort, pin.computeGeneralizedGravity(arm.model, arm.model.createData(), q))
     assert poses[-1].header.frame_id == 'panda_link0'
-    for _ in range(15):
-        pub.publish(graph.command(['velocity'], [MODE_VELOCITY], [-1.0], source='ikns'))
-        graph.spin_for(0.02)
-    assert states[-1].velocity[6] == pytest.approx(-np.deg2rad(30.0))
+    # Commanded until the last joint runs at its speed (its acceleration limit takes a few steps).
+    assert graph.publish_until(
+        lambda: pub.publish(graph.command(['velocity'], [MODE_VELOCITY], [-1.0], source='ikns')),
+        lambda: states[-1].velocity[6] == pytest.approx(-np.deg2rad(30.0)))
     assert np.allclose(states[-1].position[:6], q[:6])
 
 
@@ -174,36 +184,36 @@ def test_mux_priority_timeout_lock_and_status(graph):
     assert graph.spin_until(lambda: merged and gaze.get_subscription_count() and emg.get_subscription_count())
     assert not merged[-1].valid and list(merged[-1].values) == [0.0, 0.0]   # active hold
 
-    def publish_both(seconds):
-        deadline = time.monotonic() + seconds
-        while time.monotonic() < deadline:
-            gaze.publish(graph.command(['rotation', 'extension'], [MODE_POSITION, MODE_VELOCITY], [0.8, 0.5],
-                                       source='gaze_breath'))
-            emg.publish(graph.command(['dof1', 'dof2'], [MODE_VELOCITY, MODE_VELOCITY], [-0.6, 0.2]))
-            graph.spin_for(0.02)
-
-    publish_both(0.2)
-    last = merged[-1]
-    assert last.valid and last.source == 'mux' and list(last.dof_names) == ['rotation', 'extension']
-    assert list(last.values) == pytest.approx([0.8, -0.6])
-    assert list(status[-1].selected_inputs) == ['gaze', 'emg']
-    lock.publish(Bool(data=True))
-    publish_both(0.1)
-    assert list(merged[-1].values) == pytest.approx([0.0, -0.6])
-    assert status[-1].locked and list(status[-1].selected_inputs) == ['', 'emg']
-    lock.publish(Bool(data=False))
-    # EMG stops: after its 0.2 s timeout gaze takes the extension too.
-    deadline = time.monotonic() + 0.4
-    while time.monotonic() < deadline:
+    def publish_gaze():
         gaze.publish(graph.command(['rotation', 'extension'], [MODE_POSITION, MODE_VELOCITY], [0.8, 0.5],
                                    source='gaze_breath'))
-        graph.spin_for(0.02)
-    assert list(merged[-1].values) == pytest.approx([0.8, 0.5])
-    assert list(status[-1].selected_inputs) == ['gaze', 'gaze']
+
+    def publish_both():
+        publish_gaze()
+        emg.publish(graph.command(['dof1', 'dof2'], [MODE_VELOCITY, MODE_VELOCITY], [-0.6, 0.2]))
+
+    def merging(values, selected, **status_fields):
+        """The last merged command has ``values`` and the last status selects ``selected``."""
+        return (merged and merged[-1].valid and list(merged[-1].values) == pytest.approx(values)
+                and status and list(status[-1].selected_inputs) == selected
+                and all(getattr(status[-1], k) == v for k, v in status_fields.items()))
+
+    # Both fresh: gaze (priority 10) has the rotation, EMG (20, renamed) the extension. Each
+    # stage is published until the mux has taken the inputs (a wait, not a bound on speed).
+    assert graph.publish_until(publish_both, lambda: merging([0.8, -0.6], ['gaze', 'emg']))
+    last = merged[-1]
+    assert last.source == 'mux' and list(last.dof_names) == ['rotation', 'extension']
+    assert not status[-1].locked and list(status[-1].input_fresh) == [True, True]
+    lock.publish(Bool(data=True))
+    # The lock (priority 15) holds gaze's group; EMG, above it, keeps the extension.
+    assert graph.publish_until(publish_both, lambda: merging([0.0, -0.6], ['', 'emg'], locked=True))
+    lock.publish(Bool(data=False))
+    # EMG stops: after its 0.2 s timeout gaze takes the extension too.
+    assert graph.publish_until(publish_gaze, lambda: merging([0.8, 0.5], ['gaze', 'gaze'], locked=False))
     assert list(status[-1].input_fresh) == [True, False]
     # Everything stops: the mux keeps publishing the hold.
     count = len(merged)
-    assert graph.spin_until(lambda: len(merged) > count + 3 and not merged[-1].valid, timeout=2.0)
+    assert graph.spin_until(lambda: len(merged) > count + 3 and not merged[-1].valid, timeout=20.0)
 
 
 def test_watchdog_follows_the_sim_clock(graph):
@@ -255,12 +265,13 @@ def test_lifecycle_without_autostart_waits_for_configure_and_activate(graph):
     graph.spin_for(0.1)
     assert not states        # configured but inactive: nothing is published
     node.trigger_activate()
-    assert graph.spin_until(lambda: states, timeout=2.0)
+    assert graph.spin_until(lambda: states, timeout=20.0)
     node.trigger_deactivate()
+    deactivated = graph.probe.get_clock().now().nanoseconds * 1e-9
     node.trigger_cleanup()
-    count = len(states)
-    graph.spin_for(0.1)
-    assert len(states) <= count + 1
+    graph.spin_for(0.3)
+    # States still in flight may arrive; none was published after the deactivation.
+    assert all(stamp_to_seconds(s.header.stamp) <= deactivated for s in states)
 
 
 def test_xra_reports_contacts_with_the_gaze_target(graph):
@@ -270,33 +281,69 @@ def test_xra_reports_contacts_with_the_gaze_target(graph):
     pub = graph.probe.create_publisher(SrlCommand, 'srl/command', qos.COMMAND)
     assert graph.spin_until(lambda: poses and pub.get_subscription_count() > 0)
     assert poses[-1].header.frame_id == 'chest'
-    deadline = time.monotonic() + 3.0
-    while time.monotonic() < deadline and not contacts:
+
+    def reach():
         msg = graph.command(['rotation', 'extension'], [MODE_POSITION, MODE_VELOCITY], [0.5, 1.0],
                             source='gaze_breath')
         msg.has_target, msg.target_id = True, 'cup'
         msg.target.x = 0.18   # 3 cm beyond the end effector at rest (0.15 m), radius 5 cm
         pub.publish(msg)
-        graph.spin_for(0.02)
-    assert contacts and contacts[0].kind == ContactEvent.KIND_MAKE and contacts[0].object_id == 'cup'
+
+    assert graph.publish_until(reach, lambda: contacts)
+    assert contacts[0].kind == ContactEvent.KIND_MAKE and contacts[0].object_id == 'cup'
     assert contacts[0].object_type == ContactEvent.OBJECT_TARGET
 
 
 def test_panda_cartesian_mode_moves_the_tool_along_a_bound_dof(graph):
     from geometry_msgs.msg import PoseStamped
 
-    graph.add(PandaNode, mode='cartesian', command_dofs=['dof1', '', '', '', '', ''],
-              command_scales=[0.5, 1.0, 1.0, 1.0, 1.0, 1.0])
+    # On a sim clock the test advances: how far the tool goes depends on the commanded time
+    # only, not on how fast this machine spins the node (wall-clock ticks would).
+    clock = graph.sim_clock()
+    panda = graph.add(PandaNode, use_sim_time=True, mode='cartesian',
+                      command_dofs=['dof1', '', '', '', '', ''],
+                      command_scales=[0.5, 1.0, 1.0, 1.0, 1.0, 1.0])
+    clock.nodes.append(panda)
     poses = watch(graph, '/panda/end_effector', PoseStamped)
     pub = graph.probe.create_publisher(SrlCommand, 'srl/command', qos.COMMAND)
-    assert graph.spin_until(lambda: poses and pub.get_subscription_count() > 0)
-    start = poses[-1].pose.position
-    for _ in range(20):
-        pub.publish(graph.command(['dof1', 'dof2'], [MODE_VELOCITY, MODE_VELOCITY], [1.0, 1.0]))
-        graph.spin_for(0.02)
-    end = poses[-1].pose.position
-    # 0.5 x 0.10 m/s along x for ~0.4 s; y and z held.
-    assert 0.01 < end.x - start.x < 0.03
+    assert graph.spin_until(lambda: pub.get_subscription_count() > 0
+                            and clock.publisher.get_subscription_count() > 0)
+    taken = graph.spy(panda.runner, 'command')   # the runner is built at the (auto) configure
+
+    def tick(command=True):
+        """10 ms of sim time, then (when ``command``) a command stamped at it, taken by the node."""
+        stamp = clock.advance(0.01)
+        if command:
+            count = len(taken)
+            msg = graph.command(['dof1', 'dof2'], [MODE_VELOCITY, MODE_VELOCITY], [1.0, 1.0])
+            msg.header.stamp = stamp
+            pub.publish(msg)
+            assert graph.spin_until(lambda: len(taken) > count, timeout=20.0)
+
+    def at_or_after(seconds):
+        return poses and stamp_to_seconds(poses[-1].header.stamp) >= seconds - 1e-9
+
+    # The node's timer ticks on the sim clock whenever the executor runs it: the states are
+    # read by their stamps, not counted per step.
+    for _ in range(200):   # the first tick only starts the timing
+        if poses:
+            break
+        tick(command=False)
+    start = poses[-1]
+    stop_s = clock.ns * 1e-9 + 0.4
+    for _ in range(40):
+        tick()
+    for _ in range(200):
+        if at_or_after(stop_s):
+            break
+        tick()
+    end = poses[-1]
+    elapsed = stamp_to_seconds(end.header.stamp) - stamp_to_seconds(start.header.stamp)
+    assert elapsed >= 0.4
+    # 0.5 x 0.10 m/s along x, less its acceleration ramp: ~0.02 m in 0.4 s; y and z held.
+    dx = end.pose.position.x - start.pose.position.x
+    assert 0.01 < dx <= 0.05 * elapsed + 1e-6 and dx > 0.05 * elapsed - 0.01
+    start, end = start.pose.position, end.pose.position
     assert abs(end.y - start.y) < 1e-3 and abs(end.z - start.z) < 1e-3
 
 
@@ -357,8 +404,9 @@ def test_the_mux_holds_on_a_not_valid_input_whatever_its_values_and_refuses_a_na
     from diagnostic_msgs.msg import DiagnosticArray
 
     graph.add(CommandMuxNode, input_names=['gaze'], input_topics=['in/gaze'], input_priorities=[10],
-              input_timeouts=[0.5], input_groups=[''], input_renames=[''],
+              input_timeouts=[30.0], input_groups=[''], input_renames=[''],
               group_names=['rotation', 'extension'], group_dofs=['rotation', 'extension'])
+    mux = graph.nodes[-1]
     merged = watch(graph, 'srl/command', SrlCommand, qos.COMMAND)
     diagnostics = watch(graph, '/diagnostics', DiagnosticArray, qos.DIAGNOSTICS)
     gaze = graph.probe.create_publisher(SrlCommand, 'in/gaze', qos.COMMAND)
@@ -371,24 +419,30 @@ def test_the_mux_holds_on_a_not_valid_input_whatever_its_values_and_refuses_a_na
         gaze.publish(msg)
         graph.spin_for(0.02)
 
-    for _ in range(5):
-        send(0.3)
-    assert merged[-1].valid and merged[-1].target.x == pytest.approx(0.3)
-    count = len(merged)
-    for _ in range(5):
-        send(math.nan)
-    assert all(math.isfinite(m.target.x) for m in merged)
+    assert graph.publish_until(lambda: send(0.3), lambda: merged[-1].valid)
+    assert merged[-1].target.x == pytest.approx(0.3)
 
     def reported():
         return any(v.key == 'count.gaze.non_finite' for a in diagnostics for s in a.status
                    if s.name == '/command_mux' for v in s.values)
 
-    assert graph.spin_until(reported, timeout=3.0)
-    # valid = false with NaN values: the mux drops the input at once (its timeout is 0.5 s).
-    count = len(merged)
+    # Sent until the refusal is reported (the mux has taken them): no NaN target went out.
+    assert graph.publish_until(lambda: send(math.nan), reported)
+    assert all(math.isfinite(m.target.x) for m in merged)
+    # valid = false with NaN values: the mux drops the input at once (its timeout is 30 s, so
+    # a hold can come from nothing else). A hold is stamped with the mux clock, a valid output
+    # with its input's stamp: every output since the mux took it holds.
+    taken = graph.spy(mux.mux, 'on_input')
     send(0.3, valid=False, value=math.nan)
-    assert graph.spin_until(lambda: len(merged) > count, timeout=1.0)
-    assert not merged[count].valid
+    assert graph.spin_until(lambda: taken, timeout=20.0)
+    took_s = taken[0][1]
+    assert taken[0][0] == 'gaze'
+
+    def since():
+        return [m for m in merged if stamp_to_seconds(m.header.stamp) >= took_s - 1e-9]
+
+    assert graph.spin_until(lambda: len(since()) >= 3, timeout=20.0)
+    assert not any(m.valid for m in since())
 
 
 def test_two_commanders_on_one_robot_are_reported(graph):
@@ -408,11 +462,11 @@ def test_two_commanders_on_one_robot_are_reported(graph):
         return {v.key for a in diagnostics for s in a.status if s.name == '/planar_xra' for v in s.values}
 
     expected = {'count.multiple_publishers', 'count.multiple_sources'}
-    deadline = time.monotonic() + 3.0
-    while time.monotonic() < deadline and not expected <= values():
+
+    def both():
         first.publish(graph.command(['extension'], [MODE_VELOCITY], [1.0], source='emg'))
         second.publish(graph.command(['extension'], [MODE_VELOCITY], [-1.0], source='ikns'))
-        graph.spin_for(0.02)
-    assert expected <= values()
+
+    assert graph.publish_until(both, lambda: expected <= values())
     message = next(s.message for a in reversed(diagnostics) for s in a.status if s.name == '/planar_xra')
     assert '/other_hmi' in message and '/probe' in message
