@@ -4,6 +4,7 @@ configure, the lifecycle, and the installed executable (a smoke test). Exact equ
 the offline core is test_emg_offline_live.py's."""
 
 import sys
+import time
 from pathlib import Path
 
 import numpy as np
@@ -70,7 +71,7 @@ class Rig:
     def send(self, msg, advance=True):
         received = self.emg.runner.blocks_received
         self.blocks.publish(msg)
-        assert self.spin_until(lambda: self.emg.runner.blocks_received > received, timeout=5.0), 'block lost'
+        assert self.spin_until(lambda: self.emg.runner.blocks_received > received, timeout=20.0), 'block lost'
         if advance:
             self.sequence += 1
             self.sample += int(msg.sample_count)
@@ -183,7 +184,7 @@ def test_calibration_replayed_from_phase_markers_then_decoding(rig_factory, worl
     # The decoder's own count (the node's diagnostics report it per 1 s window of its clock).
     decoded = rig.emg.runner.frames_decoded - frames
     assert decoded > 0 and (rig.emg.runner.saturated_frames - saturated) / decoded > 0.5
-    assert rig.spin_until(lambda: any('saturation_fraction' in v for v in statuses), timeout=5)
+    assert rig.spin_until(lambda: any('saturation_fraction' in v for v in statuses), timeout=20)
     values = next(v for v in statuses if 'saturation_fraction' in v)
     assert 0.0 <= float(values['saturation_fraction']) <= 1.0 and float(values['input_rate_hz']) >= 0
     assert values['excluded_channels'] == '[7]' and values['dropped_blocks'] == '0'
@@ -224,7 +225,7 @@ def test_bad_channels_of_a_13x5_grid_reach_diagnostics_with_their_cause(rig_fact
         values = {v.key: v.value for v in statuses[-1].values}
         return all(f'count.{cause}' in values for cause in causes)
 
-    assert rig.spin_until(reported, timeout=5.0)
+    assert rig.spin_until(reported, timeout=20.0)
     status = statuses[-1]
     values = {v.key: v.value for v in status.values}
     assert values['bad_channels'] == '10: dead, 30: gain, 40: noise, 52: line_noise'
@@ -360,8 +361,9 @@ def test_stale_input_invalidates_the_command(rig_factory, world, calibration_fil
     _, generator = world
     rig = rig_factory(calibration_file=str(calibration_file[0]), input_timeout=0.1)
     rig.stream(generator.generate(hold(0, 0, seconds=0.5)))
-    assert rig.spin_until(lambda: rig.commands and rig.commands[-1].valid)
-    assert rig.spin_until(lambda: not rig.commands[-1].valid, timeout=2.0)
+    # Any valid command (the last may already be the hold, if the machine was slow after it).
+    assert rig.spin_until(lambda: any(c.valid for c in rig.commands))
+    assert rig.spin_until(lambda: not rig.commands[-1].valid, timeout=20.0)
     assert 'stale' in rig.emg.diagnostics.tracker.problems
 
 
@@ -378,12 +380,19 @@ def test_executable_decodes_with_a_calibration_file(ros_node, node_process, worl
     assert ros_node.spin_until(lambda: publisher.get_subscription_count() > 0
                                and ros_node.node.count_publishers('/srl/command') > 0, timeout=15)
     raw = generator.generate(hold(0, 0, seconds=1.0))
-    for sequence, start in enumerate(range(0, raw.shape[0], BLOCK)):
+    # Paced as the amplifier sends them, the recording again and again (stamps and sequence
+    # numbers rising) until the process has decoded a valid command: a node process on a loaded
+    # machine may drop blocks or take a while (a wait bounded at 60 s, not a bound on speed).
+    deadline = time.monotonic() + 60.0
+    sequence = 0
+    while not any(c.valid for c in commands) and time.monotonic() < deadline:
+        start = sequence * BLOCK % (raw.shape[0] - raw.shape[0] % BLOCK)
         msg = fill_sample_block(SampleBlock(), raw[start:start + BLOCK], FS, sequence)
-        set_stamp(msg.header.stamp, BASE_NS + round(start * 1e9 / FS))
+        set_stamp(msg.header.stamp, BASE_NS + round(sequence * BLOCK * 1e9 / FS))
         publisher.publish(msg)
-        ros_node.spin_for(BLOCK / FS)  # paced as the amplifier sends them
-    assert ros_node.spin_until(lambda: any(c.valid for c in commands), timeout=10)
+        sequence += 1
+        ros_node.spin_for(BLOCK / FS)
+    assert any(c.valid for c in commands)
     assert all(c.source == 'emg' and len(c.values) == 2 for c in commands)
 
 

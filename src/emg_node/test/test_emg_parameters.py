@@ -12,7 +12,8 @@ def test_every_emg_parameter_is_refused_at_run_time_with_a_reason(ros_context):
     graph = NodeGraph(ros_context)
     try:
         node = graph.add(EmgNode)
-        graph.spin_for(0.2)
+        # Configured and active (autostart, on the first spins), whatever the machine's speed.
+        assert graph.spin_until(lambda: node._state_machine.current_state[1] == 'active', timeout=20.0)
         reasons = check_parameters_honest(node, {})
         assert {'band_low_hz', 'v_max', 'calibration_file'} <= set(reasons)
     finally:

@@ -1,6 +1,7 @@
 """ikns_node with real rclpy messages: calibration from phase markers, decoding, bad input."""
 
 import math
+import time
 
 import numpy as np
 import pytest
@@ -81,7 +82,7 @@ class Harness:
         msg.velocity = to_float64_sequence(velocities)
         received = self.node.samples_received
         self.joints.publish(msg)
-        assert self.ros.spin_until(lambda: self.node.samples_received > received, 5.0)
+        assert self.ros.spin_until(lambda: self.node.samples_received > received, 20.0)
 
     def marker(self, stamp_ns, hmi, phase, event, index=0, repetition=0):
         msg = CalibrationPhase(hmi=hmi, phase=phase, event=event, index=index, repetition=repetition)
@@ -316,13 +317,19 @@ def test_installed_executable_decodes_with_a_calibration_file(ros_node, node_pro
         msg.position = to_float64_sequence(positions)
         publisher.publish(msg)
 
-    def send_until_valid():
-        for k in range(3, len(trial.time)):
+    def send_until_valid(timeout_s=60.0):
+        """The trial, again and again (stamps rising), until a valid command: a process on a
+        loaded machine may take a while to match and decode (a wait, not a bound on speed)."""
+        deadline = time.monotonic() + timeout_s
+        k = 3
+        while time.monotonic() < deadline:
+            row = 3 + (k - 3) % (len(trial.time) - 3)
             msg = JointState(name=list(HUMAN_ARM_JOINTS))
             set_stamp(msg.header.stamp, _stamp(k))
-            msg.position = to_float64_sequence(trial.positions[k])
-            msg.velocity = to_float64_sequence(trial.velocities[k])
+            msg.position = to_float64_sequence(trial.positions[row])
+            msg.velocity = to_float64_sequence(trial.velocities[row])
             publisher.publish(msg)
+            k += 1
             if ros_node.spin_until(lambda: any(c.valid for c in commands), 0.02):
                 return True
         return False
@@ -342,7 +349,7 @@ def test_stale_input_invalidates_the_command_and_diagnostics_report_it(ros_node,
     harness = Harness(ros_node, calibration_file=calibration_file, input_timeout=0.1)
     harness.start()
     harness.send(_stamp(0), HUMAN_ARM_JOINTS, trial.positions[0], trial.velocities[0])
-    assert harness.ros.spin_until(lambda: len(harness.commands) >= 2, 5.0)
+    assert harness.ros.spin_until(lambda: len(harness.commands) >= 2, 20.0)
     first, held = harness.commands[:2]
     assert first.valid and not held.valid
     assert stamp_to_nanoseconds(held.header.stamp) == _stamp(0)
@@ -353,7 +360,7 @@ def test_stale_input_invalidates_the_command_and_diagnostics_report_it(ros_node,
         return any(v.get('calibration_loaded') == 'True' and 'clipped_fraction' in v
                    and 'input_rate_hz' in v and v.get('count.stale_input') == '1' for v in values)
 
-    assert harness.ros.spin_until(reported, 5.0)
+    assert harness.ros.spin_until(reported, 20.0)
     harness.stop()
 
 

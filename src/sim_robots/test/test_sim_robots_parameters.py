@@ -4,8 +4,6 @@ by setting command_dofs at run time moves the robot."""
 
 from __future__ import annotations
 
-import time
-
 import pytest
 from rclpy.parameter import Parameter
 from sensor_msgs.msg import JointState
@@ -65,26 +63,52 @@ def test_a_binding_that_does_not_fit_the_axes_is_refused_and_nothing_changes(gra
 
 def test_emg_on_the_planar_xra_by_setting_command_dofs_at_run_time(graph):
     """Issue 16 item 3/5: command_dofs set on a running XRA binds EMG's dof1/dof2 at once."""
-    node = graph.add(PlanarXraNode)
+    # On a sim clock the test advances: the distance moved is bounded by the commanded speed
+    # times the sim time between two states' stamps, whatever the machine's load.
+    clock = graph.sim_clock()
+    node = graph.add(PlanarXraNode, use_sim_time=True)
+    clock.nodes.append(node)
     states = []
     graph.probe.create_subscription(JointState, '/planar_xra/joint_states', states.append,
                                     qos.SENSOR_SUBSCRIPTION)
     pub = graph.probe.create_publisher(type(graph.command([], [], [])), 'srl/command', qos.COMMAND)
-    assert graph.spin_until(lambda: states and pub.get_subscription_count() > 0)
+    assert graph.spin_until(lambda: pub.get_subscription_count() > 0
+                            and clock.publisher.get_subscription_count() > 0)
+    taken = graph.spy(node.runner, 'command')   # built at the (auto) configure
 
-    def drive(seconds: float) -> float:
-        start = states[-1].position[1]
-        deadline = time.monotonic() + seconds
-        while time.monotonic() < deadline:
-            pub.publish(graph.command(['dof1', 'dof2'], [MODE_VELOCITY] * 2, [0.0, 1.0], source='emg'))
-            graph.spin_for(0.02)
-        return states[-1].position[1] - start
+    def step():
+        """10 ms of sim time and a dof1/dof2 command stamped at it, taken by the node."""
+        stamp = clock.advance(0.01)
+        msg = graph.command(['dof1', 'dof2'], [MODE_VELOCITY] * 2, [0.0, 1.0], source='emg')
+        msg.header.stamp = stamp
+        count = len(taken)
+        pub.publish(msg)
+        assert graph.spin_until(lambda: len(taken) > count, timeout=20.0)
 
-    assert drive(0.3) == 0.0  # dof1/dof2 bind no axis: holding
+    def stamp_s(state):
+        return state.header.stamp.sec + state.header.stamp.nanosec * 1e-9
+
+    for _ in range(200):   # the first tick only starts the timing
+        if states:
+            break
+        clock.advance(0.01)
+    assert states
+    first = states[-1]
+    for _ in range(30):
+        step()
+    assert all(s.position[1] == first.position[1] for s in states)  # dof1/dof2 bind no axis: holding
     assert node.set_parameters([Parameter('command_dofs', value=['dof1', 'dof2'])])[0].successful
-    moved = drive(0.5)
+    start = states[-1]
+    for _ in range(50):
+        step()
+    for _ in range(200):   # until the node has published a state since
+        if stamp_s(states[-1]) >= clock.ns * 1e-9 - 1e-9:
+            break
+        step()
+    end = states[-1]
+    moved = end.position[1] - start.position[1]
     # dof2 = 1 is the band's full speed, 8.5 cm/s (seed 002): it moves out, at most that fast.
-    assert 0.0 < moved <= 0.085 * 0.5 + 0.01
+    assert 0.0 < moved <= 0.085 * (stamp_s(end) - stamp_s(start)) + 1e-9
 
 
 def test_the_mux_is_read_only(graph):
