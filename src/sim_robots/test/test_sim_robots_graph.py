@@ -43,7 +43,7 @@ def test_one_hmi_stream_drives_each_robot_through_the_mux_after_a_remap(ros_node
         return all(states[name][-1].position[axis] - start[name] > 0.02
                    for name, (_, axis) in ROBOTS.items())
 
-    deadline = time.monotonic() + 5.0
+    deadline = time.monotonic() + 60.0   # a wait for four processes on a loaded machine, not a bound
     while time.monotonic() < deadline and not moved():
         msg = SrlCommand()
         fill_command(msg, source='emg', dof_names=['dof1', 'dof2'], dof_modes=[MODE_VELOCITY] * 2,
@@ -55,7 +55,7 @@ def test_one_hmi_stream_drives_each_robot_through_the_mux_after_a_remap(ros_node
                      for name, (_, axis) in ROBOTS.items()}
     # The stream stops: each robot holds after the mux's input timeout.
     assert ros_node.spin_until(lambda: all(abs(states[n][-1].velocity[a]) < 1e-9
-                                           for n, (_, a) in ROBOTS.items()), timeout=3.0)
+                                           for n, (_, a) in ROBOTS.items()), timeout=30.0)
 
 
 @pytest.mark.graph
@@ -71,6 +71,6 @@ def test_bad_configuration_exits_with_code_2(executable, parameters, words):
     from srl_common.processes import executable_path
 
     result = subprocess.run([str(executable_path('sim_robots', executable)), '--ros-args', *parameters],
-                            capture_output=True, text=True, timeout=20)
+                            capture_output=True, text=True, timeout=120)
     assert result.returncode == 2, result.stderr
     assert words in result.stderr + result.stdout

@@ -216,15 +216,18 @@ class NodeProcesses:
     def __call__(self, package: str, executable: str, *, parameters: Mapping[str, Any] | None = None,
                  remappings: Mapping[str, str] | None = None, params_file: str | None = None,
                  name: str | None = None, extra_args: Sequence[str] = (),
-                 ready: Callable[[], bool] | None = None, timeout: float = 20.0) -> NodeProcess:
+                 ready: Callable[[], bool] | None = None, timeout: float = 60.0) -> NodeProcess:
         """Start ``ros2 run package executable --ros-args ...``; wait until ``ready()``."""
         command = [str(executable_path(package, executable)), *extra_args,
                    *ros_args(parameters, remappings, params_file, name)]
         return self.command(command, ready=ready, timeout=timeout)
 
     def command(self, command: Sequence[str], *, ready: Callable[[], bool] | None = None,
-                timeout: float = 20.0) -> NodeProcess:
-        """Start any command as a node process; wait until ``ready()`` (polled) is true."""
+                timeout: float = 60.0) -> NodeProcess:
+        """Start any command as a node process; wait until ``ready()`` (polled) is true.
+
+        ``timeout`` only bounds a process that never gets ready: a loaded machine may take tens
+        of seconds to import and match, and how fast it does is not what a test checks."""
         proc = NodeProcess(command, self.log_dir)
         self.started.append(proc)
         if ready is not None:

@@ -10,9 +10,15 @@ from srl_devices.emulator import PtyDevice
 from srl_common.node_graph import NodeGraph
 
 
+class Graph(NodeGraph):
+    def spin_until(self, predicate, timeout: float = 20.0) -> bool:
+        """A wait bounded at 20 s by default: for a broken node only, not a bound on speed."""
+        return super().spin_until(predicate, timeout)
+
+
 @pytest.fixture
 def graph(ros_context):
-    g = NodeGraph(ros_context)
+    g = Graph(ros_context)
     yield g
     g.close()
 

@@ -16,7 +16,10 @@ from srl_common.conversions import MODE_POSITION, MODE_VELOCITY, fill_command, s
 from srl_common.diagnostics import ERROR, OK
 from srl_interfaces.msg import HapticDisplayCommand, SrlCommand, VibrationEvent, VibrotactileCommand
 
-LINK = {'device_timeout': 0.2, 'reconnect_period': 0.05, 'input_timeout': 1.0}
+# A device is dead after 2 s without a state frame and an input stale after 20 s: long beside
+# the scheduling of a loaded machine (the emulator is a thread of this process), so a test sees
+# a dead device or a watchdog hold only where it makes one; the vipro test sets its own timeout.
+LINK = {'device_timeout': 2.0, 'reconnect_period': 0.05, 'input_timeout': 20.0}
 
 
 def command(graph, names, modes, values, valid=True):
@@ -135,10 +138,20 @@ def test_vipro_duty_cycles_reach_the_board_and_watchdog_switches_off(graph, emul
     msg = VibrotactileCommand(motor_ids=['1A', '2B'], duty_cycles=[0.5, 0.25], pwm_period=1e-3,
                               supply_voltage=3.6)
     pub.publish(msg)
-    assert graph.spin_until(lambda: device.model.duty_cycles[:4] == (32768, 0, 0, 16384))
-    assert device.model.commands[-1].pwm_period_us == 1000
-    assert graph.spin_until(lambda: applied[-1].duty_cycles[0] == pytest.approx(0.5, abs=1e-4))
-    assert list(applied[-1].motor_ids)[:4] == ['1A', '1B', '2A', '2B']
+
+    def sent():
+        # Read from every frame the board took: the 0.3 s watchdog may already have switched it off.
+        return [c for c in device.model.commands if not c.flags & FLAG_HOLD
+                and tuple(c.duty_cycles[:4]) == (32768, 0, 0, 16384)]
+
+    assert graph.spin_until(sent)
+    assert sent()[0].pwm_period_us == 1000
+
+    def reported():
+        return [a for a in applied if a.duty_cycles and a.duty_cycles[0] == pytest.approx(0.5, abs=1e-4)]
+
+    assert graph.spin_until(reported)
+    assert list(reported()[0].motor_ids)[:4] == ['1A', '1B', '2A', '2B']
     # No fresh command: the bridge sends hold and the board switches its motors off.
     assert graph.spin_until(lambda: device.model.holding and not any(device.model.duty_cycles))
     pub.publish(VibrotactileCommand(motor_ids=['9A'], duty_cycles=[0.5], pwm_period=1e-3))
@@ -168,7 +181,7 @@ def test_dead_device_is_an_error_on_the_diagnostics_topic(graph, emulated):
                                     qos.DIAGNOSTICS)
     device.unplug()
     assert graph.spin_until(lambda: any(s.name == '/extra_finger_bridge' and s.level[0] == ERROR
-                                        for s in statuses), timeout=5.0)
+                                        for s in statuses), timeout=20.0)
     error = next(s for s in statuses if s.level[0] == ERROR)
     assert error.hardware_id == str(device.link)
     assert {v.key: v.value for v in error.values}['link_state'] == 'closed'

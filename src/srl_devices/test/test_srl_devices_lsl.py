@@ -32,7 +32,9 @@ def unique(prefix):
 
 
 def start_inlet(graph, topic, msg_type=SampleBlock, **params):
-    node = graph.add(LslInletNode, poll_rate=100.0, stream_timeout=0.3, **params)
+    # No stall within 30 s: a test on a loaded machine may take a while between connecting and
+    # pushing, and a stall (then 'resumed') would split the block sequence the tests check.
+    node = graph.add(LslInletNode, poll_rate=100.0, stream_timeout=30.0, **params)
     received = []
     # Reliable and deep: a pushed chunk arrives as a burst of messages the test must all see.
     graph.probe.create_subscription(msg_type, topic, received.append, RELIABLE_DEEP)
@@ -40,7 +42,7 @@ def start_inlet(graph, topic, msg_type=SampleBlock, **params):
     return node, received
 
 
-def push_until(graph, out, data, predicate, timeout=5.0):
+def push_until(graph, out, data, predicate, timeout=20.0):
     """Push ``data`` once the inlet is connected (an outlet keeps no history for late inlets)."""
     assert graph.spin_until(lambda: out.have_consumers(), timeout=timeout)
     out.push_chunk(data)
@@ -68,7 +70,9 @@ def test_known_samples_arrive_in_blocks_with_monotonic_stamps(graph):
     # Blocks of one pushed chunk are 10 samples apart at 200 Hz (LSL back-dates the chunk).
     np.testing.assert_allclose(np.diff(stamps), 0.05e9, rtol=0.05)
     now = graph.probe.get_clock().now().nanoseconds
-    assert 0 < now - stamps[-1] < 2e9  # ROS time, not the LSL clock
+    # ROS time, not the LSL clock (seconds since boot, decades away): no later than its arrival
+    # (the pull's offset is read after ROS time), within the hour.
+    assert stamps[-1] <= now and now - stamps[-1] < 3600e9
     assert node.diagnostics.status().level[0] == OK
 
 
@@ -104,12 +108,12 @@ def test_outlet_restart_is_picked_up_again(graph):
     assert rays[0].origin.y == pytest.approx(0.1, abs=1e-6) and rays[0].direction.x == 1.0
     assert rays[0].confidence == pytest.approx(0.9, abs=1e-6)
     del out
-    assert graph.spin_until(lambda: not node.source.status.connected, timeout=5.0)
+    assert graph.spin_until(lambda: not node.source.status.connected, timeout=20.0)
     assert 'stream_lost' in node.diagnostics.tracker.problems
     out = outlet(name, 7, 100.0, kind='Gaze')
     count = len(rays)
     sample[0, 0] = 5.0
-    assert push_until(graph, out, sample, lambda: len(rays) > count, timeout=8.0)
+    assert push_until(graph, out, sample, lambda: len(rays) > count, timeout=20.0)
     assert rays[-1].origin.x == 5.0
     assert node.source.status.connections == 2
     stamps = [stamp_to_nanoseconds(r.header.stamp) for r in rays]

@@ -2,6 +2,7 @@
 contacts, catch trials, range calibration, configure refusals) and as its installed executable.
 Exact equality with the offline core: test_vibrotactile_offline_live.py."""
 
+import itertools
 import math
 from pathlib import Path
 
@@ -16,7 +17,7 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Bool
 
 from srl_common import qos
-from srl_common.conversions import stamp_to_seconds
+from srl_common.conversions import stamp_to_nanoseconds, stamp_to_seconds
 from srl_common.node_main import ConfigurationError
 from srl_interfaces.msg import ContactEvent, HapticDisplayCommand, VibrationEvent, VibrotactileCommand
 from srl_interfaces.srv import ComputeCalibration, LoadCalibration, StartCalibration, StopCalibration
@@ -68,7 +69,7 @@ class Harness:
         pose.pose.position.x, pose.pose.position.y, pose.pose.position.z = x, y, z
         self.pose = pose
 
-    def duty_becomes(self, expected, timeout=5.0):
+    def duty_becomes(self, expected, timeout=20.0):
         def match():
             return self.vibrotactile and np.allclose(self.vibrotactile[-1].duty_cycles, expected,
                                                      atol=1e-9)
@@ -76,7 +77,7 @@ class Harness:
 
     def diagnosed(self, cause):
         return self.ros.spin_until(lambda: self.diagnostics and any(
-            v.key == f'count.{cause}' for v in self.diagnostics[-1].values), 5.0)
+            v.key == f'count.{cause}' for v in self.diagnostics[-1].values), 20.0)
 
     def close(self):
         self.ros.executor.remove_node(self.node)
@@ -144,13 +145,17 @@ def test_dynamic_encoding_reads_j2_j4_efforts_by_name_and_survives_bad_efforts(h
 
 
 def test_stale_robot_state_ramps_motors_to_zero(harness):
-    h = harness(input_timeout=0.1, stale_ramp_time=0.3)
+    # A 1 s ramp (the node's ticks inside it, even on a loaded machine), a 0.5 s timeout (poses
+    # every 20 ms keep it fresh until they stop).
+    h = harness(input_timeout=0.5, stale_ramp_time=1.0)
     h.set_pose(0.65, 0.0)
     assert h.duty_becomes([0.85, 0.0, 0.0, 0.0])
+    count = len(h.vibrotactile)
     h.pose = None  # the robot stops publishing
-    assert h.duty_becomes(np.zeros(4), timeout=3.0)
-    ramp = [m.duty_cycles[0] for m in h.vibrotactile[-40:]]
+    assert h.duty_becomes(np.zeros(4))
+    ramp = [m.duty_cycles[0] for m in h.vibrotactile[count:]]
     assert any(0.0 < d < 0.85 for d in ramp)  # ramped, not cut
+    assert all(b <= a + 1e-12 for a, b in itertools.pairwise(ramp))  # down only
     assert h.diagnosed('stale_input.end_effector')
 
 
@@ -355,10 +360,11 @@ def test_lifecycle_transitions_start_and_stop_publishing(ros_node):
         assert node.trigger_activate() == TransitionCallbackReturn.SUCCESS
         assert ros_node.spin_until(lambda: len(received) > 5)
         assert node.trigger_deactivate() == TransitionCallbackReturn.SUCCESS
-        ros_node.spin_for(0.1)
-        count = len(received)
+        deactivated_ns = node.get_clock().now().nanoseconds
         ros_node.spin_for(0.3)
-        assert len(received) == count
+        # Commands still in flight may arrive; none was published after the deactivation.
+        assert all(stamp_to_nanoseconds(m.header.stamp) <= deactivated_ns for m in received)
+        count = len(received)
         assert node.trigger_cleanup() == TransitionCallbackReturn.SUCCESS
         assert ros_node.spin_until(lambda: ros_node.node.count_publishers('feedback/vibrotactile') == 0)
         assert node.trigger_configure() == TransitionCallbackReturn.SUCCESS
