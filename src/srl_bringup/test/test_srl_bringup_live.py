@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 import yaml
 from rclpy.duration import Duration
-from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 
@@ -64,7 +64,10 @@ def test_play_keeps_the_original_timing_at_a_rate_factor_and_publishes_clock(ros
     node.create_subscription(
         SrlCommand, '/played', lambda m: received.append((time.monotonic(), m)), qos.COMMAND
     )
-    node.create_subscription(Clock, '/clock', clocks.append, qos.SENSOR_SUBSCRIPTION)
+    # Reliable and deep like the player's /clock: none dropped when this process is slow to take them.
+    node.create_subscription(Clock, '/clock', clocks.append, QoSProfile(
+        depth=1000, reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST))
+    last_clock_ns = 5_000_000_000 + 39 * 50_000_000
     player = subprocess.Popen(
         [
             sys.executable,
@@ -84,16 +87,18 @@ def test_play_keeps_the_original_timing_at_a_rate_factor_and_publishes_clock(ros
         stderr=subprocess.PIPE,
         text=True,
     )
-    assert ros_node.spin_until(lambda: len(received) == 40 or player.poll() is not None, timeout=45)
-    ros_node.spin_for(0.1)
-    _, err = player.communicate(timeout=10)
+    assert ros_node.spin_until(lambda: len(received) == 40 or player.poll() is not None, timeout=60)
+    _, err = player.communicate(timeout=60)
     assert player.returncode == 0, err
+    # Sent before the player exited: taken by this process, however slowly.
+    assert ros_node.spin_until(lambda: len(received) == 40 and clocks and (
+        clocks[-1].clock.sec * 1_000_000_000 + clocks[-1].clock.nanosec == last_clock_ns), timeout=20)
     assert len(received) == 40
     # The schedule itself is checked on a stepped clock (below): wall times here depend on the load.
     assert [m.values[0] for _, m in received] == pytest.approx([i / 40 for i in range(40)])
     clock_ns = np.array([c.clock.sec * 1_000_000_000 + c.clock.nanosec for c in clocks])
     assert clock_ns.size >= 40 and (np.diff(clock_ns) >= 0).all()
-    assert clock_ns[0] >= 5_000_000_000 and clock_ns[-1] == 5_000_000_000 + 39 * 50_000_000
+    assert clock_ns[0] >= 5_000_000_000 and clock_ns[-1] == last_clock_ns
     assert 'play [' in err  # the progress indicator
 
 
@@ -265,16 +270,16 @@ def test_record_closes_the_bag_on_sigint_with_every_message(ros_node, tmp_path):
         '/to_record',
         QoSProfile(depth=500, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.VOLATILE),
     )
-    assert ros_node.wait_for_subscriber('/to_record', timeout=15)
+    assert ros_node.wait_for_subscriber('/to_record', timeout=60)
     ros_node.spin_for(0.3)
     for i in range(200):
         msg = SrlCommand()
         fill_command(msg, source='emg', dof_names=['dof1'], dof_modes=[MODE_POSITION], values=[i / 200])
         set_stamp(msg.header.stamp, i)
         publisher.publish(msg)
-    assert publisher.wait_for_all_acked(Duration(seconds=10.0))
+    assert publisher.wait_for_all_acked(Duration(seconds=60.0))
     recorder.send_signal(signal.SIGINT)
-    _, err = recorder.communicate(timeout=15)
+    _, err = recorder.communicate(timeout=60)
     assert recorder.returncode == 0, err
     with SessionBag(output) as bag:
         stamps = [m.header.stamp.nanosec for _, _, m in bag.messages()]
@@ -315,8 +320,8 @@ def test_a_remap_in_the_graph_file_swaps_the_source_driving_the_robot(ros_node, 
     publishers = {t: node.create_publisher(SrlCommand, t, qos.COMMAND) for t in sources}
     graph = write_graph(tmp_path / 'graph.yaml', source)
     with GraphRunner(graph, tmp_path / 'logs') as runner:
-        assert ros_node.spin_until(lambda: bool(states), timeout=15), runner.processes[0][1].output()
-        deadline = time.monotonic() + 6.0
+        assert ros_node.spin_until(lambda: bool(states), timeout=60), runner.processes[0][1].output()
+        deadline = time.monotonic() + 60.0   # a wait for a process on a loaded machine, not a bound
         # The finger's joint is its flexion, closure x pi/2 rad.
         while time.monotonic() < deadline and not (
                 states and abs(states[-1].position[0] / (math.pi / 2) - closure) < 0.01):
@@ -406,7 +411,7 @@ def test_graph_command_runs_until_its_duration_and_stops_every_node_cleanly(tmp_
         ],
         capture_output=True,
         text=True,
-        timeout=30,
+        timeout=120,
     )
     assert result.returncode == 0, result.stderr
     assert 'started 2 nodes (echo_a, echo_b)' in result.stderr
@@ -452,7 +457,7 @@ def test_graph_with_an_unknown_executable_is_refused(tmp_path):
         ],
         capture_output=True,
         text=True,
-        timeout=30,
+        timeout=120,
     )
     assert result.returncode == 1
     assert 'Traceback' not in result.stderr and 'no executable' in result.stderr
@@ -466,16 +471,18 @@ def test_play_loops_until_stopped(ros_node, tmp_path):
 
     command_bag(tmp_path / 'bag', count=5, period_ns=20_000_000)
     received = []
-    ros_node.node.create_subscription(SrlCommand, '/looped', received.append, qos.COMMAND)
+    # Deep: none replaced while this thread is slow to take them (the player runs on another).
+    ros_node.node.create_subscription(SrlCommand, '/looped', received.append, QoSProfile(
+        depth=1000, reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST))
     with SessionBag(tmp_path / 'bag') as bag:
         player = Player(ros_node.node, bag, loop=True, remaps={'/bag/command': '/looped'})
-        assert ros_node.wait_for_subscriber('/looped', timeout=10)
+        assert ros_node.wait_for_subscriber('/looped', timeout=30)
         thread = threading.Thread(target=player.play)
         thread.start()
         try:
-            assert ros_node.spin_until(lambda: len(received) >= 12, timeout=10)
+            assert ros_node.spin_until(lambda: len(received) >= 12, timeout=30)
         finally:
             player.stop()
-            thread.join(timeout=5)
+            thread.join(timeout=30)
     assert player.result.loops >= 2
     assert [m.values[0] for m in received[:10]] == pytest.approx([i / 5 for i in range(5)] * 2)

@@ -25,7 +25,7 @@ def test_emulator_and_bridge_processes(ros_node, node_process, tmp_path):
     ros_node.node.create_subscription(JointState, '/extra_finger_bridge/joint_states', states.append,
                                       qos.SENSOR_SUBSCRIPTION)
     pub = ros_node.node.create_publisher(SrlCommand, '/srl/command', qos.COMMAND)
-    assert ros_node.spin_until(lambda: states and pub.get_subscription_count() > 0, timeout=15)
+    assert ros_node.spin_until(lambda: states and pub.get_subscription_count() > 0, timeout=30)
 
     def closed() -> bool:
         msg = fill_command(SrlCommand(), source='ikns', dof_names=['closure'], dof_modes=[MODE_POSITION],
@@ -34,7 +34,7 @@ def test_emulator_and_bridge_processes(ros_node, node_process, tmp_path):
         pub.publish(msg)
         return states[-1].position[0] > 0.9
 
-    assert ros_node.spin_until(closed, timeout=10)
+    assert ros_node.spin_until(closed, timeout=30)
 
 
 @pytest.mark.parametrize(('executable', 'parameters', 'words'), [
