@@ -15,6 +15,7 @@
   <exec_depend>std_msgs</exec_depend>
   <exec_depend>diagnostic_msgs</exec_depend>
   <exec_depend>visualization_msgs</exec_depend>
+  <exec_depend>builtin_interfaces</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>pinocchio</exec_depend>
   <exec_depend>python3-rosbags-pip</exec_depend>
@@ -22,7 +23,6 @@
   <test_depend>python3-pytest</test_depend>
   <test_depend>python3-hypothesis</test_depend>
   <test_depend>ament_index_python</test_depend>
-  <test_depend>builtin_interfaces</test_depend>
   <test_depend>gaze_breath_node</test_depend>
   <test_depend>rosgraph_msgs</test_depend>
   <test_depend>python3-yaml</test_depend>

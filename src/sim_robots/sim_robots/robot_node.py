@@ -22,6 +22,7 @@ import abc
 from typing import Any
 
 import numpy as np
+from builtin_interfaces.msg import Time
 from geometry_msgs.msg import PoseStamped
 from rclpy.event_handler import QoSSubscriptionMatchedInfo, SubscriptionEventCallbacks
 from rclpy.lifecycle import LifecycleState, TransitionCallbackReturn
@@ -33,7 +34,7 @@ from sim_robots.core.command_map import bindings_from_parameters
 from sim_robots.core.robot_runner import CommandOutcome, RobotRunner
 from sim_robots.core.safety import SafetyState
 from srl_common import qos
-from srl_common.conversions import InvalidMessage, stamp_to_nanoseconds, to_float64_sequence
+from srl_common.conversions import InvalidMessage, set_stamp, stamp_to_nanoseconds, to_float64_sequence
 from srl_common.diagnostics import OK, WARN, DiagnosticsReporter
 from srl_common.lifecycle import ManagedNode, declare_autostart
 from srl_common.markers import marker_array
@@ -176,7 +177,11 @@ class RobotNode(ManagedNode, abc.ABC):
             self.publish_state(self.get_clock().now().to_msg())
 
     def _on_timer(self) -> None:
-        now_s = self.now_seconds()
+        # One clock reading for the step and the stamp: the state published is the robot's at
+        # the time it was stepped to (and the watchdog decided at), however late the stamp
+        # would otherwise be read on a loaded machine.
+        now_ns = self.clock_ns()
+        now_s = now_ns * 1e-9
         state = self.runner.step(now_s)
         if state is None:
             return  # first tick, or the clock went back (bag loop): timing restarted, still
@@ -185,7 +190,8 @@ class RobotNode(ManagedNode, abc.ABC):
             self.diagnostics.set_value('safety_state', state.value)
             self.diagnostics.set_summary(OK if state is SafetyState.ACTIVE else WARN,
                                          f'safety state: {state.value}')
-        stamp = self.get_clock().now().to_msg()
+        stamp = Time()
+        set_stamp(stamp, now_ns)
         self.publish_state(stamp)
         if self.contact_publisher is not None:
             self.publish_contacts(stamp)

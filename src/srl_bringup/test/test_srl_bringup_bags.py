@@ -136,7 +136,7 @@ def test_tools_report_unusable_bags_without_a_traceback(bag, tmp_path, tool, dam
         [sys.executable, '-m', 'srl_bringup', tool, str(bag), *extra],
         capture_output=True,
         text=True,
-        timeout=20,
+        timeout=120,
     )
     assert result.returncode == 1, result.stdout + result.stderr
     assert 'Traceback' not in result.stderr

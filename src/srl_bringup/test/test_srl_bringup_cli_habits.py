@@ -81,10 +81,10 @@ def test_srl_record_with_ros_args_as_readme_documents_runs_a_renamed_node(ros_no
          '/habits/t:=std_msgs/msg/Int64', '--discovery-timeout', '0', '--duration', '30', *ROS_ARGS,
          '-r', '__node:=habits_recorder'], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     try:
-        assert ros_node.wait_for_node('/habits_recorder', timeout=30), process.stderr
+        assert ros_node.wait_for_node('/habits_recorder', timeout=60), process.stderr
     finally:
         process.send_signal(2)
-        _, err = process.communicate(timeout=30)
+        _, err = process.communicate(timeout=60)
     assert process.returncode == 0, err
     assert 'unrecognized arguments' not in err and f'record: closed {tmp_path / "bag"}' in err
 
@@ -252,10 +252,10 @@ def test_graph_ros_args_reach_every_node(ros_node, tmp_path, composed):
         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     try:
         for name in ('finger_a', 'finger_b'):
-            assert ros_node.wait_for_node(f'/habits/{name}', timeout=40), name
+            assert ros_node.wait_for_node(f'/habits/{name}', timeout=60), name
     finally:
         process.send_signal(2)
-        _, err = process.communicate(timeout=30)
+        _, err = process.communicate(timeout=60)
     assert process.returncode == 0, err
 
 

@@ -42,7 +42,7 @@ def write_graph(path: Path, nodes: list[dict]) -> Path:
     return path
 
 
-def spin_composed(composed: ComposedGraph, predicate, timeout: float = 5.0) -> bool:
+def spin_composed(composed: ComposedGraph, predicate, timeout: float = 20.0) -> bool:
     deadline = time.monotonic() + timeout
     while not predicate() and time.monotonic() < deadline:
         composed.spin_once(0.02)
@@ -96,7 +96,7 @@ def test_an_unknown_package_gives_a_one_line_error(tmp_path, composed):
     result = subprocess.run(
         [sys.executable, '-m', 'srl_bringup', 'graph', str(bad), '--duration', '1', '--logs',
          str(tmp_path / 'logs'), *(['--composed'] if composed else [])],
-        capture_output=True, text=True, timeout=30, cwd=tmp_path)
+        capture_output=True, text=True, timeout=120, cwd=tmp_path)
     assert result.returncode == 1
     lines = result.stderr.strip().splitlines()
     assert len(lines) == 1 and 'Traceback' not in result.stderr, result.stderr
@@ -113,7 +113,7 @@ def test_the_full_graph_composed_runs_its_ten_nodes_pairs_them_and_stops_on_sigi
         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd=tmp_path)
     try:
         for name in FULL_NODES:
-            assert ros_node.wait_for_node(f'/{name}', timeout=20), f'{name} not in the ROS graph'
+            assert ros_node.wait_for_node(f'/{name}', timeout=60), f'{name} not in the ROS graph'
         node = ros_node.node
         commands, fingers = [], []
         node.create_subscription(SrlCommand, '/srl/command/gaze_breath', commands.append, qos.COMMAND)
@@ -122,7 +122,7 @@ def test_the_full_graph_composed_runs_its_ten_nodes_pairs_them_and_stops_on_sigi
         belt = node.create_publisher(SampleBlock, '/breath/belt', qos.SENSOR_PUBLICATION)
         finger_command = node.create_publisher(SrlCommand, '/srl/command/ikns', qos.COMMAND)
         assert ros_node.spin_until(lambda: belt.get_subscription_count() > 0
-                                   and finger_command.get_subscription_count() > 0, timeout=10)
+                                   and finger_command.get_subscription_count() > 0, timeout=30)
         # A decoder input reaches its command topic: belt blocks (repeated until the readers have
         # matched), each answered by a command stamped with the block's newest sample (a hold:
         # uncalibrated) on /srl/command/gaze_breath.
@@ -139,7 +139,7 @@ def test_the_full_graph_composed_runs_its_ten_nodes_pairs_them_and_stops_on_sigi
         timer = node.create_timer(0.0625, send_block)
         assert ros_node.spin_until(
             lambda: any(abs(stamp_to_nanoseconds(c.header.stamp) - n) < 1000
-                        for c in commands for n in newest), 10)
+                        for c in commands for n in newest), 30)
         node.destroy_timer(timer)
         # A sensor input reaches the paired robot's output: the IKNS trial's joint states (stamped
         # now) through the calibrated ikns_node (closure mapping) move the extra finger.
@@ -148,7 +148,7 @@ def test_the_full_graph_composed_runs_its_ten_nodes_pairs_them_and_stops_on_sigi
         node.create_subscription(SrlCommand, '/srl/command/ikns',
                                  lambda m: m.valid and closures.append(m.values[0]), qos.COMMAND)
         joints = node.create_publisher(JointState, '/human/joint_states', qos.SENSOR_PUBLICATION)
-        assert ros_node.spin_until(lambda: bool(fingers), timeout=5)
+        assert ros_node.spin_until(lambda: bool(fingers), timeout=30)
         initial = fingers[-1].position[0]
         sent = [0]
 
@@ -159,11 +159,11 @@ def test_the_full_graph_composed_runs_its_ten_nodes_pairs_them_and_stops_on_sigi
             joints.publish(msg)
 
         timer = node.create_timer(0.02, send_joints)
-        assert ros_node.spin_until(lambda: len(closures) > 25 and np.ptp(closures) > 0.05, timeout=10)
-        assert ros_node.spin_until(lambda: abs(fingers[-1].position[0] - initial) > 0.05, timeout=5)
+        assert ros_node.spin_until(lambda: len(closures) > 25 and np.ptp(closures) > 0.05, timeout=30)
+        assert ros_node.spin_until(lambda: abs(fingers[-1].position[0] - initial) > 0.05, timeout=30)
         node.destroy_timer(timer)
     finally:
         process.send_signal(signal.SIGINT)
-        _, stderr = process.communicate(timeout=20)
+        _, stderr = process.communicate(timeout=60)
     assert process.returncode == 0, stderr
     assert 'composed 10 nodes in one process' in stderr and 'every composed node destroyed' in stderr

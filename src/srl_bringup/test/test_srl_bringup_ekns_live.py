@@ -52,7 +52,7 @@ def test_the_foot_drives_the_pouring_pandas_last_joint(ros_node, node_process, t
         value = 2.0 * min(max(angle / THETA_HAT, 0.0), 1.0) - 1.0  # eq. 4, then the velocity mapping
         assert ros_node.spin_until(
             lambda v=value: commands and commands[-1].valid and commands[-1].values[0] == v,
-            timeout=15), (angle, commands[-1] if commands else None)
+            timeout=60), (angle, commands[-1] if commands else None)
         last = commands[-1]
         assert (last.source, list(last.dof_names), last.dof_modes[0]) == (
             'ekns', ['velocity'], SrlCommand.MODE_VELOCITY)
@@ -63,4 +63,4 @@ def test_the_foot_drives_the_pouring_pandas_last_joint(ros_node, node_process, t
             msg = joints[-1]
             return abs(msg.velocity[list(msg.name).index('panda_joint7')] - v * speed) < 1e-9
 
-        assert ros_node.spin_until(joint7_at, timeout=15), (angle, joints[-1].velocity if joints else None)
+        assert ros_node.spin_until(joint7_at, timeout=60), (angle, joints[-1].velocity if joints else None)

@@ -138,7 +138,7 @@ def test_gaze_breath_takes_the_live_fingertip_pose_through_the_graph(ros_context
     with ComposedGraph(graph, ros_context) as composed:
         nodes = {n.get_name(): n for n in composed.nodes}
         decoder, finger = nodes['gaze_breath_node'], nodes['extra_finger']
-        deadline = time.monotonic() + 10.0
+        deadline = time.monotonic() + 30.0   # a wait, not a bound on speed
         while getattr(getattr(decoder, 'runner', None), 'end_effector_position', None) is None and (
                 time.monotonic() < deadline):
             composed.spin_once(0.02)

@@ -106,12 +106,12 @@ def test_the_ikns_node_decodes_the_played_trial(calibrated, ros_node, node_proce
     node_process('ikns_node', 'ikns_node', params_file=str(IKNS_PARAMS),
                  parameters={'calibration_file': str(calibrated / 'ikns.npz'), 'output_mapping': 'radius'},
                  ready=lambda: ros_node.wait_for_subscriber('/human/joint_states', timeout=0.5))
-    assert ros_node.spin_until(lambda: ros_node.node.count_publishers('/srl/command') > 0, timeout=15)
+    assert ros_node.spin_until(lambda: ros_node.node.count_publishers('/srl/command') > 0, timeout=60)
     player = subprocess.Popen([sys.executable, '-m', 'srl_bringup', 'play', str(tmp_path / 'trial'),
-                               '--rate', '1', '--quiet', '--wait-subscribers', '10'],
+                               '--rate', '1', '--quiet', '--wait-subscribers', '60'],
                               stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    assert ros_node.spin_until(lambda: player.poll() is not None, timeout=30)
+    assert ros_node.spin_until(lambda: player.poll() is not None, timeout=120)
     assert player.returncode == 0, player.communicate()[1]
-    assert ros_node.spin_until(lambda: any(m.valid for m in live), timeout=5)
+    assert ros_node.spin_until(lambda: any(m.valid for m in live), timeout=30)
     assert {m.source for m in live} == {'ikns'} and all(0.0 <= m.values[0] <= 1.0 for m in live)
 

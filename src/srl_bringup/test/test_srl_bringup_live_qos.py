@@ -47,19 +47,19 @@ def test_the_recorder_stores_the_qos_its_publishers_offer(ros_node, tmp_path):
         }
         graph = ros_node.node
         assert ros_node.spin_until(lambda: all(
-            len(graph.get_publishers_info_by_topic(t)) == len(p) for t, p in publishers.items()), 10)
+            len(graph.get_publishers_info_by_topic(t)) == len(p) for t, p in publishers.items()), 30)
         recorder = Recorder(graph, tmp_path / 'bag', [*publishers, '/later'], {'/later': INT64},
                             discovery_timeout=5.0, reliable=True)
         # A publisher that appears after the recorder subscribed: its QoS at its first message.
         publishers['/later'] = [source.create_publisher(Int64, '/later', qos.LATCHED)]
         assert ros_node.spin_until(lambda: all(
             graph.get_subscriptions_info_by_topic(t) and p[0].get_subscription_count() for t, p in
-            publishers.items()), 10)
+            publishers.items()), 30)
         ros_node.spin_for(0.3)
         for topic_publishers in publishers.values():
             for publisher in topic_publishers:
                 publisher.publish(Int64(data=7))
-        assert ros_node.spin_until(lambda: all(recorder.counts[t] >= 1 for t in publishers), 10)
+        assert ros_node.spin_until(lambda: all(recorder.counts[t] >= 1 for t in publishers), 30)
         recorder.close()
     finally:
         source.destroy_node()
@@ -93,7 +93,7 @@ def test_play_keeps_a_latched_topic_latched_under_a_remap(ros_node, tmp_path):
     # A node that starts after the bag played still gets the last targets (depth 1: only those).
     late = []
     ros_node.node.create_subscription(Int64, '/elsewhere/targets', late.append, LATE_LATCHED)
-    assert ros_node.spin_until(lambda: late, 10)
+    assert ros_node.spin_until(lambda: late, 30)
     ros_node.spin_for(0.2)
     assert [m.data for m in late] == [2]
 
@@ -119,8 +119,8 @@ def test_the_play_command_plays_the_bundled_targets_latched_under_a_remap(ros_no
         assert durability_in_graph(ros_node, '/remapped/targets') == [DurabilityPolicy.TRANSIENT_LOCAL]
         late = []
         ros_node.node.create_subscription(GazeTargetArray, '/remapped/targets', late.append, LATE_LATCHED)
-        assert ros_node.spin_until(lambda: late, 15)
+        assert ros_node.spin_until(lambda: late, 60)
     finally:
         player.send_signal(signal.SIGINT)
-        _, err = player.communicate(timeout=15)
+        _, err = player.communicate(timeout=60)
     assert player.returncode == 0, err

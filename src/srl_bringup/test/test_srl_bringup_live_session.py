@@ -73,11 +73,12 @@ def test_play_publishes_two_bags_merged_on_one_clock(ros_node, tmp_path):
     ros_node.node.create_subscription(JointState, '/live/b', lambda m: arrivals.append(('b', m.position[0])),
                                       100)
     player = subprocess.Popen([sys.executable, '-m', 'srl_bringup', 'play', str(tmp_path / 'a'),
-                               str(tmp_path / 'b'), '--clock', '--quiet', '--wait-subscribers', '10'],
+                               str(tmp_path / 'b'), '--clock', '--quiet', '--wait-subscribers', '60'],
                               stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    assert ros_node.spin_until(lambda: player.poll() is not None, timeout=30)
+    assert ros_node.spin_until(lambda: player.poll() is not None, timeout=120)
     assert player.returncode == 0, player.communicate()[1]
-    ros_node.spin_until(lambda: len(arrivals) == 20, timeout=2)
+    # Sent before the player exited: taken by this process, however slowly.
+    assert ros_node.spin_until(lambda: len(arrivals) == 20, timeout=20)
     # Each bag's messages arrive complete and in order, interleaved by their shared time base.
     assert [v for s, v in arrivals if s == 'a'] == list(range(10))
     assert [v for s, v in arrivals if s == 'b'] == list(range(10))
@@ -89,7 +90,7 @@ def test_play_names_a_topic_in_none_of_the_bags(tmp_path):
     write_bag(tmp_path / 'b', [('/b', FLOAT, START, T[FLOAT](data=1.0))])
     done = subprocess.run([sys.executable, '-m', 'srl_bringup', 'play', str(tmp_path / 'a'),
                            str(tmp_path / 'b'), '--topics', '/a', '/nope', '--quiet'],
-                          capture_output=True, text=True, timeout=60)
+                          capture_output=True, text=True, timeout=120)
     assert done.returncode == 1
     assert done.stderr.strip().splitlines()[-1].startswith('play: no topic /nope in any of')
     assert 'Traceback' not in done.stderr

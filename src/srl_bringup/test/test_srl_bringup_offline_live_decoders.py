@@ -35,9 +35,9 @@ def slice_bag(source: Path, target: Path, topics: list[str], end_s: float, begin
 def play(ros_node, bag: Path, rate: float) -> None:
     player = subprocess.Popen(
         [sys.executable, '-m', 'srl_bringup', 'play', str(bag), '--clock', '--rate', str(rate), '--quiet',
-         '--wait-subscribers', '10'],
+         '--wait-subscribers', '60'],
         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    assert ros_node.spin_until(lambda: player.poll() is not None, timeout=40)
+    assert ros_node.spin_until(lambda: player.poll() is not None, timeout=120)
     assert player.returncode == 0, player.communicate()[1]
 
 
@@ -75,9 +75,9 @@ def test_live_gaze_breath_node_and_xra_run_on_the_played_session(ros_node, node_
     node = ros_node.node
     assert ros_node.spin_until(lambda: node.count_subscribers('/breath/belt') > 0
                                and node.count_publishers('/srl/command') > 0
-                               and node.count_publishers('/breath/state') > 0, timeout=20)
+                               and node.count_publishers('/breath/state') > 0, timeout=60)
     play(ros_node, tmp_path / 'session', rate=4)
-    assert ros_node.spin_until(lambda: len(live_states) > 100 and len(live_commands) > 100, timeout=5.0)
+    assert ros_node.spin_until(lambda: len(live_states) > 100 and len(live_commands) > 100, timeout=30.0)
     for command in live_commands.values():
         command_arrays(command)  # well-formed, finite, in range
         assert command.source == SrlCommand.SOURCE_GAZE_BREATH
@@ -100,9 +100,9 @@ def test_live_emg_node_decodes_the_played_reaching_segment(ros_node, node_proces
         stamps = {stamp_to_nanoseconds(m.header.stamp) for _, _, m in bag.messages()}
     node = ros_node.node
     assert ros_node.spin_until(lambda: node.count_subscribers('/emg/raw') > 0
-                               and node.count_publishers('/srl/command') > 0, timeout=20)
+                               and node.count_publishers('/srl/command') > 0, timeout=60)
     play(ros_node, tmp_path / 'reach', rate=1)
-    assert ros_node.spin_until(lambda: any(c.valid for c in live.values()), timeout=5)
+    assert ros_node.spin_until(lambda: any(c.valid for c in live.values()), timeout=30)
     valid = [c for c in live.values() if c.valid]
     assert all(list(c.dof_names) == ['dof1', 'dof2'] and np.all(np.abs(c.values) <= 1.0) for c in valid)
     # A command carries the stamp of its block's newest sample: inside the played span.

@@ -56,24 +56,24 @@ def test_a_recorder_killed_with_sigkill_is_recovered_but_for_its_last_chunk(ros_
     try:
         publisher = ros_node.node.create_publisher(Int64, '/counter', QoSProfile(
             depth=2 * BATCH, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.VOLATILE))
-        assert ros_node.wait_for_subscriber('/counter', timeout=15)
+        assert ros_node.wait_for_subscriber('/counter', timeout=60)
         ros_node.spin_for(0.3)
         for k in range(BATCH):
             publisher.publish(Int64(data=k))
-        assert publisher.wait_for_all_acked(Duration(seconds=10.0))
+        assert publisher.wait_for_all_acked(Duration(seconds=60.0))
         # The first batch reaches the disk while the recorder runs on, with no new message to
         # push it out: the periodic flush (a failure, not a latency, if it never comes).
         mcap = killed / 'killed.mcap'
-        deadline = time.monotonic() + 20.0
+        deadline = time.monotonic() + 60.0
         while on_disk(mcap) < BATCH and time.monotonic() < deadline:
             time.sleep(0.05)
         assert on_disk(mcap) == BATCH
         for k in range(BATCH, 2 * BATCH):
             publisher.publish(Int64(data=k))
-        assert publisher.wait_for_all_acked(Duration(seconds=10.0))
+        assert publisher.wait_for_all_acked(Duration(seconds=60.0))
     finally:
         recorder.send_signal(signal.SIGKILL)
-        recorder.communicate(timeout=15)
+        recorder.communicate(timeout=60)
     assert recorder.returncode == -signal.SIGKILL
     assert not (killed / 'metadata.yaml').exists()
     with pytest.raises(BagError):

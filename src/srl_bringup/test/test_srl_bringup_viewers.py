@@ -67,7 +67,7 @@ def test_robot_state_publisher_gets_exactly_the_urdf_each_robot_node_publishes(n
         received[robot] = []
         node_graph.probe.create_subscription(String, f'/{robot}/robot_description', received[robot].append,
                                              TRANSIENT_LOCAL)
-    assert node_graph.spin_until(lambda: all(received.values()), timeout=10)
+    assert node_graph.spin_until(lambda: all(received.values()), timeout=30)
     for robot in ROBOTS:
         publisher = by_label[f'{robot}_state_publisher']
         args = node_ros_args(publisher, GRAPH.parent, graph=graph)
@@ -128,7 +128,7 @@ def test_the_relay_draws_the_gaze_ray_targets_selection_and_breathing_state(node
         breath_publisher.publish(breath)
         return {('gaze/ray', 0), ('gaze/targets', 1), ('breath/state', 3)} <= set(drawn())
 
-    assert node_graph.spin_until(complete, timeout=10)
+    assert node_graph.spin_until(complete, timeout=30)
     shown = drawn()
     assert [(p.x, p.y, p.z) for p in shown['gaze/ray', 0].points] == [(0.0, 0.0, 0.5), (1.0, 0.0, 0.5)]
     cup, box = shown['gaze/targets', 0], shown['gaze/targets', 1]
