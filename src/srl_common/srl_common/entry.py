@@ -6,7 +6,8 @@ with a KeyboardInterrupt traceback and exit code -2, which a graph runner or a t
 an unclean stop. ``DeferredMain('pkg.module')`` is the console script's target instead
 (``<pkg>/executables.py``): it imports the module with SIGINT noted rather than raised, exits
 0 without starting the node when one came, and otherwise runs ``module.main`` with the
-default handler back in place. This module imports nothing heavy.
+default handler back in place, having told a ``NodeProcess`` parent that it handles SIGINT
+(``announce_sigint_handled``). This module imports nothing heavy.
 """
 
 from __future__ import annotations
@@ -16,6 +17,8 @@ import signal
 import sys
 from collections.abc import Callable
 from typing import Any
+
+from srl_common.processes import announce_sigint_handled
 
 
 class DeferredMain:
@@ -35,6 +38,9 @@ class DeferredMain:
     def __call__(self) -> Any:
         stop_requested: list[bool] = []
         previous = signal.signal(signal.SIGINT, lambda *_: stop_requested.append(True))
+        # From here a SIGINT is a clean stop: a NodeProcess (a graph runner, a test) may send it
+        # knowing the process is past Python's own start-up, where none can be handled.
+        announce_sigint_handled()
         try:
             target = self.target()
         finally:

@@ -57,18 +57,21 @@ def test_without_a_sigint_main_runs_and_the_node_factory_is_reachable(module_dir
     assert signal.getsignal(signal.SIGINT) is signal.default_int_handler
 
 
-@pytest.mark.parametrize('delay_s', [0.4, 1.5, 3.0])
-def test_ctrl_c_in_the_first_seconds_of_a_node_executable_exits_0(delay_s):
-    import subprocess
-
-    from srl_common.processes import executable_path
+@pytest.mark.parametrize('delay_s', [0.0, 0.4, 1.5, 3.0])
+def test_ctrl_c_in_the_first_seconds_of_a_node_executable_exits_0(delay_s, tmp_path):
+    from srl_common.processes import NodeProcess, executable_path
 
     # emg_node imports the most (scikit-learn, SciPy): the SIGINT lands in its imports, in
     # rclpy.init or node creation, or in spin, depending on the delay and the machine's load.
-    process = subprocess.Popen([str(executable_path('emg_node', 'emg_node'))], stdout=subprocess.PIPE,
-                               stderr=subprocess.STDOUT, text=True)
+    # The delay counts from the executable's announcement that DeferredMain handles SIGINT:
+    # before it, Python itself is starting and no program can handle one (NodeProcess counts
+    # such a stop as clean; here the SIGINT must be the executable's to handle).
+    process = NodeProcess([str(executable_path('emg_node', 'emg_node'))], tmp_path)
+    deadline = time.monotonic() + 60.0
+    while not process.handles_sigint:
+        assert time.monotonic() < deadline and process.running(), process.output()
+        time.sleep(0.01)
     time.sleep(delay_s)
-    process.send_signal(signal.SIGINT)
-    output, _ = process.communicate(timeout=30)
-    assert process.returncode == 0, output
-    assert 'Traceback' not in output
+    assert process.stop(60) == 0, process.output()
+    assert not process.interrupted_while_starting
+    assert 'Traceback' not in process.output()
