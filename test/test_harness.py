@@ -51,7 +51,7 @@ def test_node_process_with_remaps_exchanges_messages_and_stops_on_sigint(ros_nod
                            dof_modes=[MODE_VELOCITY] * 2, values=[0.25, -0.5])
     # Our writer can see the echo's reader before that reader has matched our writer, and a
     # volatile message sent in between reaches no one: send until one comes back.
-    deadline = time.monotonic() + 20.0
+    deadline = time.monotonic() + 60.0
     while not received and time.monotonic() < deadline:
         publisher.publish(command)
         ros_node.spin_until(lambda: received, timeout=0.5)

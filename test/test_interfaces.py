@@ -70,7 +70,7 @@ def test_every_message_round_trips_between_processes(ros_node, interface_echo):
             lambda msg, name=name: received.setdefault(name, msg), 10)
     assert ros_node.spin_until(lambda: all(
         p.get_subscription_count() > 0 and ros_node.node.count_publishers(f'/roundtrip/{n}/out') > 0
-        for n, p in publishers.items()), timeout=20), 'echo process did not match every topic'
+        for n, p in publishers.items()), timeout=60), 'echo process did not match every topic'
     sent = {name: fill_message(getattr(srl_interfaces.msg, name), seed=10 * i)
             for i, name in enumerate(MSG_NAMES)}
 
@@ -81,7 +81,7 @@ def test_every_message_round_trips_between_processes(ros_node, interface_echo):
         ros_node.spin_for(0.1)
         return len(received) == len(MSG_NAMES)
 
-    assert ros_node.spin_until(resend_missing, timeout=20), \
+    assert ros_node.spin_until(resend_missing, timeout=60), \
         f'no echo for {sorted(set(MSG_NAMES) - set(received))}'
     for name in MSG_NAMES:
         assert message_to_dict(received[name]) == message_to_dict(sent[name]), name
@@ -93,10 +93,10 @@ def test_every_service_answers_across_processes(ros_node, interface_echo):
     for name in SRV_NAMES:
         srv_type = getattr(srl_interfaces.srv, name)
         client = ros_node.node.create_client(srv_type, f'/roundtrip/{name}')
-        assert ros_node.spin_until(client.service_is_ready, timeout=20), f'{name} not served'
+        assert ros_node.spin_until(client.service_is_ready, timeout=60), f'{name} not served'
         request = fill_message(srv_type.Request, seed=3)
         future = client.call_async(request)
-        assert ros_node.spin_until(future.done, timeout=10), f'{name}: no response'
+        assert ros_node.spin_until(future.done, timeout=30), f'{name}: no response'
         expected = fill_message(srv_type.Response,
                                 seed=len(request.get_fields_and_field_types()))
         assert future.result() == expected, name

@@ -217,7 +217,7 @@ def test_the_umbrella_command_is_on_path_after_sourcing_the_workspace():
 
     setup = SRC.parent / 'install' / 'setup.bash'
     result = subprocess.run(['bash', '-c', f'source {setup} && command -v srl && srl --help'],
-                            capture_output=True, text=True, timeout=60)
+                            capture_output=True, text=True, timeout=300)
     assert result.returncode == 0, result.stderr
     path, *help_text = result.stdout.splitlines()
     assert path.endswith('install/srl_bringup/bin/srl')

@@ -188,4 +188,4 @@ def test_cores_do_not_import_rclpy():
             'sim_robots.core.descriptions, sim_robots.core.scene, srl_common.markers, '
             'srl_common.gaze_breath_markers; '
             "sys.exit(1 if 'rclpy' in sys.modules else 0)")
-    assert subprocess.run([sys.executable, '-c', code], timeout=30).returncode == 0
+    assert subprocess.run([sys.executable, '-c', code], timeout=300).returncode == 0

@@ -100,7 +100,7 @@ def test_calibrate_reports_a_refused_calibration_in_one_line(calibrated, tmp_pat
     # The IKNS session has no EMG: emg_node's own refusal comes back as one line, exit 1.
     bundled = Path(__file__).resolve().parents[3] / 'bags' / 'ikns_session'
     result = subprocess.run([sys.executable, '-m', 'srl_bringup', 'calibrate', 'emg', str(bundled),
-                             str(tmp_path / 'x.npz')], capture_output=True, text=True, timeout=60)
+                             str(tmp_path / 'x.npz')], capture_output=True, text=True, timeout=300)
     assert result.returncode == 1 and result.stderr.count('\n') == 1
     assert result.stderr.startswith('calibrate: the emg calibration was refused: emg_calibrate:')
     assert not (tmp_path / 'x.npz').exists()

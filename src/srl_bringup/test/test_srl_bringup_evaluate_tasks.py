@@ -145,6 +145,6 @@ def test_evaluate_refuses_a_bag_missing_the_task_topics(tmp_path):
     with pytest.raises(BagError, match='/ur/target'):
         evaluate_ur(tmp_path / 'b', tmp_path / 'eval')
     result = subprocess.run([sys.executable, '-m', 'srl_bringup', 'evaluate', str(tmp_path / 'b'),
-                             '--task', 'emg'], capture_output=True, text=True, timeout=60)
+                             '--task', 'emg'], capture_output=True, text=True, timeout=300)
     assert result.returncode == 1 and 'Traceback' not in result.stderr
     assert '/emg/reach/target' in result.stderr

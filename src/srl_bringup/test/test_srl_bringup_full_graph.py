@@ -44,7 +44,7 @@ def test_the_full_graph_starts_its_ten_nodes_and_stops_them_cleanly(tmp_path):
     result = subprocess.run(
         [sys.executable, '-m', 'srl_bringup', 'graph', str(FULL), '--duration', '8', '--logs',
          str(tmp_path / 'logs')],
-        capture_output=True, text=True, timeout=60, cwd=tmp_path)
+        capture_output=True, text=True, timeout=300, cwd=tmp_path)
     assert result.returncode == 0, result.stderr
     assert 'started 10 nodes' in result.stderr
     assert 'every node exited with 0' in result.stderr

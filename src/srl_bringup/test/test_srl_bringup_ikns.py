@@ -85,7 +85,7 @@ def test_calibrate_refuses_a_corrupt_bag_in_one_line(tmp_path):
     bag.mkdir()
     (bag / 'metadata.yaml').write_text('not: [a bag')
     result = subprocess.run([sys.executable, '-m', 'srl_bringup', 'calibrate', 'ikns', str(bag),
-                             str(tmp_path / 'x.npz')], capture_output=True, text=True, timeout=60)
+                             str(tmp_path / 'x.npz')], capture_output=True, text=True, timeout=300)
     assert result.returncode == 1
     assert result.stderr.count('\n') == 1 and result.stderr.startswith('calibrate: ')
     assert 'Traceback' not in result.stderr

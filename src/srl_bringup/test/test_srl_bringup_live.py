@@ -22,6 +22,7 @@ from srl_common import qos
 from srl_common.bag_types import srl_typestore
 from srl_common.bags import MessageFactory, SessionBag, write_bag
 from srl_common.conversions import MODE_POSITION, fill_command, set_stamp
+from srl_common.recording import read_intact
 from srl_interfaces.msg import SrlCommand
 
 PACKAGE = Path(__file__).resolve().parents[1]
@@ -258,6 +259,11 @@ def test_record_closes_the_bag_on_sigint_with_every_message(ros_node, tmp_path):
             '/to_record',
             '--types',
             f'/to_record:={COMMAND}',
+            # Reliable (the recorder starts before the publisher, so it cannot mirror it): the
+            # acknowledgements below then mean the recorder's reader holds every message.
+            '--reliable',
+            '--flush-interval',
+            '0.2',
         ],
         stdout=subprocess.PIPE,
         stderr=subprocess.PIPE,
@@ -271,13 +277,20 @@ def test_record_closes_the_bag_on_sigint_with_every_message(ros_node, tmp_path):
         QoSProfile(depth=500, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.VOLATILE),
     )
     assert ros_node.wait_for_subscriber('/to_record', timeout=60)
-    ros_node.spin_for(0.3)
+    # Matched by this publisher (not only seen in the graph): nothing volatile is sent before.
+    assert ros_node.spin_until(lambda: publisher.get_subscription_count() > 0, timeout=60)
     for i in range(200):
         msg = SrlCommand()
         fill_command(msg, source='emg', dof_names=['dof1'], dof_modes=[MODE_POSITION], values=[i / 200])
         set_stamp(msg.header.stamp, i)
         publisher.publish(msg)
     assert publisher.wait_for_all_acked(Duration(seconds=60.0))
+    # Taken and written through (the periodic flush) before the SIGINT: what the close must keep,
+    # however slowly a loaded machine runs the recorder.
+    mcap = output / 'recorded.mcap'
+    deadline = time.monotonic() + 60.0
+    while (len(read_intact(mcap)[0]) if mcap.is_file() else 0) < 200 and time.monotonic() < deadline:
+        time.sleep(0.05)
     recorder.send_signal(signal.SIGINT)
     _, err = recorder.communicate(timeout=60)
     assert recorder.returncode == 0, err

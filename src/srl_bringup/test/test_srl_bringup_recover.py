@@ -57,7 +57,8 @@ def test_a_recorder_killed_with_sigkill_is_recovered_but_for_its_last_chunk(ros_
         publisher = ros_node.node.create_publisher(Int64, '/counter', QoSProfile(
             depth=2 * BATCH, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.VOLATILE))
         assert ros_node.wait_for_subscriber('/counter', timeout=60)
-        ros_node.spin_for(0.3)
+        # Matched by this publisher (not only seen in the graph): nothing volatile is sent before.
+        assert ros_node.spin_until(lambda: publisher.get_subscription_count() > 0, timeout=60)
         for k in range(BATCH):
             publisher.publish(Int64(data=k))
         assert publisher.wait_for_all_acked(Duration(seconds=60.0))

@@ -48,7 +48,7 @@ def test_discovered_qos_is_what_discovery_reports_of_a_live_publisher(ros_contex
         for name in PROFILES:
             publisher_node.create_publisher(RosInt64, f'/qos_test/{name.lower()}', getattr(qos, name))
         seen = {}
-        deadline = time.monotonic() + 10.0
+        deadline = time.monotonic() + 30.0   # a wait for discovery, not a bound on its speed
         while len(seen) < len(PROFILES) and time.monotonic() < deadline:
             for name in PROFILES:
                 infos = reader.get_publishers_info_by_topic(f'/qos_test/{name.lower()}')

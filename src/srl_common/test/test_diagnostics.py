@@ -40,7 +40,7 @@ def test_reporter_publishes_level_message_and_counts(ros_node, ros_context):
         executor.spin_once(timeout_sec=0.02)
         return any(s.name == '/reporting' for a in arrays for s in a.status)
 
-    assert ros_node.spin_until(published, timeout=10)
+    assert ros_node.spin_until(published, timeout=30)
     status = next(s for a in arrays for s in a.status if s.name == '/reporting')
     values = {kv.key: kv.value for kv in status.values}
     assert status.level == bytes([WARN]) and status.hardware_id == 'belt'

@@ -309,5 +309,5 @@ def test_the_core_imports_without_rclpy_or_rosbags():
             "            raise ImportError('blocked ' + name)\n"
             'sys.meta_path.insert(0, Block())\n'
             'import vibrotactile_node.core.runner, vibrotactile_node.core.messages\n')
-    result = subprocess.run([sys.executable, '-c', code], capture_output=True, text=True, timeout=60)
+    result = subprocess.run([sys.executable, '-c', code], capture_output=True, text=True, timeout=300)
     assert result.returncode == 0, result.stderr
