@@ -1,5 +1,7 @@
 """srl_common.lifecycle: a managed node that starts itself unless told to wait."""
 
+import time
+
 import pytest
 from rclpy.experimental import EventsExecutor
 from rclpy.lifecycle import LifecycleNode, TransitionCallbackReturn
@@ -40,6 +42,11 @@ def test_autostart(context, autostart, configure_ok, expected):
     node = Managed(context, autostart, configure_ok)
     executor = EventsExecutor(context=context)
     executor.add_node(node)
+    # Until the transitions expected have run (the autostart timer's event comes from the
+    # executor's timer thread: late on a loaded machine), then a few more spins: no others.
+    deadline = time.monotonic() + 20.0
+    while len(node.calls) < len(expected) and time.monotonic() < deadline:
+        executor.spin_once(timeout_sec=0.05)
     for _ in range(5):
         executor.spin_once(timeout_sec=0.05)
     assert node.calls == expected
