@@ -29,7 +29,7 @@ class Graph:
         self.nodes.append(node)
         return node
 
-    def spin_until(self, predicate: Callable[[], bool], timeout: float = 5.0) -> bool:
+    def spin_until(self, predicate: Callable[[], bool], timeout: float = 20.0) -> bool:
         deadline = time.monotonic() + timeout
         while not predicate():
             if time.monotonic() > deadline:

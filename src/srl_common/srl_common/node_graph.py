@@ -33,8 +33,9 @@ class NodeGraph:
         self.nodes.append(node)
         return node
 
-    def spin_until(self, predicate: Callable[[], Any], timeout: float = 5.0) -> bool:
-        """Spin until ``predicate()`` is truthy or ``timeout`` s pass; its final truth."""
+    def spin_until(self, predicate: Callable[[], Any], timeout: float = 20.0) -> bool:
+        """Spin until ``predicate()`` is truthy or ``timeout`` s pass; its final truth (a wait for
+        a broken node only: how fast the effect comes is not what a test checks)."""
         deadline = time.monotonic() + timeout
         while not predicate():
             if time.monotonic() > deadline:

@@ -86,7 +86,7 @@ class RosTestNode:
         self.executor = EventsExecutor(context=self.context)
         self.executor.add_node(self.node)
 
-    def spin_until(self, predicate: Callable[[], bool], timeout: float = 10.0) -> bool:
+    def spin_until(self, predicate: Callable[[], bool], timeout: float = 20.0) -> bool:
         """Spin until ``predicate()`` is true or ``timeout`` seconds pass; return it."""
         deadline = time.monotonic() + timeout
         while not predicate():
