@@ -8,6 +8,7 @@ from __future__ import annotations
 import contextlib
 import os
 import signal
+import stat
 import subprocess
 import time
 from collections.abc import Mapping, Sequence
@@ -55,16 +56,19 @@ def _param_literal(value: Any) -> str:
 def announce_sigint_handled() -> None:
     """Tell the ``NodeProcess`` that started this process that a SIGINT is handled from now on.
 
-    Called where a process's own stop handling begins (``srl_common.node_main.run_node``);
-    nothing happens in a process not started by a ``NodeProcess``. Grandchildren do not inherit
-    the pipe's name.
+    Called where a process's own stop handling begins (``srl_common.entry.DeferredMain``,
+    ``srl_common.node_main.run_node``); nothing happens in a process not started by a
+    ``NodeProcess``. The name leaves the environment, so a child started later does not see it;
+    a descriptor that is not a pipe (a name inherited without its pipe) is left alone.
     """
-    fd = os.environ.pop(SIGINT_HANDLED_FD, None)
-    if fd is None:
+    name = os.environ.pop(SIGINT_HANDLED_FD, None)
+    if name is None:
         return
     try:
-        os.write(int(fd), b'1')
-        os.close(int(fd))
+        fd = int(name)
+        if stat.S_ISFIFO(os.fstat(fd).st_mode):
+            os.write(fd, b'1')
+            os.close(fd)
     except (OSError, ValueError):
         pass  # the parent is gone or the name is not ours: there is no one to tell
 

@@ -81,3 +81,19 @@ def test_a_node_run_by_run_node_announces_that_it_handles_sigint_and_stops_with_
         time.sleep(0.02)
     assert node.stop(20) == 0
     assert not node.interrupted_while_starting
+
+
+def test_an_inherited_name_without_its_pipe_writes_nothing(tmp_path, monkeypatch):
+    """A process that got the variable but not the descriptor (a child of a child) must not
+    write into whatever file has that number."""
+    import os
+
+    from srl_common.processes import SIGINT_HANDLED_FD, announce_sigint_handled
+
+    with open(tmp_path / 'unrelated.txt', 'wb') as unrelated:
+        monkeypatch.setenv(SIGINT_HANDLED_FD, str(unrelated.fileno()))
+        announce_sigint_handled()
+        assert SIGINT_HANDLED_FD not in os.environ
+    assert (tmp_path / 'unrelated.txt').read_bytes() == b''
+    monkeypatch.setenv(SIGINT_HANDLED_FD, 'not a number')
+    announce_sigint_handled()  # ignored
