@@ -64,7 +64,9 @@ IMPORT_KEYS = {'numpy': 'python3-numpy', 'scipy': 'python3-scipy', 'sklearn': 'p
                'pytest': 'python3-pytest', 'hypothesis': 'python3-hypothesis', 'pinocchio': 'pinocchio',
                'rosbags': 'python3-rosbags-pip', 'filterpy': 'python3-filterpy-pip'}
 #: Modules with no rosdep key -> the pip package README's apt section installs.
-PIP_ONLY = {'pylsl': 'pylsl', 'mcap': 'mcap', 'mcap_ros2': 'mcap-ros2-support', 'neurokit2': 'neurokit2'}
+#: (numba's rosdep key python3-numba resolves on bionic and focal only, not on Jazzy's noble.)
+PIP_ONLY = {'numba': 'numba', 'pylsl': 'pylsl', 'mcap': 'mcap', 'mcap_ros2': 'mcap-ros2-support',
+            'neurokit2': 'neurokit2'}
 #: Test imports a test_depend cannot declare: the other package depends on this one, and colcon
 #: cannot order a dependency cycle (test dependencies included).
 UNDECLARABLE_TEST_IMPORTS = {('ikns_node', 'srl_bringup'), ('gaze_breath_node', 'srl_bringup')}
