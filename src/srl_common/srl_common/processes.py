@@ -6,6 +6,7 @@ Used by the test harness, the demo and graph runners (launch is not installable 
 from __future__ import annotations
 
 import contextlib
+import ctypes
 import os
 import signal
 import stat
@@ -17,6 +18,10 @@ from typing import Any
 
 #: The environment variable naming the pipe a child announces on that it handles SIGINT.
 SIGINT_HANDLED_FD = 'SRL_SIGINT_HANDLED_FD'
+#: The environment variable with the process id of the ``NodeProcess``'s owner.
+PARENT_PID = 'SRL_PARENT_PID'
+#: Linux prctl option: the signal the kernel sends this process when its parent exits.
+_PR_SET_PDEATHSIG = 1
 
 
 def executable_path(package: str, executable: str) -> Path:
@@ -54,16 +59,24 @@ def _param_literal(value: Any) -> str:
 
 
 def announce_sigint_handled() -> None:
-    """Tell the ``NodeProcess`` that started this process that a SIGINT is handled from now on.
+    """Tell the ``NodeProcess`` that started this process that a SIGINT is handled from now on,
+    and ask for a SIGINT when that process ends (Linux).
 
     Called where a process's own stop handling begins (``srl_common.entry.DeferredMain``,
     ``srl_common.node_main.run_node``); nothing happens in a process not started by a
-    ``NodeProcess``. The name leaves the environment, so a child started later does not see it;
+    ``NodeProcess``. The names leave the environment, so a child started later does not see them;
     a descriptor that is not a pipe (a name inherited without its pipe) is left alone.
+
+    A parent killed without stopping its nodes (a runner or a test session ended with SIGKILL)
+    would leave them running; with the kernel's parent-death signal each stops as on Ctrl-C. It
+    is armed before the announcement, so an owner that has seen one can rely on it.
     """
     name = os.environ.pop(SIGINT_HANDLED_FD, None)
+    parent = os.environ.pop(PARENT_PID, None)
     if name is None:
         return
+    if parent is not None:
+        stop_when_parent_exits(int(parent))
     try:
         fd = int(name)
         if stat.S_ISFIFO(os.fstat(fd).st_mode):
@@ -71,6 +84,48 @@ def announce_sigint_handled() -> None:
             os.close(fd)
     except (OSError, ValueError):
         pass  # the parent is gone or the name is not ours: there is no one to tell
+
+
+def stop_when_parent_exits(parent_pid: int) -> bool:
+    """Have the kernel send SIGINT to this process when ``parent_pid``, the ``NodeProcess`` owner
+    that started it, exits (``prctl(PR_SET_PDEATHSIG)``; Linux). An owner already gone sends it
+    now. False where nothing was armed: not Linux, or the parent is another live process (a
+    wrapper that forked), whose end says nothing about the owner's.
+
+    The kernel signals when the thread that started the child ends: ``NodeProcess`` is started
+    from a thread that lives as long as its processes (every runner and test here starts them
+    from the main thread).
+    """
+    if os.getppid() != parent_pid:
+        if not _alive(parent_pid):  # the owner died before this process could arm the signal
+            os.kill(os.getpid(), signal.SIGINT)
+            return True
+        return False
+    try:
+        libc = ctypes.CDLL(None, use_errno=True)
+        if libc.prctl(_PR_SET_PDEATHSIG, int(signal.SIGINT), 0, 0, 0) != 0:
+            return False
+    except (OSError, AttributeError):
+        return False
+    if os.getppid() != parent_pid:  # it died between the check and the prctl: no signal will come
+        os.kill(os.getpid(), signal.SIGINT)
+    return True
+
+
+def _alive(pid: int) -> bool:
+    """Whether ``pid`` runs (on Linux a zombie, exited but not yet reaped, does not)."""
+    if Path('/proc/self').exists():
+        try:
+            return Path(f'/proc/{pid}/stat').read_text().rsplit(')', 1)[1].split()[0] not in ('Z', 'X')
+        except FileNotFoundError:
+            return False
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:
+        pass
+    return True
 
 
 class NodeProcess:
@@ -97,7 +152,8 @@ class NodeProcess:
         try:
             self.process = subprocess.Popen(
                 self.command, stdout=self._log, stderr=subprocess.STDOUT, pass_fds=(announce,),
-                env={**os.environ, 'PYTHONUNBUFFERED': '1', SIGINT_HANDLED_FD: str(announce), **(env or {})})
+                env={**os.environ, 'PYTHONUNBUFFERED': '1', SIGINT_HANDLED_FD: str(announce),
+                     PARENT_PID: str(os.getpid()), **(env or {})})
         finally:
             os.close(announce)
 

@@ -1,5 +1,6 @@
 """NodeProcess: stopping a process with SIGINT, and telling a clean stop from a failure."""
 
+import os
 import sys
 import time
 
@@ -97,3 +98,77 @@ def test_an_inherited_name_without_its_pipe_writes_nothing(tmp_path, monkeypatch
     assert (tmp_path / 'unrelated.txt').read_bytes() == b''
     monkeypatch.setenv(SIGINT_HANDLED_FD, 'not a number')
     announce_sigint_handled()  # ignored
+
+
+def test_a_node_whose_owner_is_killed_stops_as_on_ctrl_c(tmp_path):
+    """An owner (a graph runner, a test session) killed with SIGKILL cannot stop its nodes: each
+    gets SIGINT from the kernel and stops through its own handler, instead of running on."""
+    marker = tmp_path / 'stopped'
+    node = on_sigint(f'lambda *_: (open({str(marker)!r}, "w").write("sigint"), sys.exit(0))')
+    owner_script = ('import sys, time\nfrom pathlib import Path\n'
+                    'from srl_common.processes import NodeProcess\n'
+                    f'node = NodeProcess({node!r}, Path({str(tmp_path)!r}))\n'
+                    "print('pid', node.process.pid, flush=True)\n"
+                    "while not node.handles_sigint:\n    time.sleep(0.01)\n"
+                    "print('ready', flush=True)\ntime.sleep(60)")
+    owner = NodeProcess([sys.executable, '-c', owner_script], tmp_path / 'owner')
+    wait_ready(owner)
+    node_pid = int(owner.output().split('pid ')[1].split()[0])
+    owner.process.kill()  # SIGKILL: no handler, no cleanup of its own
+    owner.wait(20)
+    deadline = time.monotonic() + 30
+    while not marker.exists():
+        assert time.monotonic() < deadline, 'the orphaned node did not get SIGINT'
+        time.sleep(0.02)
+    assert marker.read_text() == 'sigint'
+    _wait_gone(node_pid)
+
+
+def test_a_node_whose_owner_died_before_it_was_ready_stops_at_once(monkeypatch):
+    """The owner gone (exited, or a zombie) before the node armed the signal: the node interrupts
+    itself; a live parent that is not the owner (a wrapper) arms nothing."""
+    import signal
+
+    from srl_common import processes
+
+    received = []
+    monkeypatch.setattr(os, 'kill', lambda pid, sig: received.append((pid, sig)))
+    monkeypatch.setattr(os, 'getppid', lambda: 1)
+    monkeypatch.setattr(processes, '_alive', lambda pid: False)
+    assert processes.stop_when_parent_exits(4242)
+    assert received == [(os.getpid(), signal.SIGINT)]
+    monkeypatch.setattr(processes, '_alive', lambda pid: True)
+    assert not processes.stop_when_parent_exits(4242)
+    assert received == [(os.getpid(), signal.SIGINT)]
+
+
+def test_a_zombie_is_not_alive(tmp_path):
+    import subprocess
+
+    from srl_common.processes import _alive
+
+    child = subprocess.Popen([sys.executable, '-c', 'pass'])
+    assert _alive(os.getpid())
+    deadline = time.monotonic() + 30
+    while _alive(child.pid):  # exits, and stays a zombie until waited for
+        assert time.monotonic() < deadline
+        time.sleep(0.01)
+    assert child.poll() == 0  # reaped only now: it was a zombie while not alive
+    assert not _alive(child.pid)
+
+
+def _wait_gone(pid: int, timeout: float = 30.0) -> None:
+    """Until ``pid`` has exited: gone, or a zombie its new parent has not reaped (not every
+    container's init reaps)."""
+    from pathlib import Path
+
+    deadline = time.monotonic() + timeout
+    stat = Path(f'/proc/{pid}/stat')
+    while True:
+        try:
+            if stat.read_text().rsplit(')', 1)[1].split()[0] in ('Z', 'X'):
+                return
+        except (FileNotFoundError, ProcessLookupError):
+            return
+        assert time.monotonic() < deadline, f'process {pid} still runs'
+        time.sleep(0.02)
