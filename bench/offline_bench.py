@@ -105,6 +105,11 @@ def bench_gaze_breath(typestore) -> None:
 
 
 def bench_emg(typestore, folder: Path) -> None:
+    """The EMG core over the whole short session (all its /emg/raw blocks, ~21 s), with the core
+    built inside the timed call as ``offline`` builds it. Until issue 17's second round it ran the
+    first 64 blocks only (4 s): building the core (loading and checking the calibration, ~4 ms)
+    was then spread over 64 blocks, ~5x what a real session spreads it over; the whole session
+    amortises it as ``offline`` does, and measures every block of it (none left out)."""
     from emg_node.core.calibration_io import save_emg_calibration
     from emg_node.offline import EmgCore, calibrate_bag
     from emg_node.parameters import resolve
@@ -115,10 +120,9 @@ def bench_emg(typestore, folder: Path) -> None:
     calibration, _ = calibrate_bag(bag, resolve())
     path = str(save_emg_calibration(folder / 'emg.npz', calibration))
     messages, _ = bag_messages(bag, ['/emg/raw'])
-    blocks = messages[:64]
-    seconds = sum(int(m.sample_count) for _, _, m in blocks) / 2048.0
-    report('emg (64 blocks of the short session)', seconds, 300.0,
-           lambda: run_cores(blocks, [EmgCore(typestore, calibration_file=path)], typestore,
+    seconds = sum(int(m.sample_count) for _, _, m in messages) / 2048.0
+    report(f'emg (short session, {len(messages)} blocks)', seconds, 300.0,
+           lambda: run_cores(messages, [EmgCore(typestore, calibration_file=path)], typestore,
                              copy_inputs=False))
 
 

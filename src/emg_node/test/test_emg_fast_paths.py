@@ -39,7 +39,13 @@ from srl_common.calibration_phases import EVENT_BEGIN, EVENT_END
 from srl_common.conversions import sample_block_to_array, stamp_to_nanoseconds
 from srl_common.input_monitor import check_stamp
 from srl_common.offline import run_cores
-from srl_common.signal_filters import StreamingSosFilter, butterworth_sos
+from srl_common.signal_filters import butterworth_sos
+
+try:
+    from scipy.signal._sosfilt import _sosfilt
+except ImportError:  # a scipy that moved it: the reference filter uses the public sosfilt
+    _sosfilt = None
+from scipy import signal
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from emg_fixtures import FS, LAYOUT, PREPROCESSING, envelope_frames
@@ -89,15 +95,37 @@ class ReferenceEnvelope(RmsEnvelope):
         return np.sqrt(windows[skip:] / self.window), frame_ends
 
 
+class ReferenceSosFilter:
+    """``StreamingSosFilter``'s multi-section path as it was: scipy's kernel on a channel-major copy,
+    the output its transposed view (what the reference envelope was given)."""
+
+    def __init__(self, sos: np.ndarray, channels: int) -> None:
+        self.sos = np.ascontiguousarray(sos, dtype=float)
+        self._channel_state = np.zeros((channels, self.sos.shape[0], 2))
+
+    def reset(self) -> None:
+        self._channel_state[:] = 0.0
+
+    def process(self, chunk: np.ndarray) -> np.ndarray:
+        samples = np.asarray(chunk, dtype=float)
+        if _sosfilt is None:
+            out, state = signal.sosfilt(self.sos, samples, axis=0, zi=np.moveaxis(self._channel_state, 0, -1))
+            self._channel_state = np.ascontiguousarray(np.moveaxis(state, -1, 0))
+            return np.array(out.T, order='C').T
+        channel_major = np.array(samples.T, order='C')
+        _sosfilt(self.sos, channel_major, self._channel_state)
+        return channel_major.T
+
+
 class ReferencePreprocessor(EmgPreprocessor):
     """The preprocessor as it was: scipy's design per instance, ``process`` of the band-pass's
-    samples-first output, the reference envelope."""
+    samples-first output (channel-major in memory), the reference envelope."""
 
     def __init__(self, layout, settings) -> None:
         self.layout, self.settings = layout, settings
         sos = butterworth_sos(settings.filter_order, (settings.band_low_hz, settings.band_high_hz),
                               settings.sample_rate_hz, 'bandpass')
-        self.band_pass = StreamingSosFilter(sos, layout.channels)
+        self.band_pass = ReferenceSosFilter(sos, layout.channels)
         self.envelope = ReferenceEnvelope(layout.channels, settings.rms_window, settings.rms_hop)
 
     def process(self, chunk: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -202,6 +230,13 @@ def same_array(a: np.ndarray, b: np.ndarray) -> bool:
     return bool(np.allclose(a, b, rtol=1e-12, atol=1e-18, equal_nan=True))
 
 
+def same_bits(a: np.ndarray, b: np.ndarray) -> bool:
+    """Equal shape, dtype and bytes: the compiled band-pass and hop sums do the reference's very
+    operations in its order (NaN payloads and signed zeros included)."""
+    a, b = np.asarray(a), np.asarray(b)
+    return a.shape == b.shape and a.dtype == b.dtype and a.tobytes() == np.ascontiguousarray(b).tobytes()
+
+
 def assert_same_steps(new: Step, old: Step) -> None:
     assert len(new.commands) == len(old.commands)
     for n, o in zip(new.commands, old.commands, strict=True):
@@ -230,7 +265,7 @@ def assert_same_state(new: EmgRunner, old: EmgRunner) -> None:
                  'refused', 'collecting', '_envelope_sequence', '_last_sequence', '_next_stamp_ns'):
         assert getattr(new, name) == getattr(old, name), name
     n, o = new.stream.preprocessor, old.stream.preprocessor
-    assert same_array(n.band_pass._channel_state, o.band_pass._channel_state)
+    assert same_bits(n.band_pass._state, np.moveaxis(o.band_pass._channel_state, 0, -1))
     assert_same_envelope_state(n.envelope, o.envelope)
     if new.decoder is not None:
         assert new.decoder._frames_seen == old.decoder._frames_seen
@@ -250,39 +285,58 @@ def assert_same_envelope_state(new: RmsEnvelope, old: RmsEnvelope) -> None:
 
 # -- the envelope ---------------------------------------------------------------------------------
 
-@pytest.mark.parametrize('seed', range(6))
-def test_envelope_paths_equal_the_reference_for_any_chunking_and_layout(seed):
-    """Random chunk sizes (shorter than a hop, hop-aligned, ragged, empty), windows of 1-8 hops,
-    C- and F-ordered chunks through ``process``, channels-first chunks through
-    ``process_channels_first``; frames, end samples and state after every chunk, across a reset."""
+@pytest.mark.parametrize('seed', range(8))
+def test_envelope_equals_the_reference_for_any_chunking_and_layout(seed):
+    """Random chunk sizes (shorter than a hop, hop-aligned, ragged, empty, over 129 samples: numpy's
+    pairwise halves), windows of 1-8 hops, hops up to 300 samples, C- and F-ordered chunks: frames,
+    end samples and state after every chunk, across a reset, bit for bit the reference given the
+    chunk channel-major in memory (the band-pass's output it was always given: a partial hop's
+    numpy sum depends on the memory layout, the compiled one reproduces the channel-major order)."""
     rng = np.random.default_rng(seed)
-    channels = int(rng.integers(1, 40))
-    hop = int(rng.choice([1, 3, 8, 32]))
+    channels = int(rng.integers(1, 40)) if seed % 4 else 192
+    hop = int(rng.choice([1, 3, 8, 32, 300]))
     window = hop * int(rng.integers(1, 9))
-    # (A partial hop's sum depends on the chunk's memory layout, in the reference too: each path is
-    # compared with the reference given the same layout, a channels-first chunk as its .T view.)
-    reference, reference_first = (ReferenceEnvelope(channels, window, hop) for _ in range(2))
-    plain, first = RmsEnvelope(channels, window, hop), RmsEnvelope(channels, window, hop)
+    reference, new = ReferenceEnvelope(channels, window, hop), RmsEnvelope(channels, window, hop)
     for step in range(60):
         if step == 30:
-            for envelope in (reference, reference_first, plain, first):
-                envelope.reset()
-        count = int(rng.choice([0, 1, hop - 1 if hop > 1 else 1, hop, 4 * hop, int(rng.integers(1, 300))]))
+            reference.reset()
+            new.reset()
+        count = int(rng.choice([0, 1, hop - 1 if hop > 1 else 1, hop, 4 * hop, int(rng.integers(1, 700))]))
         chunk = rng.standard_normal((count, channels)) * 10.0 ** rng.uniform(-6, 1)
         if step % 3 == 1:
             chunk = np.asfortranarray(chunk)
-        channels_first = np.array(chunk.T, order='C')
-        for envelope, expected_of, got in (
-                (plain, reference, plain.process(chunk.copy(order='K'))),
-                (first, reference_first, first.process_channels_first(channels_first.copy()))):
-            expected = expected_of.process(chunk.copy(order='K') if envelope is plain else channels_first.T)
-            assert same_array(got[0], expected[0]) and same_array(got[1], expected[1])
-            assert_same_envelope_state(envelope, expected_of)
+        got = new.process(chunk)
+        expected = reference.process(np.array(chunk.T, order='C').T)
+        assert same_bits(got[0], expected[0]) and same_bits(got[1], expected[1])
+        assert (new._partial_count, new._hops_done) == (reference._partial_count, reference._hops_done)
+        assert same_bits(new._partial, reference._partial) and same_bits(new._history, reference._history)
+
+
+def test_hop_square_sums_are_reduceat_and_sum_of_channel_major_squares():
+    """The kernels against numpy itself (reduceat and sum of ``np.square`` of the channel-major
+    block, as the reference envelope computed them): segments of 1-700 samples, NaN, infinity."""
+    from emg_node.core.preprocessing import hop_square_sums, pairwise_square_sum
+
+    rng = np.random.default_rng(11)
+    for trial in range(300):
+        count, channels = int(rng.integers(1, 700)), int(rng.choice([1, 2, 3, 31, 192]))
+        samples = rng.standard_normal((count, channels)) * 10.0 ** rng.uniform(-6, 2, size=(1, channels))
+        if trial % 10 == 0:
+            samples[rng.integers(count), rng.integers(channels)] = rng.choice([np.nan, np.inf, -np.inf])
+        cuts = rng.choice(np.arange(1, count), size=min(count - 1, int(rng.integers(0, 8))), replace=False)
+        starts = np.concatenate([[0], np.sort(cuts)]).astype(np.int64)
+        squares = np.square(np.array(samples.T, order='C')).T
+        sums = np.empty((starts.size, channels))
+        hop_square_sums(samples, starts, sums)
+        assert same_bits(sums, np.add.reduceat(squares, starts, axis=0))
+        total = np.empty(channels)
+        pairwise_square_sum(samples, 0, count, total)
+        assert same_bits(0.0 + total, squares.sum(axis=0))
 
 
 @pytest.mark.parametrize('chunk', [128, 32, 100, 7, 300])
 def test_preprocessor_equals_the_reference_on_192_channels(chunk):
-    """The preprocessor (cached design, channels-first band-pass, envelope squared in place) against
+    """The preprocessor (cached design, compiled band-pass and hop sums) against
     the reference on 10 s of synthetic 192-channel EMG with flat and noisy channels."""
     synergies = synthetic_synergies(LAYOUT, 2, seed=3)
     activations = np.zeros((round(4 * FS), 4))
@@ -294,8 +348,8 @@ def test_preprocessor_equals_the_reference_on_192_channels(chunk):
     assert np.array_equal(new.band_pass.sos, old.band_pass.sos)
     for start in range(0, raw.shape[0], chunk):
         got, expected = new.process(raw[start:start + chunk]), old.process(raw[start:start + chunk])
-        assert same_array(got[0], expected[0]) and same_array(got[1], expected[1])
-    assert same_array(new.band_pass._channel_state, old.band_pass._channel_state)
+        assert same_bits(got[0], expected[0]) and same_bits(got[1], expected[1])
+    assert same_bits(new.band_pass._state, np.moveaxis(old.band_pass._channel_state, 0, -1))
     assert_same_envelope_state(new.envelope, old.envelope)
 
 

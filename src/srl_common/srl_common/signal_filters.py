@@ -3,7 +3,14 @@
 Sensor data arrive in chunks; filtering each chunk independently would restart the filter
 at every chunk boundary. ``StreamingSosFilter`` keeps the second-order-sections state
 between calls, so filtering a signal chunk by chunk gives exactly the one-shot
-``scipy.signal.sosfilt`` result. Vectorised over channels (one ``sosfilt`` call per chunk).
+``scipy.signal.sosfilt`` result. Vectorised over channels.
+
+Each section is a direct-form-II-transposed biquad (a0 = 1), per sample x and state z0, z1:
+
+    y = b0 x + z0;   z0 <- (b1 x - a1 y) + z1;   z1 <- b2 x - a2 y
+
+A cascade of several sections runs in ``sos_cascade`` (a compiled kernel: each operation the one
+scipy's ``sosfilt`` does, in its order, so the same floats), one biquad in lfilter's C routine.
 """
 
 from __future__ import annotations
@@ -13,6 +20,8 @@ from collections.abc import Sequence
 import numpy as np
 from scipy import signal
 
+from srl_common.compiled import kernel
+
 try:
     # lfilter's own C routine: scipy.signal.lfilter (1.15+) spends ~3x the filtering itself in
     # array-API bookkeeping on a 32-sample chunk; with a denominator of more than one
@@ -20,10 +29,6 @@ try:
     from scipy.signal._sigtools import _linear_filter
 except ImportError:  # a scipy without it: the public function (same result, slower)
     _linear_filter = None
-try:  # scipy's C kernel behind sosfilt: in place on (signals, samples) with (signals, sections, 2) state
-    from scipy.signal._sosfilt import _sosfilt
-except ImportError:  # a scipy that moved it: the public sosfilt (the same recursion, slower per call)
-    _sosfilt = None
 
 FILTER_TYPES = ('lowpass', 'highpass', 'bandpass', 'bandstop')
 
@@ -51,12 +56,45 @@ def butterworth_sos(order: int, cutoff_hz: float | Sequence[float], sample_rate_
     return signal.butter(order, wn, btype=btype, fs=sample_rate_hz, output='sos')
 
 
+@kernel
+def _biquad(b0: float, b1: float, b2: float, a1: float, a2: float, samples: np.ndarray, out: np.ndarray,
+            z0: np.ndarray, z1: np.ndarray) -> None:
+    """One DF-II-T section over an ``S x C`` block into ``out`` (which may be ``samples``): scipy's
+    ``_sosfilt`` recursion written as it is (x read before y is stored), sample by sample, the
+    independent channels innermost (contiguous rows: numba vectorises across them)."""
+    count, channels = samples.shape
+    for n in range(count):
+        for c in range(channels):
+            x = samples[n, c]
+            y = b0 * x + z0[c]
+            z0[c] = b1 * x - a1 * y + z1[c]
+            z1[c] = b2 * x - a2 * y
+            out[n, c] = y
+
+
+@kernel
+def sos_cascade(sos: np.ndarray, samples: np.ndarray, out: np.ndarray, state: np.ndarray) -> None:
+    """``out`` (``S x C``) = the ``sos`` cascade (``K x 6``, a0 = 1) of ``samples`` (``S x C``),
+    from and updating ``state`` (``K x 2 x C``: z0, z1 per section and channel).
+
+    Section by section over the whole block (each section's output is the next one's input, as in
+    sosfilt's per-sample loop over sections: the recursion of section k at sample n depends only
+    on its own state and section k - 1 at sample n, so the order of the loops changes no float)."""
+    if sos.shape[0] == 0:
+        out[:] = samples
+        return
+    _biquad(sos[0, 0], sos[0, 1], sos[0, 2], sos[0, 4], sos[0, 5], samples, out, state[0, 0], state[0, 1])
+    for k in range(1, sos.shape[0]):
+        _biquad(sos[k, 0], sos[k, 1], sos[k, 2], sos[k, 4], sos[k, 5], out, out, state[k, 0], state[k, 1])
+
+
 class StreamingSosFilter:
     """An SOS filter over ``channels`` channels whose state carries across chunks.
 
     ``process`` takes an ``S x C`` chunk (samples by channels) and returns the filtered
-    ``S x C`` chunk. The initial state is zero (as ``sosfilt`` without ``zi``), so the
-    concatenation of chunk outputs equals ``sosfilt(sos, whole_signal, axis=0)``.
+    ``S x C`` chunk (C-ordered, the caller's own). The initial state is zero (as ``sosfilt``
+    without ``zi``), so the concatenation of chunk outputs equals ``sosfilt(sos, whole_signal,
+    axis=0)``, bit for bit.
     """
 
     def __init__(self, sos: np.ndarray, channels: int) -> None:
@@ -64,14 +102,19 @@ class StreamingSosFilter:
         if self.sos.ndim != 2 or self.sos.shape[1] != 6 or not (self.sos[:, 3] == 1.0).all():
             raise ValueError(f'sos of shape {self.sos.shape} is not second-order sections with a0 = 1')
         self.channels = int(channels)
+        # z0, z1 per section and channel (section 0's is lfilter's zi of a single biquad).
         self._state = np.zeros((self.sos.shape[0], 2, self.channels))
         self._b, self._a = self.sos[0, :3].copy(), self.sos[0, 3:].copy()
-        # The multi-section state channel-major, as scipy's kernel keeps it (sosfilt's own layout).
-        self._channel_state = np.zeros((self.channels, self.sos.shape[0], 2))
+        if self.sos.shape[0] > 1:
+            # Compiled (or loaded from numba's cache) here, where a node is configured, not in its
+            # first callback: one specialisation per input kind (writable, read-only message data).
+            empty = np.zeros((0, self.channels))
+            sos_cascade(self.sos, empty, empty, self._state)
+            empty.flags.writeable = False
+            sos_cascade(self.sos, empty, np.zeros((0, self.channels)), self._state)
 
     def reset(self) -> None:
         self._state[:] = 0.0
-        self._channel_state[:] = 0.0
 
     def process(self, chunk: np.ndarray) -> np.ndarray:
         samples = np.asarray(chunk, dtype=float)
@@ -85,44 +128,8 @@ class StreamingSosFilter:
             else:
                 out, self._state[0] = _linear_filter(self._b, self._a, samples, 0, self._state[0])
             return out
-        if _sosfilt is None:
-            out, state = signal.sosfilt(self.sos, samples, axis=0, zi=np.moveaxis(self._channel_state, 0, -1))
-            self._channel_state = np.ascontiguousarray(np.moveaxis(state, -1, 0))
-            return out
-        # What sosfilt(axis=0) does after its checks (done once above): a channel-major copy that
-        # the kernel filters in place along its contiguous rows, the state updated in place. The
-        # same recursion, so the same floats, without ~60 us of per-call array-API overhead.
-        channel_major = np.array(samples.T, order='C')
-        _sosfilt(self.sos, channel_major, self._channel_state)
-        return channel_major.T
-
-    def process_channels_first(self, chunk: np.ndarray) -> np.ndarray:
-        """``process`` for an ``S x C`` chunk, returned channels first: a ``C x S`` C-ordered array
-        of the caller's own (the same floats, transposed). With scipy's kernel that is the layout
-        it filters in: no transposing back, and row-wise work on the result runs on contiguous rows."""
-        if self.sos.shape[0] == 1 or _sosfilt is None:
-            return np.ascontiguousarray(self.process(chunk).T)
-        samples = np.asarray(chunk, dtype=float)
-        if samples.ndim != 2 or samples.shape[1] != self.channels:
-            raise ValueError(f'chunk of shape {samples.shape}, expected (samples, {self.channels})')
-        channel_major = channels_first_copy(samples)  # as in process: the kernel's own recursion
-        _sosfilt(self.sos, channel_major, self._channel_state)
-        return channel_major
-
-
-#: Samples per piece of ``channels_first_copy`` (its measured best on 64-192 channels).
-TRANSPOSE_PIECE = 64
-
-
-def channels_first_copy(samples: np.ndarray) -> np.ndarray:
-    """``np.array(samples.T, order='C')`` of an ``S x C`` array, the same values, in pieces of 64
-    samples when there are more and at least 32 channels: numpy's one-piece transposing copy of a
-    128 x 192 block strides through the whole block for every channel (~32 us, from L2), pieces
-    stay in L1 (~16 us); with a few channels the one piece is faster."""
-    count, channels = samples.shape
-    if count <= TRANSPOSE_PIECE or channels < 32:
-        return np.array(samples.T, order='C')
-    out = np.empty((channels, count), dtype=samples.dtype)
-    for start in range(0, count, TRANSPOSE_PIECE):
-        out[:, start:start + TRANSPOSE_PIECE] = samples[start:start + TRANSPOSE_PIECE].T
-    return out
+        # C order: the one array layout the kernel is compiled for (no copy of a C-ordered block).
+        samples = np.ascontiguousarray(samples)
+        out = np.empty(samples.shape)
+        sos_cascade(self.sos, samples, out, self._state)
+        return out

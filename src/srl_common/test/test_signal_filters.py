@@ -68,21 +68,16 @@ def test_single_biquad_is_exactly_scipy_lfilter(monkeypatch, fallback, channels,
         for i in range(0, len(x), chunk):
             expected, zi = signal.lfilter(sos[0, :3], sos[0, 3:], x[i:i + chunk], axis=0, zi=zi)
             assert np.array_equal(stream.process(x[i:i + chunk]), expected)
-@pytest.mark.parametrize('kernel', ['direct', 'public'])
 @pytest.mark.parametrize('seed', range(4))
-def test_multi_section_path_equals_public_sosfilt_bit_for_bit(kernel, seed, monkeypatch):
-    """The direct call of scipy's kernel against ``sosfilt(axis=0, zi=...)`` chunk by chunk (the
-    reference, as the filter stood before): the same floats, outputs and state, for any chunking,
-    orders 2-8, Fortran-ordered and sliced inputs, across a reset."""
-    import srl_common.signal_filters as filters
-
-    if kernel == 'public':
-        monkeypatch.setattr(filters, '_sosfilt', None)
+def test_multi_section_path_equals_public_sosfilt_bit_for_bit(seed):
+    """The compiled cascade against ``sosfilt(axis=0, zi=...)`` chunk by chunk: the same floats,
+    outputs and state, for any chunking, orders 2-8, Fortran-ordered and sliced inputs, across a
+    reset."""
     rng = np.random.default_rng(seed)
     channels = int(rng.integers(1, 40))
     order = int(rng.integers(2, 9))
     sos = butterworth_sos(order, (20.0, 500.0), 2048.0, 'bandpass')
-    stream = filters.StreamingSosFilter(sos, channels)
+    stream = StreamingSosFilter(sos, channels)
     reference = np.zeros((sos.shape[0], 2, channels))
     for step in range(30):
         if step == 15:
@@ -96,9 +91,9 @@ def test_multi_section_path_equals_public_sosfilt_bit_for_bit(kernel, seed, monk
             chunk = rng.standard_normal((2 * count, channels))[::2]
         expected, reference = signal.sosfilt(sos, chunk, axis=0, zi=reference)
         out = stream.process(chunk)
-        assert out.shape == expected.shape
-        np.testing.assert_array_equal(out, expected)
-    np.testing.assert_array_equal(np.moveaxis(stream._channel_state, 0, -1), reference)
+        assert out.shape == expected.shape and out.flags.c_contiguous
+        assert out.tobytes() == np.ascontiguousarray(expected).tobytes()
+    assert stream._state.tobytes() == np.ascontiguousarray(reference).tobytes()
 
 
 def test_sections_without_unit_a0_are_refused():

@@ -5,7 +5,8 @@ here) arrive in ``S x C`` chunks. Each chunk is band-passed (4th-order Butterwor
 20-500 Hz, state carried across chunks) and turned into an RMS envelope over a
 ``window``-sample window, one envelope frame every ``hop`` samples. Frames are aligned to
 the absolute sample count, so any chunking gives the same frames. Every step is vectorised
-over channels.
+over channels; the band-pass and the squared hop sums are compiled loops over the ``S x C``
+block as it comes (``srl_common.signal_filters.sos_cascade``, ``hop_square_sums``).
 """
 
 from __future__ import annotations
@@ -16,9 +17,14 @@ from dataclasses import dataclass
 import numpy as np
 
 from emg_node.core.layout import GridLayout
+from srl_common.compiled import kernel
 from srl_common.signal_filters import StreamingSosFilter, butterworth_sos
 
-__all__ = ['EmgPreprocessor', 'GridLayout', 'PreprocessingSettings', 'RmsEnvelope']
+__all__ = ['EmgPreprocessor', 'GridLayout', 'PreprocessingSettings', 'RmsEnvelope', 'hop_square_sums']
+
+#: numpy's pairwise summation (``pairwise_sum`` in its add loop): 8 running sums of every 8th
+#: element up to this many elements, split in two halves (at a multiple of 8) beyond.
+PAIRWISE_BLOCK = 128
 
 
 @dataclass(frozen=True)
@@ -43,12 +49,76 @@ class PreprocessingSettings:
                 'rms_window': self.rms_window, 'rms_hop': self.rms_hop}
 
 
+@kernel
+def pairwise_square_sum(samples: np.ndarray, first: int, n: int, out: np.ndarray) -> None:
+    """``out[c]`` = sum of ``samples[first + i, c] ** 2`` for ``i < n``, added in numpy's pairwise
+    order over a contiguous run (what ``np.square(x).sum(axis=0)`` does when each channel's samples
+    are contiguous): below 8 elements in turn from -0; up to ``PAIRWISE_BLOCK``, 8 running sums
+    r_j of elements j, j + 8, ..., combined as ((r0 + r1) + (r2 + r3)) + ((r4 + r5) + (r6 + r7)),
+    then the last n % 8 in turn; beyond, the two halves' sums added. The channels innermost."""
+    channels = samples.shape[1]
+    if n < 8:
+        for c in range(channels):
+            out[c] = -0.0
+        for i in range(first, first + n):
+            for c in range(channels):
+                value = samples[i, c]
+                out[c] += value * value
+    elif n <= PAIRWISE_BLOCK:
+        r = np.empty((8, channels))
+        for j in range(8):
+            for c in range(channels):
+                value = samples[first + j, c]
+                r[j, c] = value * value
+        i = 8
+        while i < n - n % 8:
+            for j in range(8):
+                for c in range(channels):
+                    value = samples[first + i + j, c]
+                    r[j, c] += value * value
+            i += 8
+        for c in range(channels):
+            out[c] = ((r[0, c] + r[1, c]) + (r[2, c] + r[3, c])) + ((r[4, c] + r[5, c]) + (r[6, c] + r[7, c]))
+        while i < n:
+            for c in range(channels):
+                value = samples[first + i, c]
+                out[c] += value * value
+            i += 1
+    else:
+        half = n // 2
+        half -= half % 8
+        right = np.empty(channels)
+        pairwise_square_sum(samples, first, half, out)
+        pairwise_square_sum(samples, first + half, n - half, right)
+        for c in range(channels):
+            out[c] += right[c]
+
+
+@kernel
+def hop_square_sums(samples: np.ndarray, starts: np.ndarray, sums: np.ndarray) -> None:
+    """``sums`` (``len(starts) x C``) = ``np.add.reduceat(squares, starts, axis=0)`` of the squares of
+    ``samples`` (``S x C``) laid out channel by channel (as the envelope has always summed them):
+    per segment [start, next start or S), the first square plus the pairwise sum of the others."""
+    count, channels = samples.shape
+    rest = np.empty(channels)
+    for k in range(starts.size):
+        start = starts[k]
+        end = starts[k + 1] if k + 1 < starts.size else count
+        for c in range(channels):
+            value = samples[start, c]
+            sums[k, c] = value * value
+        if end - start > 1:
+            pairwise_square_sum(samples, start + 1, end - start - 1, rest)
+            for c in range(channels):
+                sums[k, c] += rest[c]
+
+
 class RmsEnvelope:
     """Streaming RMS over ``window`` samples, one frame every ``hop`` samples.
 
-    Squared samples are summed per hop (``np.add.reduceat``); a frame is the root of the mean
-    of the last ``window / hop`` hop sums. The first frame ends at sample ``window``; frame
-    ``k`` ends (exclusive) at sample ``window + k * hop`` of the stream.
+    Squared samples are summed per hop (``hop_square_sums``: numpy's ``reduceat`` order); a frame
+    is the root of the mean of the last ``window / hop`` hop sums. The first frame ends at sample
+    ``window``; frame ``k`` ends (exclusive) at sample ``window + k * hop`` of the stream.
     """
 
     def __init__(self, channels: int, window: int, hop: int) -> None:
@@ -60,6 +130,10 @@ class RmsEnvelope:
         self._zeros.flags.writeable = False  # shared by every reset partial sum: never written
         self._indices: dict[tuple[int, int], tuple[np.ndarray, int, bool]] = {}
         self.reset()
+        # The kernels compiled (or loaded from numba's cache) here, not at the first block.
+        empty = np.zeros((0, self.channels))
+        hop_square_sums(empty, np.zeros(0, dtype=np.int64), empty)
+        pairwise_square_sum(empty, 0, 0, self._zeros.copy())
 
     def reset(self) -> None:
         self._partial = self._zeros
@@ -73,14 +147,21 @@ class RmsEnvelope:
         return self._hops_done * self.hop + self._partial_count
 
     def process(self, chunk: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Frames completed by ``chunk`` (``F x C``) and their end sample indices (``F``)."""
-        return self._process_squared(np.square(chunk))
-
-    def process_channels_first(self, filtered: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """``process`` of the samples of a ``C x S`` C-ordered array, which it overwrites (with
-        their squares): the same frames, bit for bit, as ``process(filtered.T)`` (whose squares
-        have this very layout), without a temporary of the chunk's size."""
-        return self._process_squared(np.square(filtered, out=filtered).T)
+        """Frames completed by ``chunk`` (``S x C``) as ``F x C`` and their end sample indices (``F``)."""
+        samples = np.ascontiguousarray(chunk, dtype=np.float64)  # the layout the kernels are compiled for
+        count = samples.shape[0]
+        need = self.hop - self._partial_count
+        if count < need:
+            if count:
+                part = np.empty(self.channels)
+                pairwise_square_sum(samples, 0, count, part)  # = np.square(x).sum(axis=0), from +0
+                self._partial = self._partial + (0.0 + part)
+                self._partial_count += count
+            return np.empty((0, self.channels)), np.empty(0, dtype=np.int64)
+        indices, new_hops, remainder = self._hop_indices(need, count)
+        sums = np.empty((indices.size, self.channels))
+        hop_square_sums(samples, indices, sums)
+        return self._frames(sums, count, need, new_hops, remainder)
 
     def _hop_indices(self, need: int, count: int) -> tuple[np.ndarray, int, bool]:
         """``reduceat`` indices of a chunk of ``count`` samples whose first hop needs ``need`` more,
@@ -97,15 +178,9 @@ class RmsEnvelope:
                 self._indices[key] = cached
         return cached
 
-    def _process_squared(self, squared: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        count = squared.shape[0]
-        need = self.hop - self._partial_count
-        if count < need:
-            self._partial = self._partial + squared.sum(axis=0)
-            self._partial_count += count
-            return np.empty((0, self.channels)), np.empty(0, dtype=np.int64)
-        indices, new_hops, remainder = self._hop_indices(need, count)
-        sums = np.add.reduceat(squared, indices, axis=0)
+    def _frames(self, sums: np.ndarray, count: int, need: int, new_hops: int,
+                remainder: bool) -> tuple[np.ndarray, np.ndarray]:
+        """The frames of a chunk's segment sums (its complete hops, then its remainder if any)."""
         hop_sums = sums[:new_hops]
         if self._partial_count:
             # (With no partial hop the partial sum is +0.0, and adding it to these non-negative
@@ -162,8 +237,7 @@ class EmgPreprocessor:
 
     def process(self, chunk: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Envelope frames (``F x C``, volts RMS) completed by ``chunk`` and their end samples."""
-        # Channels first: the layout the band-pass kernel filters in, squared in place.
-        return self.envelope.process_channels_first(self.band_pass.process_channels_first(chunk))
+        return self.envelope.process(self.band_pass.process(chunk))
 
     def process_all(self, samples: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """One-shot preprocessing of a whole recording from a reset state."""
