@@ -154,6 +154,53 @@ def reference_decode(decoder: SynergyDecoder, frames: np.ndarray) -> tuple[np.nd
     return np.where(decoder.calibrated, velocity, 0.0), c_mean
 
 
+def reference_speed(c: float, c_min: float, c_max: float, v_max: float) -> float:
+    """``decoder._proportional_speed`` as it was."""
+    magnitude = abs(c)
+    if magnitude >= c_max:
+        speed = v_max
+    elif magnitude != magnitude:
+        speed = magnitude  # NaN
+    else:
+        speed = magnitude / c_max * v_max
+    if magnitude <= c_min:
+        speed = 0.0
+    sign = 1.0 if c > 0 else -1.0 if c < 0 else 0.0 if c == 0 else c
+    return sign * speed
+
+
+def reference_decode_latest(decoder: SynergyDecoder, frames: np.ndarray) -> tuple[np.ndarray, int]:
+    """``SynergyDecoder.decode_latest`` as it was (on Python floats)."""
+    dofs_count = decoder.dof_count
+    tau_p, tau_n = decoder.tau[:, 0].tolist(), decoder.tau[:, 1].tolist()
+    c_min_all = np.broadcast_to(np.asarray(decoder.c_min, dtype=np.float64), (dofs_count,)).tolist()
+    c_max = np.broadcast_to(np.asarray(decoder.c_max, dtype=np.float64), (dofs_count,)).tolist()
+    calibrated = np.broadcast_to(np.asarray(decoder.calibrated, dtype=bool), (dofs_count,)).tolist()
+    activity = frames - decoder.rest_level
+    np.maximum(activity, 0.0, out=activity)
+    components = (activity @ decoder.pseudo_inverse.T).tolist()
+    k = decoder.mean_frames
+    dofs = range(len(tau_p))
+    rows = decoder._history.tolist()
+    history_rows = len(rows)
+    rows += [[tau_p[i] * row[2 * i] - tau_n[i] * row[2 * i + 1] for i in dofs] for row in components]
+    cumulative = [[0.0] * len(tau_p)]
+    for row in rows:
+        previous = cumulative[-1]
+        cumulative.append([previous[i] + row[i] for i in dofs])
+    seen = decoder._frames_seen
+    saturated, c_mean = 0, []
+    for j in range(len(rows) - history_rows):
+        divisor = min(seen + j + 1, k)
+        c_mean = [(cumulative[k + j][i] - cumulative[j][i]) / divisor for i in dofs]
+        saturated += any(calibrated[i] and abs(c_mean[i]) >= c_max[i] for i in dofs)
+    decoder._frames_seen = seen + len(rows) - history_rows
+    decoder._history = np.array(rows[len(rows) - (k - 1):], dtype=np.float64).reshape(k - 1, len(tau_p))
+    velocity = [reference_speed(c, c_min_all[i], c_max[i], decoder.v_max) if calibrated[i] else 0.0
+                for i, c in enumerate(c_mean)]
+    return np.array(velocity, dtype=np.float64), saturated
+
+
 class ReferenceRunner(EmgRunner):
     """``EmgRunner.block`` as it was (and its preprocessor and decoding)."""
 
@@ -235,6 +282,17 @@ def same_bits(a: np.ndarray, b: np.ndarray) -> bool:
     operations in its order (NaN payloads and signed zeros included)."""
     a, b = np.asarray(a), np.asarray(b)
     return a.shape == b.shape and a.dtype == b.dtype and a.tobytes() == np.ascontiguousarray(b).tobytes()
+
+
+def same_floats(a: np.ndarray, b: np.ndarray) -> bool:
+    """``same_bits`` but for the sign and payload of a NaN (NaN where NaN): LLVM may swap the
+    operands of a product, and which NaN of two a product returns is not IEEE's to say; a NaN
+    velocity is never published (the runner's ``non_finite_output``)."""
+    a, b = np.asarray(a), np.asarray(b)
+    if a.shape != b.shape or a.dtype != b.dtype:
+        return False
+    nan = np.isnan(a)
+    return bool((nan == np.isnan(b)).all()) and a[~nan].tobytes() == b[~nan].tobytes()
 
 
 def assert_same_steps(new: Step, old: Step) -> None:
@@ -384,11 +442,12 @@ def test_decode_latest_equals_decode_and_saturated(calibration, mean_frames):
     cal = replace(cal, mean_frames=mean_frames)
     rng = np.random.default_rng(mean_frames)
     new, old = SynergyDecoder(cal, v_max=0.7), SynergyDecoder(cal, v_max=0.7)
+    as_was = SynergyDecoder(cal, v_max=0.7)
     start, calls = 0, 0
     while start < frames.shape[0]:
         if calls == 25:
-            new.reset()
-            old.reset()
+            for decoder in (new, old, as_was):
+                decoder.reset()
         count = int(rng.integers(1, 13))
         chunk = frames[start:start + count] * rng.uniform(0.5, 3.0)  # some saturating
         velocity, saturated = new.decode_latest(chunk)
@@ -396,6 +455,10 @@ def test_decode_latest_equals_decode_and_saturated(calibration, mean_frames):
         assert same_array(velocity, expected[-1])
         assert saturated == int(old.saturated(c_mean).any(axis=1).sum())
         assert new._frames_seen == old._frames_seen and same_array(new._history, old._history)
+        # Bit for bit the decode_latest it replaces (the same operations on Python floats).
+        velocity_was, saturated_was = reference_decode_latest(as_was, chunk)
+        assert same_bits(velocity, velocity_was) and saturated == saturated_was
+        assert new._frames_seen == as_was._frames_seen and same_bits(new._history, as_was._history)
         start, calls = start + count, calls + 1
     assert calls > 30
 
@@ -422,6 +485,7 @@ def test_decode_latest_equals_decode_on_edge_values(calibration, variant):
         else:
             frames *= 1e305
         new, old = SynergyDecoder(cal, v_max=1.3), SynergyDecoder(cal, v_max=1.3)
+        as_was = SynergyDecoder(cal, v_max=1.3)
         for start in range(0, frames.shape[0], 3):
             chunk = frames[start:start + 3]
             velocity, saturated = new.decode_latest(chunk)
@@ -429,6 +493,9 @@ def test_decode_latest_equals_decode_on_edge_values(calibration, variant):
             assert same_array(velocity, expected[-1]), (variant, start, velocity, expected[-1])
             assert saturated == int(old.saturated(c_mean).any(axis=1).sum())
             assert same_array(new._history, old._history)
+            velocity_was, saturated_was = reference_decode_latest(as_was, chunk)
+            assert same_floats(velocity, velocity_was) and saturated == saturated_was
+            assert same_floats(new._history, as_was._history)
 
 
 # -- the runner -----------------------------------------------------------------------------------

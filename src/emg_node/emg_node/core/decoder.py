@@ -12,6 +12,7 @@ from __future__ import annotations
 import numpy as np
 
 from emg_node.core.synergies import EmgCalibration
+from srl_common.compiled import kernel
 
 
 def proportional_velocity(c_mean: np.ndarray, c_min: np.ndarray, c_max: np.ndarray,
@@ -29,7 +30,8 @@ def proportional_velocity(c_mean: np.ndarray, c_min: np.ndarray, c_max: np.ndarr
     return np.sign(c_mean) * speed
 
 
-def _proportional_speed(c: float, c_min: float, c_max: float, v_max: float) -> float:
+@kernel
+def _speed(c: float, c_min: float, c_max: float, v_max: float) -> float:
     """``proportional_velocity`` of one value, the same float (numpy's operations one by one:
     sign(c) * where(|c| <= c_min, 0, where(|c| >= c_max, v_max, |c| / c_max * v_max)))."""
     magnitude = abs(c)
@@ -41,8 +43,55 @@ def _proportional_speed(c: float, c_min: float, c_max: float, v_max: float) -> f
         speed = magnitude / c_max * v_max  # c_max > |c| >= 0 here: no division by zero
     if magnitude <= c_min:
         speed = 0.0
-    sign = 1.0 if c > 0 else -1.0 if c < 0 else 0.0 if c == 0 else c  # np.sign: +0 for both zeros
+    if c > 0:
+        sign = 1.0
+    elif c < 0:
+        sign = -1.0
+    elif c == 0:
+        sign = 0.0
+    else:
+        sign = c  # NaN (np.sign: +0 for both zeros)
     return sign * speed
+
+
+@kernel
+def latest_velocity(components: np.ndarray, tau: np.ndarray, history: np.ndarray, seen: int, k: int,
+                    c_min: np.ndarray, c_max: np.ndarray, calibrated: np.ndarray, v_max: float,
+                    velocity: np.ndarray, new_history: np.ndarray) -> int:
+    """Eqs. 6.6-6.8 of a block's pseudo-inverse products ``components`` (``F x 2M``, F >= 1), as
+    ``SynergyDecoder.decode``: c_i = tau_i1 p_i - tau_i2 n_i per frame after the ``k - 1`` kept
+    values ``history``; the running sum from 0 (the cumsum: s_0 = 0, s_r+1 = s_r + c_r); c_M =
+    (s_k+j - s_j) / min(seen + j + 1, k); the number of frames with a calibrated DoF at
+    |c_M| >= c_max returned, the last frame's velocity into ``velocity`` and the last ``k - 1``
+    values of c into ``new_history``."""
+    frames = components.shape[0]
+    dofs = tau.shape[0]
+    before = history.shape[0]
+    rows = np.empty((before + frames, dofs))
+    rows[:before] = history
+    for r in range(frames):
+        for i in range(dofs):
+            rows[before + r, i] = tau[i, 0] * components[r, 2 * i] - tau[i, 1] * components[r, 2 * i + 1]
+    cumulative = np.empty((before + frames + 1, dofs))
+    for i in range(dofs):
+        cumulative[0, i] = 0.0
+    for r in range(before + frames):
+        for i in range(dofs):
+            cumulative[r + 1, i] = cumulative[r, i] + rows[r, i]
+    saturated = 0
+    c_mean = np.empty(dofs)
+    for j in range(frames):
+        divisor = min(seen + j + 1, k)  # until k frames were seen, the frames that exist
+        any_saturated = False
+        for i in range(dofs):
+            c_mean[i] = (cumulative[k + j, i] - cumulative[j, i]) / divisor
+            if calibrated[i] and abs(c_mean[i]) >= c_max[i]:
+                any_saturated = True
+        saturated += any_saturated
+    for i in range(dofs):
+        velocity[i] = _speed(c_mean[i], c_min[i], c_max[i], v_max) if calibrated[i] else 0.0
+    new_history[:] = rows[before + frames - (k - 1):]
+    return saturated
 
 
 class SynergyDecoder:
@@ -67,12 +116,16 @@ class SynergyDecoder:
         self.tau = calibration.tau
         self.c_min, self.c_max = calibration.c_min, calibration.c_max
         self.mean_frames = calibration.mean_frames
-        # decode_latest's operands as Python floats (exact conversions).
-        self._tau_p, self._tau_n = self.tau[:, 0].tolist(), self.tau[:, 1].tolist()
-        dofs = self.dof_count
-        self._c_min = np.broadcast_to(np.asarray(self.c_min, dtype=np.float64), (dofs,)).tolist()
-        self._c_max = np.broadcast_to(np.asarray(self.c_max, dtype=np.float64), (dofs,)).tolist()
-        self._calibrated = np.broadcast_to(np.asarray(self.calibrated, dtype=bool), (dofs,)).tolist()
+        # decode_latest's operands, one per DoF, in the kernel's types.
+        def per_dof(values, dtype) -> np.ndarray:
+            return np.array(np.broadcast_to(np.asarray(values, dtype=dtype), (self.dof_count,)))
+
+        self._tau = np.ascontiguousarray(self.tau, dtype=np.float64)
+        self._c_min, self._c_max = per_dof(self.c_min, np.float64), per_dof(self.c_max, np.float64)
+        self._calibrated = per_dof(self.calibrated, bool)
+        self.reset()
+        # Compiled (or loaded from numba's cache) here, where the decoder is built, not at a block.
+        self.decode_latest(np.zeros((1, calibration.synergy_matrix.shape[0])))
         self.reset()
 
     @property
@@ -111,34 +164,22 @@ class SynergyDecoder:
 
         The same floats as ``decode``: after the pseudo-inverse product (numpy's, as ``control``),
         each of ``control``'s, the running sum's, the mean's and eqs. 6.7-6.8's operations is the
-        same IEEE double operation on the same operands, done on Python floats (a few dozen values
-        per block: numpy's per-call cost, not arithmetic, is what a block of 4 frames spends), with
-        the velocity law evaluated on the last frame only.
+        same IEEE double operation on the same operands, in ``latest_velocity`` (compiled: a few
+        dozen values per block, where numpy's per-call cost, not arithmetic, is what 4 frames
+        spend), with the velocity law evaluated on the last frame only.
         """
+        if frames.shape[0] == 0:  # no frame: nothing decoded, the state as it was
+            return np.empty(0), 0
         activity = frames - self.rest_level
         np.maximum(activity, 0.0, out=activity)
-        components = (activity @ self.pseudo_inverse.T).tolist()
-        k, tau_p, tau_n = self.mean_frames, self._tau_p, self._tau_n
-        dofs = range(len(tau_p))
-        rows = self._history.tolist()
-        history_rows = len(rows)
-        rows += [[tau_p[i] * row[2 * i] - tau_n[i] * row[2 * i + 1] for i in dofs] for row in components]
-        # decode's cumsum from its zero row: cumulative[0] = 0, cumulative[r + 1] = cumulative[r] + rows[r].
-        cumulative = [[0.0] * len(tau_p)]
-        for row in rows:
-            previous = cumulative[-1]
-            cumulative.append([previous[i] + row[i] for i in dofs])
-        seen, c_max, calibrated = self._frames_seen, self._c_max, self._calibrated
-        saturated, c_mean = 0, []
-        for j in range(len(rows) - history_rows):
-            divisor = min(seen + j + 1, k)  # until k frames were seen, the frames that exist
-            c_mean = [(cumulative[k + j][i] - cumulative[j][i]) / divisor for i in dofs]
-            saturated += any(calibrated[i] and abs(c_mean[i]) >= c_max[i] for i in dofs)
-        self._frames_seen = seen + len(rows) - history_rows
-        self._history = np.array(rows[len(rows) - (k - 1):], dtype=np.float64).reshape(k - 1, len(tau_p))
-        velocity = [_proportional_speed(c, self._c_min[i], c_max[i], self.v_max) if calibrated[i] else 0.0
-                    for i, c in enumerate(c_mean)]
-        return np.array(velocity, dtype=np.float64), saturated
+        components = np.ascontiguousarray(activity @ self.pseudo_inverse.T)
+        velocity = np.empty(self.dof_count)
+        history = np.empty_like(self._history)
+        saturated = latest_velocity(components, self._tau, self._history, self._frames_seen, self.mean_frames,
+                                    self._c_min, self._c_max, self._calibrated, self.v_max, velocity, history)
+        self._frames_seen += frames.shape[0]
+        self._history = history
+        return velocity, int(saturated)
 
     def saturated(self, c_mean: np.ndarray) -> np.ndarray:
         """Per frame and calibrated DoF: |c_M| at or above c_max (the velocity is v_max)."""

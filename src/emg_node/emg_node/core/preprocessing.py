@@ -20,7 +20,8 @@ from emg_node.core.layout import GridLayout
 from srl_common.compiled import kernel
 from srl_common.signal_filters import StreamingSosFilter, butterworth_sos
 
-__all__ = ['EmgPreprocessor', 'GridLayout', 'PreprocessingSettings', 'RmsEnvelope', 'hop_square_sums']
+__all__ = ['EmgPreprocessor', 'GridLayout', 'PreprocessingSettings', 'RmsEnvelope', 'hop_square_sums',
+           'window_frames']
 
 #: numpy's pairwise summation (``pairwise_sum`` in its add loop): 8 running sums of every 8th
 #: element up to this many elements, split in two halves (at a multiple of 8) beyond.
@@ -113,6 +114,35 @@ def hop_square_sums(samples: np.ndarray, starts: np.ndarray, sums: np.ndarray) -
                 sums[k, c] += rest[c]
 
 
+@kernel
+def window_frames(history: np.ndarray, hop_sums: np.ndarray, skip: int, window: int, frames: np.ndarray,
+                  new_history: np.ndarray) -> None:
+    """RMS frames of the hop sums ``e`` = ``history`` (the last H - 1, oldest first) then ``hop_sums``
+    (``n x C``): ``frames[j - skip] = sqrt((((e[j] + e[j + 1]) + e[j + 2]) + ... + e[j + H - 1]) /
+    window)`` for ``skip <= j < n`` (the sum in this order for any chunking: exact repeats), and
+    ``new_history`` the last H - 1 of ``e``."""
+    before = history.shape[0]
+    count, channels = hop_sums.shape
+    for j in range(skip, count):
+        row = frames[j - skip]
+        for offset in range(before + 1):
+            index = j + offset
+            hop = history[index] if index < before else hop_sums[index - before]
+            if offset == 0:
+                for c in range(channels):
+                    row[c] = hop[c]
+            else:
+                for c in range(channels):
+                    row[c] += hop[c]
+        for c in range(channels):
+            row[c] = np.sqrt(row[c] / window)
+    for i in range(before):
+        index = count + i
+        source = history[index] if index < before else hop_sums[index - before]
+        for c in range(channels):
+            new_history[i, c] = source[c]
+
+
 class RmsEnvelope:
     """Streaming RMS over ``window`` samples, one frame every ``hop`` samples.
 
@@ -133,6 +163,7 @@ class RmsEnvelope:
         # The kernels compiled (or loaded from numba's cache) here, not at the first block.
         empty = np.zeros((0, self.channels))
         hop_square_sums(empty, np.zeros(0, dtype=np.int64), empty)
+        window_frames(self._history, empty, 0, self.window, empty, self._history.copy())
         pairwise_square_sum(empty, 0, 0, self._zeros.copy())
 
     def reset(self) -> None:
@@ -192,22 +223,16 @@ class RmsEnvelope:
         else:
             self._partial = self._zeros
             self._partial_count = 0
-        extended = np.concatenate([self._history, hop_sums])
-        # Window sums, added slice by slice in the same order for any chunking (exact repeats).
-        if self._hops_per_window == 1:
-            windows = extended.copy()
-        else:
-            windows = extended[:new_hops] + extended[1:1 + new_hops]  # = copy, then += the second
-        for offset in range(2, self._hops_per_window):
-            windows += extended[offset:offset + new_hops]
         first_hop = self._hops_done
         self._hops_done += new_hops
-        self._history = extended[extended.shape[0] - (self._hops_per_window - 1):]
         # Frames need a full window: skip those of the first hops_per_window - 1 hops.
         skip = min(max(self._hops_per_window - 1 - first_hop, 0), new_hops)
         frame_ends = (first_hop + 1 + np.arange(skip, new_hops)) * self.hop
-        frames = windows[skip:] / self.window
-        return np.sqrt(frames, out=frames), frame_ends
+        frames = np.empty((new_hops - skip, self.channels))
+        history = np.empty_like(self._history)
+        window_frames(self._history, hop_sums, skip, self.window, frames, history)
+        self._history = history
+        return frames, frame_ends
 
 
 @functools.lru_cache(maxsize=16)
