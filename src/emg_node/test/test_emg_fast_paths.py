@@ -132,6 +132,13 @@ class ReferencePreprocessor(EmgPreprocessor):
         return self.envelope.process(self.band_pass.process(chunk))
 
 
+def reference_frame_stamps_ns(block_stamp_ns: int, block_start_sample: int, frame_end_samples: np.ndarray,
+                              sample_rate_hz: float) -> np.ndarray:
+    """``session.frame_stamps_ns`` as it was."""
+    offsets = np.asarray(frame_end_samples, dtype=np.int64) - 1 - block_start_sample
+    return block_stamp_ns + np.round(offsets * (1e9 / sample_rate_hz)).astype(np.int64)
+
+
 def reference_control(decoder: SynergyDecoder, frames: np.ndarray) -> np.ndarray:
     """``SynergyDecoder.control`` as it was."""
     activity = np.maximum(frames - decoder.rest_level, 0.0)
@@ -390,6 +397,23 @@ def test_hop_square_sums_are_reduceat_and_sum_of_channel_major_squares():
         total = np.empty(channels)
         pairwise_square_sum(samples, 0, count, total)
         assert same_bits(0.0 + total, squares.sum(axis=0))
+
+
+def test_frame_stamps_equal_the_reference_and_round_half_to_even():
+    """Random stamps (up to 2100), block starts and frame ends at rates whose sample period in ns
+    is fractional (2048 Hz: 488281.25 ns, so offsets land on .5 exactly), exactly the numpy code
+    it replaces; and by hand: 2 samples at 2048 Hz are 976562.5 ns, rounded to the even 976562."""
+    from emg_node.core.session import frame_stamps_ns
+
+    rng = np.random.default_rng(5)
+    for rate in (2048.0, 2000.0, 1000.3, 512.0, 4096.0):
+        for _ in range(50):
+            stamp_ns = int(rng.integers(0, 4_100_000_000_000_000_000))
+            start = int(rng.integers(0, 10**7))
+            ends = start + 1 + np.sort(rng.integers(0, 10**6, size=int(rng.integers(0, 9))))
+            assert same_bits(frame_stamps_ns(stamp_ns, start, ends, rate),
+                             reference_frame_stamps_ns(stamp_ns, start, ends, rate))
+    assert frame_stamps_ns(10, 0, np.array([3, 5]), 2048.0).tolist() == [10 + 976562, 10 + 1953125]
 
 
 @pytest.mark.parametrize('chunk', [128, 32, 100, 7, 300])

@@ -57,11 +57,12 @@ def butterworth_sos(order: int, cutoff_hz: float | Sequence[float], sample_rate_
 
 
 @kernel
-def _biquad(b0: float, b1: float, b2: float, a1: float, a2: float, samples: np.ndarray, out: np.ndarray,
-            z0: np.ndarray, z1: np.ndarray) -> None:
-    """One DF-II-T section over an ``S x C`` block into ``out`` (which may be ``samples``): scipy's
-    ``_sosfilt`` recursion written as it is (x read before y is stored), sample by sample, the
-    independent channels innermost (contiguous rows: numba vectorises across them)."""
+def _biquad(section: np.ndarray, samples: np.ndarray, out: np.ndarray, z0: np.ndarray,
+            z1: np.ndarray) -> None:
+    """One DF-II-T section (a row ``b0 b1 b2 1 a1 a2``) over an ``S x C`` block into ``out`` (not
+    ``samples``: numba's vectorised loop runs only where they do not overlap): scipy's ``_sosfilt``
+    recursion written as it is, sample by sample, the independent channels innermost."""
+    b0, b1, b2, a1, a2 = section[0], section[1], section[2], section[4], section[5]
     count, channels = samples.shape
     for n in range(count):
         for c in range(channels):
@@ -73,19 +74,48 @@ def _biquad(b0: float, b1: float, b2: float, a1: float, a2: float, samples: np.n
 
 
 @kernel
-def sos_cascade(sos: np.ndarray, samples: np.ndarray, out: np.ndarray, state: np.ndarray) -> None:
-    """``out`` (``S x C``) = the ``sos`` cascade (``K x 6``, a0 = 1) of ``samples`` (``S x C``),
-    from and updating ``state`` (``K x 2 x C``: z0, z1 per section and channel).
+def _biquad_pair(first: np.ndarray, second: np.ndarray, samples: np.ndarray, out: np.ndarray, u0: np.ndarray,
+                 u1: np.ndarray, v0: np.ndarray, v1: np.ndarray) -> None:
+    """Two sections in one pass (state ``u`` then ``v``): ``_biquad`` twice, the first's output fed
+    to the second sample by sample, as sosfilt does; half the passes over the block."""
+    b0, b1, b2, a1, a2 = first[0], first[1], first[2], first[4], first[5]
+    d0, d1, d2, e1, e2 = second[0], second[1], second[2], second[4], second[5]
+    count, channels = samples.shape
+    for n in range(count):
+        for c in range(channels):
+            x = samples[n, c]
+            y = b0 * x + u0[c]
+            u0[c] = b1 * x - a1 * y + u1[c]
+            u1[c] = b2 * x - a2 * y
+            w = d0 * y + v0[c]
+            v0[c] = d1 * y - e1 * w + v1[c]
+            v1[c] = d2 * y - e2 * w
+            out[n, c] = w
 
-    Section by section over the whole block (each section's output is the next one's input, as in
-    sosfilt's per-sample loop over sections: the recursion of section k at sample n depends only
-    on its own state and section k - 1 at sample n, so the order of the loops changes no float)."""
-    if sos.shape[0] == 0:
-        out[:] = samples
-        return
-    _biquad(sos[0, 0], sos[0, 1], sos[0, 2], sos[0, 4], sos[0, 5], samples, out, state[0, 0], state[0, 1])
-    for k in range(1, sos.shape[0]):
-        _biquad(sos[k, 0], sos[k, 1], sos[k, 2], sos[k, 4], sos[k, 5], out, out, state[k, 0], state[k, 1])
+
+@kernel
+def sos_cascade(sos: np.ndarray, samples: np.ndarray, out: np.ndarray, scratch: np.ndarray,
+                state: np.ndarray) -> None:
+    """``out`` (``S x C``) = the ``sos`` cascade (``K x 6``, a0 = 1, K >= 1) of ``samples``
+    (``S x C``), from and updating ``state`` (``K x 2 x C``: z0, z1 per section and channel);
+    ``scratch`` (``S x C``, distinct from both) holds the passes between.
+
+    Two sections per pass over the block, the passes alternating between ``out`` and ``scratch``
+    so that the last lands in ``out``. Section k at sample n depends only on its own state and on
+    section k - 1 at sample n, so running the sections pass by pass over the whole block instead
+    of sosfilt's per-sample loop over sections changes no float."""
+    sections = sos.shape[0]
+    passes = (sections + 1) // 2
+    target, other = (out, scratch) if passes % 2 == 1 else (scratch, out)
+    source = samples
+    for k in range(0, sections, 2):
+        if k + 1 < sections:
+            _biquad_pair(sos[k], sos[k + 1], source, target, state[k, 0], state[k, 1], state[k + 1, 0],
+                         state[k + 1, 1])
+        else:
+            _biquad(sos[k], source, target, state[k, 0], state[k, 1])
+        source = target
+        target, other = other, target
 
 
 class StreamingSosFilter:
@@ -105,13 +135,14 @@ class StreamingSosFilter:
         # z0, z1 per section and channel (section 0's is lfilter's zi of a single biquad).
         self._state = np.zeros((self.sos.shape[0], 2, self.channels))
         self._b, self._a = self.sos[0, :3].copy(), self.sos[0, 3:].copy()
+        self._scratch = np.empty((0, self.channels))  # sos_cascade's between-passes block, reused
         if self.sos.shape[0] > 1:
             # Compiled (or loaded from numba's cache) here, where a node is configured, not in its
             # first callback: one specialisation per input kind (writable, read-only message data).
             empty = np.zeros((0, self.channels))
-            sos_cascade(self.sos, empty, empty, self._state)
+            sos_cascade(self.sos, empty, np.empty_like(empty), self._scratch, self._state)
             empty.flags.writeable = False
-            sos_cascade(self.sos, empty, np.zeros((0, self.channels)), self._state)
+            sos_cascade(self.sos, empty, np.empty_like(empty), self._scratch, self._state)
 
     def reset(self) -> None:
         self._state[:] = 0.0
@@ -131,5 +162,7 @@ class StreamingSosFilter:
         # C order: the one array layout the kernel is compiled for (no copy of a C-ordered block).
         samples = np.ascontiguousarray(samples)
         out = np.empty(samples.shape)
-        sos_cascade(self.sos, samples, out, self._state)
+        if self._scratch.shape != samples.shape:  # blocks mostly repeat one size
+            self._scratch = np.empty(samples.shape)
+        sos_cascade(self.sos, samples, out, self._scratch, self._state)
         return out

@@ -1,7 +1,8 @@
 """srl_common.signal_filters.sos_cascade (the compiled multi-section cascade) is scipy's sosfilt bit
 for bit: against the public ``scipy.signal.sosfilt`` (an independent implementation: scipy's own
 Cython kernel behind its argument handling) on random blocks and on chained chunks with carried
-state, odd sizes, 1-3 and 192 channels, read-only and in-place inputs, NaN and infinities; and
+state, odd sizes, 1-3 and 192 channels, 1-8 sections (pairs and a lone last one), read-only
+inputs, NaN and infinities; and
 ``StreamingSosFilter.process`` against the filter as it stood before (scipy's ``_sosfilt`` called on
 a channel-major copy), kept below as the reference."""
 
@@ -44,32 +45,31 @@ def designs():
     return [butterworth_sos(4, (20.0, 500.0), 2048.0, 'bandpass'),    # the EMG band-pass: 4 sections
             butterworth_sos(2, (0.1, 1.0), 50.0, 'bandpass'),          # 2 sections, poles near z = 1
             butterworth_sos(8, 100.0, 1000.0, 'highpass'),
-            butterworth_sos(3, 10.0, 512.0, 'lowpass')]                # an odd order: a first-order section
+            butterworth_sos(3, 10.0, 512.0, 'lowpass'),                # an odd order: a first-order section
+            butterworth_sos(3, (5.0, 50.0), 512.0, 'bandpass'),        # 3 sections: a pair, then one
+            butterworth_sos(5, (5.0, 50.0), 512.0, 'bandstop')]        # 5 sections
 
 
 @pytest.mark.parametrize('channels', [1, 2, 3, 192])
 @pytest.mark.parametrize('count', [0, 1, 2, 7, 33, 128, 517])
 def test_one_block_is_public_sosfilt(channels, count):
     rng = np.random.default_rng(channels * 1000 + count)
-    for sos in designs():
+    for sos in [*designs(), butterworth_sos(2, 25.6, 512.0, 'lowpass')]:  # (and one section alone)
         samples = rng.standard_normal((count, channels)) * 10.0 ** rng.uniform(-6, 2)
         zi = rng.standard_normal((sos.shape[0], 2, channels)) * 1e-3
         if count:
             expected, expected_state = signal.sosfilt(sos, samples, axis=0, zi=zi)
         else:  # (sosfilt refuses an empty signal: no sample, no output, the state as it was)
             expected, expected_state = samples.copy(), zi.copy()
-        out, state = np.empty_like(samples), zi.copy()
-        sos_cascade(sos, samples, out, state)
+        out, scratch, state = np.empty_like(samples), np.empty_like(samples), zi.copy()
+        sos_cascade(sos, samples, out, scratch, state)
         assert same_bits(out, expected) and same_bits(state, expected_state)
-        # In place (the output is the input) and from read-only input: the same floats.
-        in_place, state = samples.copy(), zi.copy()
-        sos_cascade(sos, in_place, in_place, state)
-        assert same_bits(in_place, expected) and same_bits(state, expected_state)
+        # From read-only input (message data): the same floats.
         readonly = samples.copy()
         readonly.flags.writeable = False
         out, state = np.empty_like(samples), zi.copy()
-        sos_cascade(sos, readonly, out, state)
-        assert same_bits(out, expected)
+        sos_cascade(sos, readonly, out, scratch, state)
+        assert same_bits(out, expected) and same_bits(state, expected_state)
 
 
 @pytest.mark.parametrize('channels', [1, 3, 192])

@@ -227,7 +227,9 @@ class RmsEnvelope:
         self._hops_done += new_hops
         # Frames need a full window: skip those of the first hops_per_window - 1 hops.
         skip = min(max(self._hops_per_window - 1 - first_hop, 0), new_hops)
-        frame_ends = (first_hop + 1 + np.arange(skip, new_hops)) * self.hop
+        # (first_hop + 1 + j) * hop for skip <= j < new_hops, in one call.
+        frame_ends = np.arange((first_hop + 1 + skip) * self.hop, (first_hop + 1 + new_hops) * self.hop,
+                               self.hop, dtype=np.int64)
         frames = np.empty((new_hops - skip, self.channels))
         history = np.empty_like(self._history)
         window_frames(self._history, hop_sums, skip, self.window, frames, history)

@@ -24,15 +24,29 @@ from emg_node.core.synergies import (
     label_frames,
 )
 from srl_common.calibration_phases import PhaseSegments
+from srl_common.compiled import kernel
 
 HMI = 'emg'
 
 
+@kernel
+def _frame_stamps(block_stamp_ns: int, block_start_sample: int, frame_end_samples: np.ndarray,
+                  period_ns: float, stamps: np.ndarray) -> None:
+    for i in range(frame_end_samples.size):
+        offset = frame_end_samples[i] - 1 - block_start_sample
+        stamps[i] = block_stamp_ns + np.int64(np.rint(offset * period_ns))
+
+
 def frame_stamps_ns(block_stamp_ns: int, block_start_sample: int, frame_end_samples: np.ndarray,
                     sample_rate_hz: float) -> np.ndarray:
-    """Time of the newest sample of each frame; ``block_stamp_ns`` is the block's first sample."""
-    offsets = np.asarray(frame_end_samples, dtype=np.int64) - 1 - block_start_sample
-    return block_stamp_ns + np.round(offsets * (1e9 / sample_rate_hz)).astype(np.int64)
+    """Time of the newest sample of each frame; ``block_stamp_ns`` is the block's first sample:
+    t_k = t_0 + round((end_k - 1 - start) * 1e9 / fs) ns, rounded half to even (``np.round``),
+    in int64 (compiled: numpy's per-call cost is what the 4 frames of a block spend)."""
+    ends = np.ascontiguousarray(frame_end_samples, dtype=np.int64)
+    stamps = np.empty(ends.shape, dtype=np.int64)
+    _frame_stamps(int(block_stamp_ns), int(block_start_sample), ends.reshape(-1), 1e9 / sample_rate_hz,
+                  stamps.reshape(-1))
+    return stamps
 
 
 class EnvelopeStream:
@@ -41,6 +55,8 @@ class EnvelopeStream:
     def __init__(self, layout: GridLayout, preprocessing: PreprocessingSettings) -> None:
         self.preprocessor = EmgPreprocessor(layout, preprocessing)
         self.sample_rate_hz = preprocessing.sample_rate_hz
+        # Compiled (or loaded from numba's cache) here, not at the first block.
+        frame_stamps_ns(0, 0, np.zeros(0, dtype=np.int64), self.sample_rate_hz)
 
     def reset(self) -> None:
         self.preprocessor.reset()
