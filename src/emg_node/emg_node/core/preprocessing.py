@@ -20,8 +20,8 @@ from emg_node.core.layout import GridLayout
 from srl_common.compiled import kernel
 from srl_common.signal_filters import StreamingSosFilter, butterworth_sos
 
-__all__ = ['EmgPreprocessor', 'GridLayout', 'PreprocessingSettings', 'RmsEnvelope', 'hop_square_sums',
-           'window_frames']
+__all__ = ['EmgPreprocessor', 'GridLayout', 'PreprocessingSettings', 'RmsEnvelope', 'envelope_step',
+           'hop_square_sums', 'window_frames']
 
 #: numpy's pairwise summation (``pairwise_sum`` in its add loop): 8 running sums of every 8th
 #: element up to this many elements, split in two halves (at a multiple of 8) beyond.
@@ -143,6 +143,24 @@ def window_frames(history: np.ndarray, hop_sums: np.ndarray, skip: int, window: 
             new_history[i, c] = source[c]
 
 
+@kernel
+def envelope_step(samples: np.ndarray, starts: np.ndarray, new_hops: int, partial: np.ndarray,
+                  add_partial: bool, history: np.ndarray, skip: int, window: int, frames: np.ndarray,
+                  new_history: np.ndarray, new_partial: np.ndarray) -> None:
+    """One chunk of ``RmsEnvelope.process`` that completes ``new_hops`` hops: the segment sums
+    (``hop_square_sums``), the carried partial hop added to the first (``add_partial``), the frames
+    and the history (``window_frames``), and a remaining partial hop's sum into ``new_partial``
+    (when ``starts`` has a segment after the hops): one compiled call per chunk."""
+    sums = np.empty((starts.size, samples.shape[1]))
+    hop_square_sums(samples, starts, sums)
+    if add_partial:
+        for c in range(sums.shape[1]):
+            sums[0, c] += partial[c]
+    window_frames(history, sums[:new_hops], skip, window, frames, new_history)
+    if starts.size > new_hops:
+        new_partial[:] = sums[new_hops]
+
+
 class RmsEnvelope:
     """Streaming RMS over ``window`` samples, one frame every ``hop`` samples.
 
@@ -156,14 +174,15 @@ class RmsEnvelope:
             raise ValueError(f'window {window} must be a multiple of hop {hop}')
         self.channels, self.window, self.hop = int(channels), int(window), int(hop)
         self._hops_per_window = self.window // self.hop
+        # Shared by every reset partial sum, never written (writable all the same: envelope_step is
+        # compiled for writable arrays, and a read-only one would be a second specialisation).
         self._zeros = np.zeros(self.channels)
-        self._zeros.flags.writeable = False  # shared by every reset partial sum: never written
         self._indices: dict[tuple[int, int], tuple[np.ndarray, int, bool]] = {}
         self.reset()
         # The kernels compiled (or loaded from numba's cache) here, not at the first block.
         empty = np.zeros((0, self.channels))
-        hop_square_sums(empty, np.zeros(0, dtype=np.int64), empty)
-        window_frames(self._history, empty, 0, self.window, empty, self._history.copy())
+        envelope_step(empty, np.zeros(0, dtype=np.int64), 0, self._zeros, False, self._history, 0,
+                      self.window, empty, self._history.copy(), self._zeros.copy())
         pairwise_square_sum(empty, 0, 0, self._zeros.copy())
 
     def reset(self) -> None:
@@ -190,9 +209,24 @@ class RmsEnvelope:
                 self._partial_count += count
             return np.empty((0, self.channels)), np.empty(0, dtype=np.int64)
         indices, new_hops, remainder = self._hop_indices(need, count)
-        sums = np.empty((indices.size, self.channels))
-        hop_square_sums(samples, indices, sums)
-        return self._frames(sums, count, need, new_hops, remainder)
+        first_hop = self._hops_done
+        # Frames need a full window: skip those of the first hops_per_window - 1 hops.
+        skip = min(max(self._hops_per_window - 1 - first_hop, 0), new_hops)
+        frames = np.empty((new_hops - skip, self.channels))
+        history = np.empty_like(self._history)
+        partial = np.empty(self.channels)
+        # (With no partial hop the partial sum is +0.0, and adding it to the non-negative sums
+        # changes no bit: skipped.)
+        envelope_step(samples, indices, new_hops, self._partial, self._partial_count > 0, self._history, skip,
+                      self.window, frames, history, partial)
+        self._partial = partial if remainder else self._zeros
+        self._partial_count = count - (need + (new_hops - 1) * self.hop) if remainder else 0
+        self._history = history
+        self._hops_done += new_hops
+        # (first_hop + 1 + j) * hop for skip <= j < new_hops, in one call.
+        frame_ends = np.arange((first_hop + 1 + skip) * self.hop, (first_hop + 1 + new_hops) * self.hop,
+                               self.hop, dtype=np.int64)
+        return frames, frame_ends
 
     def _hop_indices(self, need: int, count: int) -> tuple[np.ndarray, int, bool]:
         """``reduceat`` indices of a chunk of ``count`` samples whose first hop needs ``need`` more,
@@ -208,33 +242,6 @@ class RmsEnvelope:
             if len(self._indices) < 64:  # bounded: a source of ever new sizes recomputes
                 self._indices[key] = cached
         return cached
-
-    def _frames(self, sums: np.ndarray, count: int, need: int, new_hops: int,
-                remainder: bool) -> tuple[np.ndarray, np.ndarray]:
-        """The frames of a chunk's segment sums (its complete hops, then its remainder if any)."""
-        hop_sums = sums[:new_hops]
-        if self._partial_count:
-            # (With no partial hop the partial sum is +0.0, and adding it to these non-negative
-            # sums changes no bit: skipped.)
-            hop_sums[0] += self._partial
-        if remainder:
-            self._partial = sums[-1].copy()
-            self._partial_count = count - (need + (new_hops - 1) * self.hop)
-        else:
-            self._partial = self._zeros
-            self._partial_count = 0
-        first_hop = self._hops_done
-        self._hops_done += new_hops
-        # Frames need a full window: skip those of the first hops_per_window - 1 hops.
-        skip = min(max(self._hops_per_window - 1 - first_hop, 0), new_hops)
-        # (first_hop + 1 + j) * hop for skip <= j < new_hops, in one call.
-        frame_ends = np.arange((first_hop + 1 + skip) * self.hop, (first_hop + 1 + new_hops) * self.hop,
-                               self.hop, dtype=np.int64)
-        frames = np.empty((new_hops - skip, self.channels))
-        history = np.empty_like(self._history)
-        window_frames(self._history, hop_sums, skip, self.window, frames, history)
-        self._history = history
-        return frames, frame_ends
 
 
 @functools.lru_cache(maxsize=16)

@@ -183,7 +183,7 @@ class EmgRunner:
             return step
         with np.errstate(over='ignore', invalid='ignore'):  # an overflow is caught right below
             velocity, saturated = self.decoder.decode_latest(frames)
-        if not np.isfinite(velocity).all():
+        if not all(map(math.isfinite, velocity.tolist())):  # (np.isfinite(...).all() of M values)
             return self._non_finite(step, int(stamps[-1]), 'velocity')
         self.frames_decoded += frames.shape[0]
         self.saturated_frames += saturated
