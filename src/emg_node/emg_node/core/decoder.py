@@ -124,8 +124,10 @@ class SynergyDecoder:
         self._c_min, self._c_max = per_dof(self.c_min, np.float64), per_dof(self.c_max, np.float64)
         self._calibrated = per_dof(self.calibrated, bool)
         self.reset()
-        # Compiled (or loaded from numba's cache) here, where the decoder is built, not at a block.
-        self.decode_latest(np.zeros((1, calibration.synergy_matrix.shape[0])))
+        # Compiled (or loaded from numba's cache) here, where the decoder is built, not at a block
+        # (silently: an absurd calibration's overflow is the runner's to report, on real frames).
+        with np.errstate(all='ignore'):
+            self.decode_latest(np.zeros((1, calibration.synergy_matrix.shape[0])))
         self.reset()
 
     @property
