@@ -39,7 +39,13 @@ from srl_common.calibration_phases import EVENT_BEGIN, EVENT_END
 from srl_common.conversions import sample_block_to_array, stamp_to_nanoseconds
 from srl_common.input_monitor import check_stamp
 from srl_common.offline import run_cores
-from srl_common.signal_filters import StreamingSosFilter, butterworth_sos
+from srl_common.signal_filters import butterworth_sos
+
+try:
+    from scipy.signal._sosfilt import _sosfilt
+except ImportError:  # a scipy that moved it: the reference filter uses the public sosfilt
+    _sosfilt = None
+from scipy import signal
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from emg_fixtures import FS, LAYOUT, PREPROCESSING, envelope_frames
@@ -89,19 +95,48 @@ class ReferenceEnvelope(RmsEnvelope):
         return np.sqrt(windows[skip:] / self.window), frame_ends
 
 
+class ReferenceSosFilter:
+    """``StreamingSosFilter``'s multi-section path as it was: scipy's kernel on a channel-major copy,
+    the output its transposed view (what the reference envelope was given)."""
+
+    def __init__(self, sos: np.ndarray, channels: int) -> None:
+        self.sos = np.ascontiguousarray(sos, dtype=float)
+        self._channel_state = np.zeros((channels, self.sos.shape[0], 2))
+
+    def reset(self) -> None:
+        self._channel_state[:] = 0.0
+
+    def process(self, chunk: np.ndarray) -> np.ndarray:
+        samples = np.asarray(chunk, dtype=float)
+        if _sosfilt is None:
+            out, state = signal.sosfilt(self.sos, samples, axis=0, zi=np.moveaxis(self._channel_state, 0, -1))
+            self._channel_state = np.ascontiguousarray(np.moveaxis(state, -1, 0))
+            return np.array(out.T, order='C').T
+        channel_major = np.array(samples.T, order='C')
+        _sosfilt(self.sos, channel_major, self._channel_state)
+        return channel_major.T
+
+
 class ReferencePreprocessor(EmgPreprocessor):
     """The preprocessor as it was: scipy's design per instance, ``process`` of the band-pass's
-    samples-first output, the reference envelope."""
+    samples-first output (channel-major in memory), the reference envelope."""
 
     def __init__(self, layout, settings) -> None:
         self.layout, self.settings = layout, settings
         sos = butterworth_sos(settings.filter_order, (settings.band_low_hz, settings.band_high_hz),
                               settings.sample_rate_hz, 'bandpass')
-        self.band_pass = StreamingSosFilter(sos, layout.channels)
+        self.band_pass = ReferenceSosFilter(sos, layout.channels)
         self.envelope = ReferenceEnvelope(layout.channels, settings.rms_window, settings.rms_hop)
 
     def process(self, chunk: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         return self.envelope.process(self.band_pass.process(chunk))
+
+
+def reference_frame_stamps_ns(block_stamp_ns: int, block_start_sample: int, frame_end_samples: np.ndarray,
+                              sample_rate_hz: float) -> np.ndarray:
+    """``session.frame_stamps_ns`` as it was."""
+    offsets = np.asarray(frame_end_samples, dtype=np.int64) - 1 - block_start_sample
+    return block_stamp_ns + np.round(offsets * (1e9 / sample_rate_hz)).astype(np.int64)
 
 
 def reference_control(decoder: SynergyDecoder, frames: np.ndarray) -> np.ndarray:
@@ -124,6 +159,53 @@ def reference_decode(decoder: SynergyDecoder, frames: np.ndarray) -> tuple[np.nd
     decoder._history = extended[extended.shape[0] - (k - 1):]
     velocity = proportional_velocity(c_mean, decoder.c_min, decoder.c_max, decoder.v_max)
     return np.where(decoder.calibrated, velocity, 0.0), c_mean
+
+
+def reference_speed(c: float, c_min: float, c_max: float, v_max: float) -> float:
+    """``decoder._proportional_speed`` as it was."""
+    magnitude = abs(c)
+    if magnitude >= c_max:
+        speed = v_max
+    elif magnitude != magnitude:
+        speed = magnitude  # NaN
+    else:
+        speed = magnitude / c_max * v_max
+    if magnitude <= c_min:
+        speed = 0.0
+    sign = 1.0 if c > 0 else -1.0 if c < 0 else 0.0 if c == 0 else c
+    return sign * speed
+
+
+def reference_decode_latest(decoder: SynergyDecoder, frames: np.ndarray) -> tuple[np.ndarray, int]:
+    """``SynergyDecoder.decode_latest`` as it was (on Python floats)."""
+    dofs_count = decoder.dof_count
+    tau_p, tau_n = decoder.tau[:, 0].tolist(), decoder.tau[:, 1].tolist()
+    c_min_all = np.broadcast_to(np.asarray(decoder.c_min, dtype=np.float64), (dofs_count,)).tolist()
+    c_max = np.broadcast_to(np.asarray(decoder.c_max, dtype=np.float64), (dofs_count,)).tolist()
+    calibrated = np.broadcast_to(np.asarray(decoder.calibrated, dtype=bool), (dofs_count,)).tolist()
+    activity = frames - decoder.rest_level
+    np.maximum(activity, 0.0, out=activity)
+    components = (activity @ decoder.pseudo_inverse.T).tolist()
+    k = decoder.mean_frames
+    dofs = range(len(tau_p))
+    rows = decoder._history.tolist()
+    history_rows = len(rows)
+    rows += [[tau_p[i] * row[2 * i] - tau_n[i] * row[2 * i + 1] for i in dofs] for row in components]
+    cumulative = [[0.0] * len(tau_p)]
+    for row in rows:
+        previous = cumulative[-1]
+        cumulative.append([previous[i] + row[i] for i in dofs])
+    seen = decoder._frames_seen
+    saturated, c_mean = 0, []
+    for j in range(len(rows) - history_rows):
+        divisor = min(seen + j + 1, k)
+        c_mean = [(cumulative[k + j][i] - cumulative[j][i]) / divisor for i in dofs]
+        saturated += any(calibrated[i] and abs(c_mean[i]) >= c_max[i] for i in dofs)
+    decoder._frames_seen = seen + len(rows) - history_rows
+    decoder._history = np.array(rows[len(rows) - (k - 1):], dtype=np.float64).reshape(k - 1, len(tau_p))
+    velocity = [reference_speed(c, c_min_all[i], c_max[i], decoder.v_max) if calibrated[i] else 0.0
+                for i, c in enumerate(c_mean)]
+    return np.array(velocity, dtype=np.float64), saturated
 
 
 class ReferenceRunner(EmgRunner):
@@ -202,6 +284,24 @@ def same_array(a: np.ndarray, b: np.ndarray) -> bool:
     return bool(np.allclose(a, b, rtol=1e-12, atol=1e-18, equal_nan=True))
 
 
+def same_bits(a: np.ndarray, b: np.ndarray) -> bool:
+    """Equal shape, dtype and bytes: the compiled band-pass and hop sums do the reference's very
+    operations in its order (NaN payloads and signed zeros included)."""
+    a, b = np.asarray(a), np.asarray(b)
+    return a.shape == b.shape and a.dtype == b.dtype and a.tobytes() == np.ascontiguousarray(b).tobytes()
+
+
+def same_floats(a: np.ndarray, b: np.ndarray) -> bool:
+    """``same_bits`` but for the sign and payload of a NaN (NaN where NaN): LLVM may swap the
+    operands of a product, and which NaN of two a product returns is not IEEE's to say; a NaN
+    velocity is never published (the runner's ``non_finite_output``)."""
+    a, b = np.asarray(a), np.asarray(b)
+    if a.shape != b.shape or a.dtype != b.dtype:
+        return False
+    nan = np.isnan(a)
+    return bool((nan == np.isnan(b)).all()) and a[~nan].tobytes() == b[~nan].tobytes()
+
+
 def assert_same_steps(new: Step, old: Step) -> None:
     assert len(new.commands) == len(old.commands)
     for n, o in zip(new.commands, old.commands, strict=True):
@@ -230,7 +330,7 @@ def assert_same_state(new: EmgRunner, old: EmgRunner) -> None:
                  'refused', 'collecting', '_envelope_sequence', '_last_sequence', '_next_stamp_ns'):
         assert getattr(new, name) == getattr(old, name), name
     n, o = new.stream.preprocessor, old.stream.preprocessor
-    assert same_array(n.band_pass._channel_state, o.band_pass._channel_state)
+    assert same_bits(n.band_pass._state, np.moveaxis(o.band_pass._channel_state, 0, -1))
     assert_same_envelope_state(n.envelope, o.envelope)
     if new.decoder is not None:
         assert new.decoder._frames_seen == old.decoder._frames_seen
@@ -250,39 +350,75 @@ def assert_same_envelope_state(new: RmsEnvelope, old: RmsEnvelope) -> None:
 
 # -- the envelope ---------------------------------------------------------------------------------
 
-@pytest.mark.parametrize('seed', range(6))
-def test_envelope_paths_equal_the_reference_for_any_chunking_and_layout(seed):
-    """Random chunk sizes (shorter than a hop, hop-aligned, ragged, empty), windows of 1-8 hops,
-    C- and F-ordered chunks through ``process``, channels-first chunks through
-    ``process_channels_first``; frames, end samples and state after every chunk, across a reset."""
+@pytest.mark.parametrize('seed', range(8))
+def test_envelope_equals_the_reference_for_any_chunking_and_layout(seed):
+    """Random chunk sizes (shorter than a hop, hop-aligned, ragged, empty, over 129 samples: numpy's
+    pairwise halves), windows of 1-8 hops, hops up to 300 samples, C- and F-ordered chunks: frames,
+    end samples and state after every chunk, across a reset, bit for bit the reference given the
+    chunk channel-major in memory (the band-pass's output it was always given: a partial hop's
+    numpy sum depends on the memory layout, the compiled one reproduces the channel-major order)."""
     rng = np.random.default_rng(seed)
-    channels = int(rng.integers(1, 40))
-    hop = int(rng.choice([1, 3, 8, 32]))
+    channels = int(rng.integers(1, 40)) if seed % 4 else 192
+    hop = int(rng.choice([1, 3, 8, 32, 300]))
     window = hop * int(rng.integers(1, 9))
-    # (A partial hop's sum depends on the chunk's memory layout, in the reference too: each path is
-    # compared with the reference given the same layout, a channels-first chunk as its .T view.)
-    reference, reference_first = (ReferenceEnvelope(channels, window, hop) for _ in range(2))
-    plain, first = RmsEnvelope(channels, window, hop), RmsEnvelope(channels, window, hop)
+    reference, new = ReferenceEnvelope(channels, window, hop), RmsEnvelope(channels, window, hop)
     for step in range(60):
         if step == 30:
-            for envelope in (reference, reference_first, plain, first):
-                envelope.reset()
-        count = int(rng.choice([0, 1, hop - 1 if hop > 1 else 1, hop, 4 * hop, int(rng.integers(1, 300))]))
+            reference.reset()
+            new.reset()
+        count = int(rng.choice([0, 1, hop - 1 if hop > 1 else 1, hop, 4 * hop, int(rng.integers(1, 700))]))
         chunk = rng.standard_normal((count, channels)) * 10.0 ** rng.uniform(-6, 1)
         if step % 3 == 1:
             chunk = np.asfortranarray(chunk)
-        channels_first = np.array(chunk.T, order='C')
-        for envelope, expected_of, got in (
-                (plain, reference, plain.process(chunk.copy(order='K'))),
-                (first, reference_first, first.process_channels_first(channels_first.copy()))):
-            expected = expected_of.process(chunk.copy(order='K') if envelope is plain else channels_first.T)
-            assert same_array(got[0], expected[0]) and same_array(got[1], expected[1])
-            assert_same_envelope_state(envelope, expected_of)
+        got = new.process(chunk)
+        expected = reference.process(np.array(chunk.T, order='C').T)
+        assert same_bits(got[0], expected[0]) and same_bits(got[1], expected[1])
+        assert (new._partial_count, new._hops_done) == (reference._partial_count, reference._hops_done)
+        assert same_bits(new._partial, reference._partial) and same_bits(new._history, reference._history)
+
+
+def test_hop_square_sums_are_reduceat_and_sum_of_channel_major_squares():
+    """The kernels against numpy itself (reduceat and sum of ``np.square`` of the channel-major
+    block, as the reference envelope computed them): segments of 1-700 samples, NaN, infinity."""
+    from emg_node.core.preprocessing import hop_square_sums, pairwise_square_sum
+
+    rng = np.random.default_rng(11)
+    for trial in range(300):
+        count, channels = int(rng.integers(1, 700)), int(rng.choice([1, 2, 3, 31, 192]))
+        samples = rng.standard_normal((count, channels)) * 10.0 ** rng.uniform(-6, 2, size=(1, channels))
+        if trial % 10 == 0:
+            samples[rng.integers(count), rng.integers(channels)] = rng.choice([np.nan, np.inf, -np.inf])
+        cuts = rng.choice(np.arange(1, count), size=min(count - 1, int(rng.integers(0, 8))), replace=False)
+        starts = np.concatenate([[0], np.sort(cuts)]).astype(np.int64)
+        squares = np.square(np.array(samples.T, order='C')).T
+        sums = np.empty((starts.size, channels))
+        hop_square_sums(samples, starts, sums)
+        assert same_bits(sums, np.add.reduceat(squares, starts, axis=0))
+        total = np.empty(channels)
+        pairwise_square_sum(samples, 0, count, total)
+        assert same_bits(0.0 + total, squares.sum(axis=0))
+
+
+def test_frame_stamps_equal_the_reference_and_round_half_to_even():
+    """Random stamps (up to 2100), block starts and frame ends at rates whose sample period in ns
+    is fractional (2048 Hz: 488281.25 ns, so offsets land on .5 exactly), exactly the numpy code
+    it replaces; and by hand: 2 samples at 2048 Hz are 976562.5 ns, rounded to the even 976562."""
+    from emg_node.core.session import frame_stamps_ns
+
+    rng = np.random.default_rng(5)
+    for rate in (2048.0, 2000.0, 1000.3, 512.0, 4096.0):
+        for _ in range(50):
+            stamp_ns = int(rng.integers(0, 4_100_000_000_000_000_000))
+            start = int(rng.integers(0, 10**7))
+            ends = start + 1 + np.sort(rng.integers(0, 10**6, size=int(rng.integers(0, 9))))
+            assert same_bits(frame_stamps_ns(stamp_ns, start, ends, rate),
+                             reference_frame_stamps_ns(stamp_ns, start, ends, rate))
+    assert frame_stamps_ns(10, 0, np.array([3, 5]), 2048.0).tolist() == [10 + 976562, 10 + 1953125]
 
 
 @pytest.mark.parametrize('chunk', [128, 32, 100, 7, 300])
 def test_preprocessor_equals_the_reference_on_192_channels(chunk):
-    """The preprocessor (cached design, channels-first band-pass, envelope squared in place) against
+    """The preprocessor (cached design, compiled band-pass and hop sums) against
     the reference on 10 s of synthetic 192-channel EMG with flat and noisy channels."""
     synergies = synthetic_synergies(LAYOUT, 2, seed=3)
     activations = np.zeros((round(4 * FS), 4))
@@ -294,8 +430,8 @@ def test_preprocessor_equals_the_reference_on_192_channels(chunk):
     assert np.array_equal(new.band_pass.sos, old.band_pass.sos)
     for start in range(0, raw.shape[0], chunk):
         got, expected = new.process(raw[start:start + chunk]), old.process(raw[start:start + chunk])
-        assert same_array(got[0], expected[0]) and same_array(got[1], expected[1])
-    assert same_array(new.band_pass._channel_state, old.band_pass._channel_state)
+        assert same_bits(got[0], expected[0]) and same_bits(got[1], expected[1])
+    assert same_bits(new.band_pass._state, np.moveaxis(old.band_pass._channel_state, 0, -1))
     assert_same_envelope_state(new.envelope, old.envelope)
 
 
@@ -330,11 +466,12 @@ def test_decode_latest_equals_decode_and_saturated(calibration, mean_frames):
     cal = replace(cal, mean_frames=mean_frames)
     rng = np.random.default_rng(mean_frames)
     new, old = SynergyDecoder(cal, v_max=0.7), SynergyDecoder(cal, v_max=0.7)
+    as_was = SynergyDecoder(cal, v_max=0.7)
     start, calls = 0, 0
     while start < frames.shape[0]:
         if calls == 25:
-            new.reset()
-            old.reset()
+            for decoder in (new, old, as_was):
+                decoder.reset()
         count = int(rng.integers(1, 13))
         chunk = frames[start:start + count] * rng.uniform(0.5, 3.0)  # some saturating
         velocity, saturated = new.decode_latest(chunk)
@@ -342,6 +479,10 @@ def test_decode_latest_equals_decode_and_saturated(calibration, mean_frames):
         assert same_array(velocity, expected[-1])
         assert saturated == int(old.saturated(c_mean).any(axis=1).sum())
         assert new._frames_seen == old._frames_seen and same_array(new._history, old._history)
+        # Bit for bit the decode_latest it replaces (the same operations on Python floats).
+        velocity_was, saturated_was = reference_decode_latest(as_was, chunk)
+        assert same_bits(velocity, velocity_was) and saturated == saturated_was
+        assert new._frames_seen == as_was._frames_seen and same_bits(new._history, as_was._history)
         start, calls = start + count, calls + 1
     assert calls > 30
 
@@ -368,6 +509,7 @@ def test_decode_latest_equals_decode_on_edge_values(calibration, variant):
         else:
             frames *= 1e305
         new, old = SynergyDecoder(cal, v_max=1.3), SynergyDecoder(cal, v_max=1.3)
+        as_was = SynergyDecoder(cal, v_max=1.3)
         for start in range(0, frames.shape[0], 3):
             chunk = frames[start:start + 3]
             velocity, saturated = new.decode_latest(chunk)
@@ -375,6 +517,9 @@ def test_decode_latest_equals_decode_on_edge_values(calibration, variant):
             assert same_array(velocity, expected[-1]), (variant, start, velocity, expected[-1])
             assert saturated == int(old.saturated(c_mean).any(axis=1).sum())
             assert same_array(new._history, old._history)
+            velocity_was, saturated_was = reference_decode_latest(as_was, chunk)
+            assert same_floats(velocity, velocity_was) and saturated == saturated_was
+            assert same_floats(new._history, as_was._history)
 
 
 # -- the runner -----------------------------------------------------------------------------------
