@@ -82,6 +82,7 @@ class DecoderNode(ManagedNode):
         for entity in [*self.input_subscriptions(), *create_calibration_services(self, self)]:
             self.own(entity)
         self.tick_timer = self.own(self.create_timer(self.runner.tick_period_ns * 1e-9, self._on_tick))
+        self.runner.warm_up()
         try:
             self._apply(self.runner.load_configured())
         except ValueError as error:

@@ -10,12 +10,6 @@ own table resolved by ``srl_common.parameters.resolve_parameters`` (defaults, th
 refused. ``calibration_file`` is loaded as at configure; a calibration computed from the
 bag's phase markers (``auto_compute``) is used at once but not written (offline runs leave
 files alone).
-
-Given the run's messages as a list (``prepare``), the IKNS core computes the hand positions of
-its joint states up front, and the decoder in use computes the natural-neighbour weights of the
-next ``PREFETCH_HANDS`` of them in one batch at the first one it does not hold (the same bits
-as per message: ``test_ikns_natural_neighbour_batch``); a stream of messages is decoded per
-message.
 """
 
 from __future__ import annotations
@@ -23,13 +17,11 @@ from __future__ import annotations
 from collections.abc import Sequence
 from typing import Any
 
-import numpy as np
 from rosbags.typesys.store import Typestore
 
 from ikns_node.core.runner import DecoderRunner, EknsRunner, IknsRunner, Step
 from ikns_node.parameters import NODE_NAMES, parameter_specs
 from srl_common.bags import MessageFactory
-from srl_common.conversions import PLAUSIBLE_JOINT_POSITION_RAD, InvalidMessage
 from srl_common.offline import Output
 from srl_common.parameters import ParameterError, resolve_parameters
 
@@ -85,42 +77,13 @@ class IknsCore(DecoderCore):
                  command_topic: str = '/srl/command', node_name: str = '', **overrides: Any) -> None:
         super().__init__(typestore, params_files, overrides, joint_topic, command_topic, node_name)
         self.hand_pose_topic = hand_pose_topic
-        self._received = 0  # joint states received (counted for ``prepare``'s prefetch)
         if self.params.use_hand_pose:
             self.inputs[hand_pose_topic] = 'geometry_msgs/msg/PoseStamped'
-
-    def prepare(self, messages: Sequence[tuple]) -> None:
-        """Before a run over ``messages`` (``srl_common.offline.run_cores``): its joint states,
-        whose hand positions (as the runner reads them) the decoders prefetch in batches."""
-        if self.params.use_hand_pose:
-            return  # the hand pose topic's positions: left to the per-message path
-        self._joint_states = [item[2] for item in messages if item[0] == self.input_topic]
-        self._received = 0
-        self._prefetch_decoder, self._prefetch_until = None, 0  # the last batch handed out
-        self.runner.upcoming_hands = self.upcoming_hands
-
-    def upcoming_hands(self, count: int) -> np.ndarray:
-        """Hand positions (M, 3) of the next ``count`` joint states, from the one being
-        received (refused ones left out)."""
-        runner, hands = self.runner, []
-        if runner.decoder is self._prefetch_decoder and self._received < self._prefetch_until:
-            return np.empty((0, 3))  # this decoder has had these: a miss among them is per message
-        self._prefetch_decoder, self._prefetch_until = runner.decoder, self._received + count
-        for msg in self._joint_states[self._received:self._received + count]:
-            try:
-                q = runner.joint_map.read(msg, 'position', limit=PLAUSIBLE_JOINT_POSITION_RAD)
-            except InvalidMessage:
-                continue
-            hands.append(runner.arm.hand_position(q))
-        return np.array(hands).reshape(-1, 3)
 
     def receive(self, topic: str, time_ns: int, msg: Any) -> list[Output]:
         if topic == self.hand_pose_topic:
             return self.outputs_of(self.runner.hand_pose(msg))
-        outputs = super().receive(topic, time_ns, msg)
-        if topic == self.input_topic:
-            self._received += 1
-        return outputs
+        return super().receive(topic, time_ns, msg)
 
 
 class EknsCore(DecoderCore):

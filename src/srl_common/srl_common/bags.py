@@ -25,6 +25,7 @@ from rosbags.typesys.store import Typestore
 from srl_common.atomic_files import write_directory_atomically
 from srl_common.bag_types import open_bag_writer, srl_typestore
 from srl_common.commands import CommandOutput, fill_command_message
+from srl_common.fast_encode import SRL_COMMAND, serialize_command
 
 
 class BagError(RuntimeError):
@@ -285,11 +286,13 @@ def write_bag(
                     connection = writer.add_connection(topic, msgtype, typestore=typestore,
                                                        offered_qos_profiles=list(offered_qos(topic)))
                     connections[topic] = connection
-                data = (
-                    msg
-                    if isinstance(msg, (bytes, bytearray, memoryview))
-                    else typestore.serialize_cdr(msg, msgtype)
-                )
+                if isinstance(msg, (bytes, bytearray, memoryview)):
+                    data = msg
+                else:
+                    # Commands (one per input message offline) by the byte-equal fast path.
+                    data = serialize_command(msg) if msgtype == SRL_COMMAND else None
+                    if data is None:
+                        data = typestore.serialize_cdr(msg, msgtype)
                 writer.write(connection, time_ns, bytes(data))
                 counts[topic] = counts.get(topic, 0) + 1
 
@@ -315,7 +318,27 @@ class MessageFactory:
         return self.types['std_msgs/msg/Header'](stamp=self.time(time_ns), frame_id=frame_id)
 
     def command(self, command: CommandOutput) -> Any:
-        """A rosbags ``SrlCommand`` holding ``command`` (what the live node publishes for it)."""
+        """A rosbags ``SrlCommand`` holding ``command`` (what the live node publishes for it):
+        the fields ``fill_command_message(..., numpy_sequences=True)`` writes, built at once
+        (one construction per message: an offline run builds one per input)."""
+        t = self.types
+        sec, nanosec = divmod(int(command.stamp_ns), 1_000_000_000)
+        target = command.target
+        point = t['geometry_msgs/msg/Point']
+        return t['srl_interfaces/msg/SrlCommand'](
+            header=t['std_msgs/msg/Header'](stamp=t['builtin_interfaces/msg/Time'](sec=sec, nanosec=nanosec),
+                                            frame_id=command.frame_id),
+            source=command.source, dof_names=list(command.dof_names),
+            dof_modes=np.array(command.dof_modes, dtype=np.uint8),
+            values=np.array(command.values, dtype=np.float64), valid=command.valid,
+            confidence=np.float32(command.confidence), has_target=target is not None,
+            target_id=command.target_id,
+            target=point(x=0.0, y=0.0, z=0.0) if target is None else point(
+                x=float(target[0]), y=float(target[1]), z=float(target[2])))
+
+    def command_by_filling(self, command: CommandOutput) -> Any:
+        """``command`` the long way: an empty message filled by ``fill_command_message``, as the
+        live node fills its message (``test_fast_encode`` holds ``command`` to it)."""
         t = self.types
         msg = t['srl_interfaces/msg/SrlCommand'](
             header=self.header(0), source='', dof_names=[], dof_modes=np.empty(0, np.uint8),

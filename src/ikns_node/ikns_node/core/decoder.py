@@ -15,19 +15,41 @@ radian of elbow swivel), which no choice of Z, m, M can undo.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
 
 from ikns_node.core.calibration import IknsCalibration
 from ikns_node.core.natural_neighbour import NaturalNeighbourInterpolator
+from ikns_node.core.natural_neighbour import warm_up as warm_up_interpolation
+from srl_common.compiled import kernel
 
 #: |M-hat - m-hat| below this (radians) is treated as no range (c = 0, reported as clipped).
 _MIN_RANGE = 1e-9
 
 
-@dataclass(frozen=True)
-class Decoded:
+@kernel
+def equation_2(weights, table, q, min_range):
+    """(raw c, |M-hat - m-hat|) from the Sibson weights (N,), the table [Z_j, m_j, M_j] (N, J + 2)
+    and q (J,): Z-hat, m-hat, M-hat = sum_j w_j row_j (sites in order), raw = (Z-hat . q - m-hat)
+    / |M-hat - m-hat| (joints in order), 0 when the span is <= ``min_range``."""
+    joints = q.shape[0]
+    dot = 0.0
+    for k in range(joints):
+        interpolated = 0.0
+        for j in range(weights.shape[0]):
+            interpolated += weights[j] * table[j, k]
+        dot += interpolated * q[k]
+    low = 0.0
+    high = 0.0
+    for j in range(weights.shape[0]):
+        low += weights[j] * table[j, joints]
+        high += weights[j] * table[j, joints + 1]
+    span = abs(high - low)
+    return ((dot - low) / span if span > min_range else 0.0), span
+
+
+class Decoded(NamedTuple):
     """One decoder output: c in [0, 1], the unclipped value, whether it was clipped, whether the
     hand was outside the centroids' hull, and how far outside (m; 0 inside)."""
 
@@ -45,16 +67,19 @@ class IknsDecoder:
         self.calibration = calibration
         self.interpolator = NaturalNeighbourInterpolator(calibration.centroids, fallback=fallback)
         # One table so a single weighted sum interpolates Z, m and M together.
-        self._table = np.column_stack([calibration.null_space_direction,
-                                       calibration.minimum, calibration.maximum])
+        self._table = np.ascontiguousarray(np.column_stack(
+            [calibration.null_space_direction, calibration.minimum, calibration.maximum]), dtype=float)
 
     def decode(self, q: np.ndarray, hand_position: np.ndarray) -> Decoded:
         """Eq. 2 at joint angles q (J,) radians and hand position (3,) metres."""
         weights, inside = self.interpolator.weights_and_inside(hand_position)
-        interpolated = weights @ self._table
-        direction, low, high = interpolated[:-2], interpolated[-2], interpolated[-1]
-        span = abs(high - low)
-        raw = float((direction @ q - low) / span) if span > _MIN_RANGE else 0.0
+        raw, span = equation_2(weights, self._table, np.asarray(q, dtype=float), _MIN_RANGE)
         control = min(max(raw, 0.0), 1.0)
         return Decoded(control, raw, control != raw or span <= _MIN_RANGE, not inside,
                        self.interpolator.last_hull_distance)
+
+
+def warm_up() -> None:
+    """Compile (or load from numba's cache) the decoder's kernels (at configure)."""
+    warm_up_interpolation()
+    equation_2(np.ones(1), np.ones((1, 3)), np.ones(1), _MIN_RANGE)

@@ -34,7 +34,6 @@ from __future__ import annotations
 
 import abc
 import math
-from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -45,6 +44,7 @@ from ikns_node.core.arm_model import ArmParameters, HumanArmModel
 from ikns_node.core.calibration import CalibrationError, CalibrationSettings
 from ikns_node.core.calibration_io import load_ekns, load_ikns, save_ekns, save_ikns
 from ikns_node.core.decoder import IknsDecoder
+from ikns_node.core.decoder import warm_up as warm_up_decoder
 from ikns_node.core.ekns import EknsCalibrationError, foot_signal
 from ikns_node.core.mappings import OutputMapping
 from ikns_node.core.samples import read_arm_sample
@@ -60,9 +60,6 @@ from srl_common.conversions import (
     stamp_to_nanoseconds,
 )
 from srl_common.input_monitor import InputMonitor, check_stamp, time_jump_message
-
-#: Offline: hand positions whose interpolation weights are computed per batch.
-PREFETCH_HANDS = 512
 
 #: Diagnostic levels (``diagnostic_msgs/DiagnosticStatus``; srl_common.diagnostics needs rclpy).
 WARN, ERROR = 1, 2
@@ -149,6 +146,10 @@ class DecoderRunner(abc.ABC):
     @abc.abstractmethod
     def expected(self) -> dict[str, Any]:
         """What a calibration session must hold (the StartCalibration summary)."""
+
+    def warm_up(self) -> None:
+        """Compile (or load from numba's cache) the decoder's kernels: at configure, so that no
+        message callback pays for it."""
 
     def reset_stream(self) -> None:
         """Forget per-stream state (filters, the last hand pose)."""
@@ -353,10 +354,11 @@ class IknsRunner(DecoderRunner):
                                                params.hand_length))
         self.joint_map = JointNameMap(list(params.joint_names))
         self.decoder: IknsDecoder | None = None
-        #: Offline: the hand positions of the next n joint states (``ikns_node.offline``), whose
-        #: weights the decoder's interpolator prefetches (the same weights, in batches).
-        self.upcoming_hands: Callable[[int], np.ndarray] | None = None
         super().__init__(params, save_calibrations)
+
+    def warm_up(self) -> None:
+        self.estimator.warm_up()
+        warm_up_decoder()
 
     def new_session(self) -> IknsSession:
         return IknsSession(tuple(self.params.joint_names), self.params.max_calibration_samples)
@@ -401,10 +403,6 @@ class IknsRunner(DecoderRunner):
 
     def decode(self, row: tuple) -> float:
         q, _, hand = row
-        if self.upcoming_hands is not None and not self.decoder.interpolator.prefetched(hand):
-            # Offline: the weights of the next hand positions in one batch (a new decoder, e.g.
-            # a calibration computed mid-run, prefetches only from here on).
-            self.decoder.interpolator.prefetch(self.upcoming_hands(PREFETCH_HANDS))
         decoded = self.decoder.decode(q, hand)
         self.clipped += decoded.clipped
         self.outside += decoded.outside_hull

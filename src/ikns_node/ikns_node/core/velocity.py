@@ -18,6 +18,19 @@ from __future__ import annotations
 
 import numpy as np
 
+from srl_common.compiled import kernel
+
+
+@kernel
+def _update_states(q, position, velocity, dt, k0, k1):
+    """Per joint, in place: predicted = x + dt v, residual = q - predicted, x = predicted +
+    k0 residual, v += k1 residual (the float operations of the loop this replaced, in order)."""
+    for j in range(q.shape[0]):
+        predicted = position[j] + dt * velocity[j]
+        residual = q[j] - predicted
+        position[j] = predicted + k0 * residual
+        velocity[j] = velocity[j] + k1 * residual
+
 
 class JointVelocityEstimator:
     """Streaming q-dot estimate; ``update(t, q)`` returns the filtered velocity (J,) rad/s."""
@@ -32,6 +45,10 @@ class JointVelocityEstimator:
         self._position = np.zeros(joints)
         self._velocity = np.zeros(joints)
         self._covariance = (0.0, 0.0, 0.0, 0.0)   # P00, P01, P10, P11 of every joint
+
+    def warm_up(self) -> None:
+        """Compile (or load from numba's cache) the per-joint kernel now, not in a callback."""
+        _update_states(np.zeros(1), np.zeros(1), np.zeros(1), 0.01, 0.5, 0.5)
 
     def reset(self) -> None:
         self._time = None
@@ -56,15 +73,10 @@ class JointVelocityEstimator:
         r = self.position_noise ** 2
         inverse = 1.0 / (p00 + r)
         k0, k1 = p00 * inverse, p10 * inverse
-        # Per joint on floats (the same operations as the array form, without numpy's per-call
-        # cost on 7 values): predicted = x + dt v, residual = q - predicted.
-        position, velocity = [], []
-        for measured, x, v in zip(q.tolist(), self._position.tolist(), self._velocity.tolist(), strict=True):
-            predicted = x + dt * v
-            residual = measured - predicted
-            position.append(predicted + k0 * residual)
-            velocity.append(v + k1 * residual)
-        self._position, self._velocity = np.array(position), np.array(velocity)
+        # Per joint, compiled (numpy's per-call cost on 7 values is most of the work).
+        if q.shape != self._position.shape:
+            raise ValueError(f'{q.size} joint angles for a filter of {self.joints} joints')
+        _update_states(q, self._position, self._velocity, dt, k0, k1)
         # Joseph form with I - K H = [[1 - k0, 0], [-k1, 1]].
         a, c = 1.0 - k0, -k1
         m00, m01 = a * p00, a * p01                         # rows of (I - K H) P
