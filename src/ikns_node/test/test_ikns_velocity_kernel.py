@@ -1,4 +1,4 @@
-"""The compiled per-joint Kalman step (``velocity._update_states``) against the Python float loop
+"""The compiled Kalman step (``velocity._kalman_step``) against the Python float loop
 it replaced (``_FloatLoopEstimator``, kept here verbatim): the same IEEE operations in the same
 order, so the estimates are equal bit for bit over streams with steady steps, jitter, gaps that
 restart the filter and time going back. filterpy's reference is ``test_ikns_velocity_filter``."""
@@ -62,7 +62,7 @@ def test_compiled_step_equals_the_float_loop_bit_for_bit(seed):
             time_s -= 0.05  # time back: restarts too
         q = q + rng.normal(0.0, 0.01, joints)
         np.testing.assert_array_equal(compiled.update(time_s, q), reference.update(time_s, q))
-        assert compiled._covariance == reference._covariance
+        assert tuple(compiled._covariance.tolist()) == reference._covariance
     np.testing.assert_array_equal(compiled._position, reference._position)
 
 

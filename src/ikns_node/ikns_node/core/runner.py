@@ -48,6 +48,7 @@ from ikns_node.core.decoder import warm_up as warm_up_decoder
 from ikns_node.core.ekns import EknsCalibrationError, foot_signal
 from ikns_node.core.mappings import OutputMapping
 from ikns_node.core.samples import read_arm_sample
+from ikns_node.core.samples import warm_up as warm_up_samples
 from ikns_node.core.sessions import EknsSession, IknsSession
 from ikns_node.core.velocity import JointVelocityEstimator
 from srl_common.calibration_files import CalibrationFileError
@@ -161,6 +162,7 @@ class DecoderRunner(abc.ABC):
     def parameters_changed(self) -> None:
         """Re-derive what the writable parameters feed (the rest are read at use time)."""
         self.mapping = OutputMapping(self.params.output_mapping, self.params.orientation_range_fraction)
+        self._dof_names, self._dof_modes = (self.mapping.dof_name,), (int(self.mapping.mode),)
         self.monitor.timeout_ns = round(self.params.input_timeout * 1e9)
         estimator = getattr(self, 'estimator', None)
         if estimator is not None:  # the Kalman filter reads its noise at each update
@@ -192,10 +194,12 @@ class DecoderRunner(abc.ABC):
 
     # Commands ---------------------------------------------------------------------------
     def command(self, stamp_ns: int, control: float | None) -> CommandOutput:
+        """``CommandOutput.make(stamp_ns, mode, [dof_name], [dof mode], [value], valid)``, built
+        from the mapping's tuples at once (one command per joint state)."""
         valid = control is not None and math.isfinite(control)
         value = self.mapping.value(control) if valid else self.mapping.hold_value()
-        return CommandOutput.make(stamp_ns, self.mode, [self.mapping.dof_name], [self.mapping.mode],
-                                  [value], valid)
+        return CommandOutput(int(stamp_ns), self.mode, self._dof_names, self._dof_modes,
+                             np.array([value], dtype=np.float64), valid, 1.0 if valid else 0.0)
 
     def hold(self) -> CommandOutput:
         """The hold command (valid = false) at the last accepted stamp."""
@@ -358,6 +362,7 @@ class IknsRunner(DecoderRunner):
 
     def warm_up(self) -> None:
         self.estimator.warm_up()
+        warm_up_samples()
         warm_up_decoder()
 
     def new_session(self) -> IknsSession:

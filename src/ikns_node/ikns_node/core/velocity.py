@@ -22,14 +22,33 @@ from srl_common.compiled import kernel
 
 
 @kernel
-def _update_states(q, position, velocity, dt, k0, k1):
-    """Per joint, in place: predicted = x + dt v, residual = q - predicted, x = predicted +
-    k0 residual, v += k1 residual (the float operations of the loop this replaced, in order)."""
+def _kalman_step(q, position, velocity, covariance, dt, dt2, dt3, r, q_acc):
+    """One predict + update of every joint in place (module docstring), the covariance
+    [P00, P01, P10, P11] shared, with dt2 = dt^2, dt3 = dt^3, r = position noise^2 and q_acc =
+    acceleration noise^2 from the caller (Python's pow: LLVM turns x ** 2.0 into x * x, which
+    differs from libm's pow in the last bit). Written as the float loop it replaced, operation
+    for operation, so the results are its bits."""
+    p00, p01, p10, p11 = covariance[0], covariance[1], covariance[2], covariance[3]
+    # Predict: P = F P F' + Q (rows of F P first).
+    f00, f01 = p00 + dt * p10, p01 + dt * p11
+    p00, p01 = f00 + f01 * dt + dt3 / 3 * q_acc, f01 + dt2 / 2 * q_acc
+    p10, p11 = p10 + p11 * dt + dt2 / 2 * q_acc, p11 + dt * q_acc
+    # Update with the position measurement.
+    inverse = 1.0 / (p00 + r)
+    k0, k1 = p00 * inverse, p10 * inverse
     for j in range(q.shape[0]):
         predicted = position[j] + dt * velocity[j]
         residual = q[j] - predicted
         position[j] = predicted + k0 * residual
         velocity[j] = velocity[j] + k1 * residual
+    # Joseph form with I - K H = [[1 - k0, 0], [-k1, 1]] (rows of (I - K H) P first).
+    a, c = 1.0 - k0, -k1
+    m00, m01 = a * p00, a * p01
+    m10, m11 = c * p00 + p10, c * p01 + p11
+    covariance[0] = m00 * a + k0 * r * k0
+    covariance[1] = m00 * c + m01 + k0 * r * k1
+    covariance[2] = m10 * a + k1 * r * k0
+    covariance[3] = m10 * c + m11 + k1 * r * k1
 
 
 class JointVelocityEstimator:
@@ -44,11 +63,11 @@ class JointVelocityEstimator:
         self._time: float | None = None
         self._position = np.zeros(joints)
         self._velocity = np.zeros(joints)
-        self._covariance = (0.0, 0.0, 0.0, 0.0)   # P00, P01, P10, P11 of every joint
+        self._covariance = np.zeros(4)   # P00, P01, P10, P11 of every joint
 
     def warm_up(self) -> None:
-        """Compile (or load from numba's cache) the per-joint kernel now, not in a callback."""
-        _update_states(np.zeros(1), np.zeros(1), np.zeros(1), 0.01, 0.5, 0.5)
+        """Compile (or load from numba's cache) the kernel now, not in a callback."""
+        _kalman_step(np.zeros(1), np.zeros(1), np.zeros(1), np.ones(4), 0.01, 1e-4, 1e-6, 2.5e-5, 4.0)
 
     def reset(self) -> None:
         self._time = None
@@ -61,26 +80,10 @@ class JointVelocityEstimator:
         if dt is None or dt <= 0.0 or dt > self.max_gap:
             self._position = q.copy()
             self._velocity = np.zeros(self.joints)
-            self._covariance = (self.position_noise ** 2, 0.0, 0.0, 1.0)
+            self._covariance = np.array([self.position_noise ** 2, 0.0, 0.0, 1.0])
             return np.zeros(self.joints)
-        # Predict: P = F P F' + Q.
-        p00, p01, p10, p11 = self._covariance
-        q_acc = self.acceleration_noise ** 2
-        f00, f01 = p00 + dt * p10, p01 + dt * p11          # rows of F P
-        p00, p01 = f00 + f01 * dt + dt ** 3 / 3 * q_acc, f01 + dt ** 2 / 2 * q_acc
-        p10, p11 = p10 + p11 * dt + dt ** 2 / 2 * q_acc, p11 + dt * q_acc
-        # Update with the position measurement.
-        r = self.position_noise ** 2
-        inverse = 1.0 / (p00 + r)
-        k0, k1 = p00 * inverse, p10 * inverse
-        # Per joint, compiled (numpy's per-call cost on 7 values is most of the work).
         if q.shape != self._position.shape:
             raise ValueError(f'{q.size} joint angles for a filter of {self.joints} joints')
-        _update_states(q, self._position, self._velocity, dt, k0, k1)
-        # Joseph form with I - K H = [[1 - k0, 0], [-k1, 1]].
-        a, c = 1.0 - k0, -k1
-        m00, m01 = a * p00, a * p01                         # rows of (I - K H) P
-        m10, m11 = c * p00 + p10, c * p01 + p11
-        self._covariance = (m00 * a + k0 * r * k0, m00 * c + m01 + k0 * r * k1,
-                            m10 * a + k1 * r * k0, m10 * c + m11 + k1 * r * k1)
+        _kalman_step(q, self._position, self._velocity, self._covariance, dt, dt ** 2, dt ** 3,
+                     self.position_noise ** 2, self.acceleration_noise ** 2)
         return self._velocity.copy()
