@@ -39,11 +39,12 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Protocol
 
+import numpy as np
 from rosbags.typesys.store import Typestore
 
 from srl_common.bag_types import srl_typestore
 from srl_common.bags import BagError, SessionBag, check_output_path, write_bag
-from srl_common.conversions import InvalidMessage, command_arrays
+from srl_common.conversions import MODE_RANGES, InvalidMessage, command_arrays
 from srl_common.fast_decode import JOINT_STATE, JointStateDecoder
 from srl_common.parameters import ParameterError
 from srl_common.qos import live_offered_qos
@@ -134,10 +135,28 @@ def _files(options: dict[str, Any]) -> dict[str, Any]:
     return {key: value for key, value in options.items() if key.endswith('_file') and value}
 
 
+def plainly_valid(msg: Any) -> bool:
+    """True for a command whose numpy sequences (float64 values, uint8 modes, one per name)
+    hold only known modes and values inside their mode's range: what ``command_arrays``
+    accepts, checked without its conversions (one command per input message offline). False
+    says nothing: ``command_arrays`` then decides (and says why)."""
+    values, modes = msg.values, msg.dof_modes
+    if not (type(values) is np.ndarray and values.dtype == np.float64 and values.ndim == 1
+            and type(modes) is np.ndarray and modes.dtype == np.uint8 and modes.ndim == 1
+            and len(msg.dof_names) == modes.size == values.size):
+        return False
+    for mode, value in zip(modes.tolist(), values.tolist(), strict=True):
+        bounds = MODE_RANGES.get(mode)
+        if bounds is None or not bounds[0] <= value <= bounds[1]:  # NaN fails both comparisons
+            return False
+    return True
+
+
 def check_command(core: OfflineCore, topic: str, time_ns: int, msg: Any) -> None:
     """Refuse a command no robot may receive: ``BagError`` naming the core (see the module doc)."""
     try:
-        command_arrays(msg)
+        if not plainly_valid(msg):
+            command_arrays(msg)
         if msg.has_target and not all(math.isfinite(v) for v in (msg.target.x, msg.target.y, msg.target.z)):
             raise InvalidMessage('non_finite', 'command target contains NaN or infinity')
     except InvalidMessage as error:

@@ -97,44 +97,46 @@ def _det3(u, v, w):
 @kernel
 def _nearest_hull_point(x, facets, out):
     """The point of the hull's surface nearest to x (closest over its triangles: the plane
-    projection inside a triangle, else the nearest point of its edges; first minimum kept)."""
+    projection inside a triangle, else the nearest point of its edges; first minimum kept).
+    Scalars only: no allocation per triangle."""
     best = np.inf
+    x0, x1, x2 = x[0], x[1], x[2]
     for f in range(facets.shape[0]):
-        to_x = np.empty((3, 3))
-        for corner in range(3):
-            for k in range(3):
-                to_x[corner, k] = x[k] - facets[f, FACET_CORNERS + 3 * corner + k]
+        row = facets[f]
+        # x - a, the first corner's row of x - corners.
+        d0, d1, d2 = x0 - row[FACET_CORNERS], x1 - row[FACET_CORNERS + 1], x2 - row[FACET_CORNERS + 2]
         rhs0 = 0.0
+        rhs0 += row[FACET_EDGES] * d0
+        rhs0 += row[FACET_EDGES + 1] * d1
+        rhs0 += row[FACET_EDGES + 2] * d2
         rhs1 = 0.0
-        for k in range(3):
-            rhs0 += facets[f, FACET_EDGES + k] * to_x[0, k]
-            rhs1 += facets[f, FACET_EDGES + 3 + k] * to_x[0, k]
-        u = facets[f, FACET_GRAM] * rhs0 + facets[f, FACET_GRAM + 1] * rhs1
-        v = facets[f, FACET_GRAM + 2] * rhs0 + facets[f, FACET_GRAM + 3] * rhs1
+        rhs1 += row[FACET_EDGES + 3] * d0
+        rhs1 += row[FACET_EDGES + 4] * d1
+        rhs1 += row[FACET_EDGES + 5] * d2
+        u = row[FACET_GRAM] * rhs0 + row[FACET_GRAM + 1] * rhs1
+        v = row[FACET_GRAM + 2] * rhs0 + row[FACET_GRAM + 3] * rhs1
         if u >= 0 and v >= 0 and u + v <= 1:
-            d2 = 0.0
-            point = np.empty(3)
-            for k in range(3):
-                point[k] = facets[f, FACET_A + k] + u * facets[f, FACET_EDGES + k] + v * facets[
-                    f, FACET_EDGES + 3 + k]
-                d2 += (point[k] - x[k]) ** 2
-            if d2 < best:
-                best = d2
-                out[:] = point
+            p0 = row[FACET_A] + u * row[FACET_EDGES] + v * row[FACET_EDGES + 3]
+            p1 = row[FACET_A + 1] + u * row[FACET_EDGES + 1] + v * row[FACET_EDGES + 4]
+            p2 = row[FACET_A + 2] + u * row[FACET_EDGES + 2] + v * row[FACET_EDGES + 5]
+            d2_plane = (p0 - x0) ** 2 + (p1 - x1) ** 2 + (p2 - x2) ** 2
+            if d2_plane < best:
+                best = d2_plane
+                out[0], out[1], out[2] = p0, p1, p2
         for edge in range(3):
+            c = FACET_CORNERS + 3 * edge
+            e = FACET_BOUNDARY + 3 * edge
+            t0, t1, t2 = x0 - row[c], x1 - row[c + 1], x2 - row[c + 2]
             along = 0.0
-            for k in range(3):
-                along += to_x[edge, k] * facets[f, FACET_BOUNDARY + 3 * edge + k]
-            t = min(max(along / facets[f, FACET_LENGTHS2 + edge], 0.0), 1.0)
-            d2 = 0.0
-            point = np.empty(3)
-            for k in range(3):
-                point[k] = (facets[f, FACET_CORNERS + 3 * edge + k]
-                            + t * facets[f, FACET_BOUNDARY + 3 * edge + k])
-                d2 += (point[k] - x[k]) ** 2
-            if d2 < best:
-                best = d2
-                out[:] = point
+            along += t0 * row[e]
+            along += t1 * row[e + 1]
+            along += t2 * row[e + 2]
+            t = min(max(along / row[FACET_LENGTHS2 + edge], 0.0), 1.0)
+            p0, p1, p2 = row[c] + t * row[e], row[c + 1] + t * row[e + 1], row[c + 2] + t * row[e + 2]
+            d2_edge = (p0 - x0) ** 2 + (p1 - x1) ** 2 + (p2 - x2) ** 2
+            if d2_edge < best:
+                best = d2_edge
+                out[0], out[1], out[2] = p0, p1, p2
 
 
 @kernel
@@ -223,10 +225,10 @@ def sibson_weights(point, sites, tets, vertices, hull, facets, settings, forced,
         for c in range(size):
             _face_terms(x, tets, cavity[c], q[c], pairs[c], denominator[c])
     relative = np.empty((4, 3))
+    squared = np.empty(4)
     for c in range(size):
         t = cavity[c]
         s = tets[t, TET_ORIENTATION]
-        squared = np.empty(4)
         for v in range(4):
             squared[v] = q[c, v, 0] ** 2 + q[c, v, 1] ** 2 + q[c, v, 2] ** 2
         for i in range(4):
