@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import contextlib
 import heapq
+import struct
 import tempfile
 from collections.abc import Callable, Iterable, Iterator, Sequence
 from dataclasses import dataclass
@@ -19,13 +20,15 @@ from typing import Any
 
 import numpy as np
 from rosbags.interfaces import Qos
-from rosbags.rosbag2 import Reader
+from rosbags.rosbag2 import Reader, Writer
+from rosbags.rosbag2.enums import CompressionMode
+from rosbags.rosbag2.storage_mcap import McapWriter
 from rosbags.typesys.store import Typestore
 
 from srl_common.atomic_files import write_directory_atomically
 from srl_common.bag_types import open_bag_writer, srl_typestore
 from srl_common.commands import CommandOutput, fill_command_message
-from srl_common.fast_encode import SRL_COMMAND, serialize_command
+from srl_common.fast_encode import SRL_COMMAND, CommandSerializer
 
 
 class BagError(RuntimeError):
@@ -280,6 +283,8 @@ def write_bag(
     def build(directory: Path) -> None:
         connections: dict[str, Any] = {}
         with open_bag_writer(directory) as writer:
+            write = McapMessageWriter.for_writer(writer)
+            serialize_command = CommandSerializer()
             for topic, msgtype, time_ns, msg in messages:
                 connection = connections.get(topic)
                 if connection is None:
@@ -293,7 +298,7 @@ def write_bag(
                     data = serialize_command(msg) if msgtype == SRL_COMMAND else None
                     if data is None:
                         data = typestore.serialize_cdr(msg, msgtype)
-                writer.write(connection, time_ns, bytes(data))
+                write(connection, time_ns, bytes(data))
                 counts[topic] = counts.get(topic, 0) + 1
 
     try:
@@ -302,6 +307,51 @@ def write_bag(
         raise BagError(f'{path}: writing the bag failed ({_describe(error)}): '
                        'check the disk and the path') from None
     return counts
+
+
+#: An MCAP message record's head: opcode 0x05, record length, channel id, sequence, log and
+#: publish time (little-endian, as rosbags' ``McapWriter.write`` writes them one by one).
+_MESSAGE_RECORD = struct.Struct('<BQHIQQ')
+_MESSAGE_FIELDS = 2 + 4 + 8 + 8
+
+
+class McapMessageWriter:
+    """``Writer.write`` for rosbags' uncompressed MCAP writer (rosbags 0.11.9), with its
+    bookkeeping and the record written in one piece: the same bytes and state
+    (``test_fast_encode``: bags written both ways are byte-equal).
+
+    ``for_writer`` gives this for an uncompressed MCAP writer and rosbags' own ``write`` for
+    anything else. Connections must be the writer's own (``add_connection``)."""
+
+    def __init__(self, writer: Writer) -> None:
+        self.writer, self.storage = writer, writer.storage
+
+    @classmethod
+    def for_writer(cls, writer: Writer) -> Callable[[Any, int, bytes], None]:
+        if writer.compression_mode == CompressionMode.NONE and type(writer.storage) is McapWriter:
+            return cls(writer)
+        return writer.write
+
+    def __call__(self, connection: Any, timestamp: int, data: bytes) -> None:
+        writer, storage = self.writer, self.storage
+        # McapWriter.write
+        storage.message_start_time = min(timestamp, storage.message_start_time)
+        storage.message_end_time = max(timestamp, storage.message_end_time)
+        storage.channel_stats[connection.id] += 1
+        chunk = storage.chunk
+        chunk.message_start_time = min(timestamp, chunk.message_start_time)
+        chunk.message_end_time = max(timestamp, chunk.message_end_time)
+        bio = chunk.bio
+        chunk.msgs[connection.id].append((timestamp, bio.tell()))
+        bio.write(_MESSAGE_RECORD.pack(0x05, _MESSAGE_FIELDS + len(data), connection.id, 0, timestamp,
+                                       timestamp))
+        bio.write(data)
+        if bio.tell() > 2**20:
+            storage.close_chunk()
+        # Writer.write's bookkeeping after the storage's write
+        writer.counts[connection.id] += 1
+        writer.min_timestamp = min(timestamp, writer.min_timestamp)
+        writer.max_timestamp = max(timestamp, writer.max_timestamp)
 
 
 class MessageFactory:

@@ -77,3 +77,68 @@ def serialize_command(msg: Any) -> bytes | None:
     target = msg.target
     parts.append(_PAD[:pad] + _POINT.pack(target.x, target.y, target.z))
     return b''.join(parts)
+
+
+class CommandSerializer:
+    """``serialize_command`` with the bytes around the stamp, the values and the target kept per
+    layout: a run's commands repeat their frame, source, names, modes, flags and target id, so
+    the bytes between the stamp and the values' payload, and from there to the target, are the
+    same for all of them (their alignment depends only on those fields). At most ``LAYOUTS``
+    layouts are kept (then forgotten), so a stream of ever new names cannot grow it."""
+
+    LAYOUTS = 64
+
+    def __init__(self) -> None:
+        self._layouts: dict[tuple, tuple[bytes, bytes]] = {}
+
+    def __call__(self, msg: Any) -> bytes | None:
+        modes, values = msg.dof_modes, msg.values
+        if not (isinstance(modes, np.ndarray) and modes.dtype == np.uint8 and modes.ndim == 1
+                and isinstance(values, np.ndarray) and values.dtype == np.float64 and values.ndim == 1
+                and isinstance(msg.valid, bool) and isinstance(msg.has_target, bool)
+                and isinstance(msg.dof_names, list)):
+            return None
+        key = (msg.header.frame_id, msg.source, tuple(msg.dof_names), modes.tobytes(), values.size, msg.valid,
+               float(msg.confidence), msg.has_target, msg.target_id)
+        layout = self._layouts.get(key)
+        if layout is None:
+            layout = self._layout(msg)
+            if len(self._layouts) >= self.LAYOUTS:
+                self._layouts.clear()
+            self._layouts[key] = layout
+        stamp, target = msg.header.stamp, msg.target
+        return b''.join((_HEADER, _STAMP.pack(stamp.sec, stamp.nanosec), layout[0],
+                         values.astype('<f8', copy=False).tobytes(), layout[1],
+                         _POINT.pack(target.x, target.y, target.z)))
+
+    @staticmethod
+    def _layout(msg: Any) -> tuple[bytes, bytes]:
+        """The bytes between the stamp and the values' payload, and between it and the target,
+        cut out of ``serialize_command``'s bytes for this message."""
+        data = serialize_command(msg)
+        values = msg.values.size
+        start = len(data) - 24 - _tail_length(msg, values)
+        payload = start - 8 * values
+        return data[12:payload], data[start:len(data) - 24]
+
+
+def _tail_length(msg: Any, values: int) -> int:
+    """Bytes from the end of the values' payload to the target (valid, confidence, has_target,
+    target_id and the paddings), recomputed from the field lengths as ``serialize_command``
+    lays them out."""
+    pos = 8
+    for text in (msg.header.frame_id, msg.source):
+        pos += (-pos & 3) + 4 + len(text.encode()) + 1
+    pos += (-pos & 3) + 4
+    for name in msg.dof_names:
+        pos += (-pos & 3) + 4 + len(name.encode()) + 1
+    pos += (-pos & 3) + 4 + msg.dof_modes.size
+    pos += (-pos & 3) + 4
+    if values:
+        pos += (-pos & 7) + 8 * values
+    end_of_values = pos
+    pos += 1
+    pos += (-pos & 3) + 4 + 1
+    pos += (-pos & 3) + 4 + len(msg.target_id.encode()) + 1
+    pos += -pos & 7
+    return pos - end_of_values
