@@ -25,6 +25,8 @@ from numpy.linalg import _umath_linalg
 from scipy.spatial import ConvexHull, Delaunay, QhullError
 
 from ikns_node.core import simulation as sim
+from ikns_node.core.calibration import IknsCalibration
+from ikns_node.core.decoder import IknsDecoder
 from ikns_node.core.natural_neighbour import NaturalNeighbourInterpolator
 from ikns_node.core.sibson_kernel import OK, sibson_weights
 
@@ -383,3 +385,36 @@ def test_kernel_refuses_nothing_on_non_finite_queries():
     kernel = NaturalNeighbourInterpolator(_sites('random', np.random.default_rng(2)))
     weights, inside = kernel.weights_and_inside(np.array([np.nan, 0.0, 0.0]))
     assert not inside and weights.shape == (len(kernel.sites),)
+
+
+def _numpy_decode(decoder, q, hand):
+    """The decoder before the kernels: weights from the interpolator, eq. 2 in numpy."""
+    weights, inside = decoder.interpolator.weights_and_inside(hand)
+    interpolated = weights @ decoder._table
+    direction, low, high = interpolated[:-2], interpolated[-2], interpolated[-1]
+    span = abs(high - low)
+    raw = float((direction @ q - low) / span) if span > 1e-9 else 0.0
+    return raw, not inside, decoder.interpolator.last_hull_distance
+
+
+@pytest.mark.parametrize('fallback', ['nearest', 'radial'])
+def test_the_decoder_kernel_equals_weights_then_equation_2(fallback):
+    # The fused kernel (weights + eq. 2 in one call) against the interpolator's weights fed to
+    # eq. 2 in numpy (matmul and dot: their own summation order, so within 1e-12 of c's scale).
+    rng = np.random.default_rng(4)
+    sites = _sites('box', rng)
+    calibration = IknsCalibration(tuple(f'j{i}' for i in range(7)), sites, rng.normal(size=(10, 7)),
+                                  rng.uniform(-1.0, -0.2, 10), rng.uniform(0.2, 1.0, 10), np.ones(10),
+                                  np.full(10, 100), 0.05)
+    decoder = IknsDecoder(calibration, fallback=fallback)
+    reference = IknsDecoder(calibration, fallback=fallback)
+    outside = 0
+    for hand in _queries(NumpyReference(sites), rng):
+        q = rng.uniform(-1.5, 1.5, 7)
+        decoded = decoder.decode(q, hand)
+        raw, out, distance = _numpy_decode(reference, q, hand)
+        assert abs(decoded.raw - raw) <= 1e-12 * max(1.0, abs(raw))
+        assert decoded.outside_hull == out and decoded.hull_distance == distance
+        assert decoded.control == min(max(decoded.raw, 0.0), 1.0)
+        outside += out
+    assert outside >= 200

@@ -22,6 +22,7 @@ import numpy as np
 from ikns_node.core.calibration import IknsCalibration
 from ikns_node.core.natural_neighbour import NaturalNeighbourInterpolator
 from ikns_node.core.natural_neighbour import warm_up as warm_up_interpolation
+from ikns_node.core.sibson_kernel import NO_CAVITY, OK, sibson_weights
 from srl_common.compiled import kernel
 
 #: |M-hat - m-hat| below this (radians) is treated as no range (c = 0, reported as clipped).
@@ -49,6 +50,18 @@ def equation_2(weights, table, q, min_range):
     return ((dot - low) / span if span > min_range else 0.0), span
 
 
+@kernel
+def _decode(hand, q, sites, tets, vertices, hull, facets, settings, table, min_range, weights, used):
+    """Sibson weights at the hand position (``sibson_kernel.sibson_weights``) and eq. 2 in one
+    call: (status, inside, hull distance, raw c, span)."""
+    status, inside, distance = sibson_weights(hand, sites, tets, vertices, hull, facets, settings, -1,
+                                              weights, used)
+    if status != OK:
+        return status, inside, distance, 0.0, 0.0
+    raw, span = equation_2(weights, table, q, min_range)
+    return status, inside, distance, raw, span
+
+
 class Decoded(NamedTuple):
     """One decoder output: c in [0, 1], the unclipped value, whether it was clipped, whether the
     hand was outside the centroids' hull, and how far outside (m; 0 inside)."""
@@ -69,17 +82,36 @@ class IknsDecoder:
         # One table so a single weighted sum interpolates Z, m and M together.
         self._table = np.ascontiguousarray(np.column_stack(
             [calibration.null_space_direction, calibration.minimum, calibration.maximum]), dtype=float)
+        self._weights, self._used = np.empty(len(calibration.centroids)), np.empty(3)
 
     def decode(self, q: np.ndarray, hand_position: np.ndarray) -> Decoded:
-        """Eq. 2 at joint angles q (J,) radians and hand position (3,) metres."""
-        weights, inside = self.interpolator.weights_and_inside(hand_position)
-        raw, span = equation_2(weights, self._table, np.asarray(q, dtype=float), _MIN_RANGE)
+        """Eq. 2 at joint angles q (J,) radians and hand position (3,) metres.
+
+        One kernel call with the nearest fallback; the interpolator's own path (the same
+        kernel) for the radial one and the rare query with no cavity (on the hull up to
+        rounding), whose weights then go through the same ``equation_2``."""
+        q = np.asarray(q, dtype=float)
+        interpolator = self.interpolator
+        status = NO_CAVITY
+        if interpolator.fallback == 'nearest':
+            i = interpolator
+            status, inside, distance, raw, span = _decode(
+                np.asarray(hand_position, dtype=float), q, i.sites, i._tets, i._tetrahedra, i._hull_table,
+                i._facets, i._settings, self._table, _MIN_RANGE, self._weights, self._used)
+            interpolator.last_hull_distance = distance
+        if status != OK:
+            weights, inside = interpolator.weights_and_inside(hand_position)
+            raw, span = equation_2(weights, self._table, q, _MIN_RANGE)
         control = min(max(raw, 0.0), 1.0)
         return Decoded(control, raw, control != raw or span <= _MIN_RANGE, not inside,
-                       self.interpolator.last_hull_distance)
+                       interpolator.last_hull_distance)
 
 
 def warm_up() -> None:
     """Compile (or load from numba's cache) the decoder's kernels (at configure)."""
     warm_up_interpolation()
     equation_2(np.ones(1), np.ones((1, 3)), np.ones(1), _MIN_RANGE)
+    sites = np.array([[0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0], [0.3, 0.3, 0.3]])
+    calibration = IknsCalibration(tuple(f'j{i}' for i in range(7)), sites, np.ones((5, 7)), np.zeros(5),
+                                  np.ones(5), np.ones(5), np.full(5, 100), 0.05)
+    IknsDecoder(calibration).decode(np.zeros(7), np.array([0.2, 0.2, 0.1]))
