@@ -358,7 +358,10 @@ class MessageFactory:
     """Builds rosbags messages of the typestore (headers stamped in ns)."""
 
     def __init__(self, typestore: Typestore) -> None:
-        self.types = typestore.types
+        self.types = t = typestore.types
+        # The classes ``command`` builds (looked up once; None in a store without srl_interfaces).
+        self._command, self._header = t.get('srl_interfaces/msg/SrlCommand'), t['std_msgs/msg/Header']
+        self._time, self._point = t['builtin_interfaces/msg/Time'], t['geometry_msgs/msg/Point']
 
     def time(self, time_ns: int) -> Any:
         sec, nanosec = divmod(int(time_ns), 1_000_000_000)
@@ -371,13 +374,11 @@ class MessageFactory:
         """A rosbags ``SrlCommand`` holding ``command`` (what the live node publishes for it):
         the fields ``fill_command_message(..., numpy_sequences=True)`` writes, built at once
         (one construction per message: an offline run builds one per input)."""
-        t = self.types
         sec, nanosec = divmod(int(command.stamp_ns), 1_000_000_000)
         target = command.target
-        point = t['geometry_msgs/msg/Point']
-        return t['srl_interfaces/msg/SrlCommand'](
-            header=t['std_msgs/msg/Header'](stamp=t['builtin_interfaces/msg/Time'](sec=sec, nanosec=nanosec),
-                                            frame_id=command.frame_id),
+        point = self._point
+        return self._command(
+            header=self._header(stamp=self._time(sec=sec, nanosec=nanosec), frame_id=command.frame_id),
             source=command.source, dof_names=list(command.dof_names),
             dof_modes=np.array(command.dof_modes, dtype=np.uint8),
             values=np.array(command.values, dtype=np.float64), valid=command.valid,
