@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import contextlib
 import heapq
+import struct
 import tempfile
 from collections.abc import Callable, Iterable, Iterator, Sequence
 from dataclasses import dataclass
@@ -19,12 +20,15 @@ from typing import Any
 
 import numpy as np
 from rosbags.interfaces import Qos
-from rosbags.rosbag2 import Reader
+from rosbags.rosbag2 import Reader, Writer
+from rosbags.rosbag2.enums import CompressionMode
+from rosbags.rosbag2.storage_mcap import McapWriter
 from rosbags.typesys.store import Typestore
 
 from srl_common.atomic_files import write_directory_atomically
 from srl_common.bag_types import open_bag_writer, srl_typestore
 from srl_common.commands import CommandOutput, fill_command_message
+from srl_common.fast_encode import SRL_COMMAND, CommandSerializer
 
 
 class BagError(RuntimeError):
@@ -279,18 +283,22 @@ def write_bag(
     def build(directory: Path) -> None:
         connections: dict[str, Any] = {}
         with open_bag_writer(directory) as writer:
+            write = McapMessageWriter.for_writer(writer)
+            serialize_command = CommandSerializer()
             for topic, msgtype, time_ns, msg in messages:
                 connection = connections.get(topic)
                 if connection is None:
                     connection = writer.add_connection(topic, msgtype, typestore=typestore,
                                                        offered_qos_profiles=list(offered_qos(topic)))
                     connections[topic] = connection
-                data = (
-                    msg
-                    if isinstance(msg, (bytes, bytearray, memoryview))
-                    else typestore.serialize_cdr(msg, msgtype)
-                )
-                writer.write(connection, time_ns, bytes(data))
+                if isinstance(msg, (bytes, bytearray, memoryview)):
+                    data = msg
+                else:
+                    # Commands (one per input message offline) by the byte-equal fast path.
+                    data = serialize_command(msg) if msgtype == SRL_COMMAND else None
+                    if data is None:
+                        data = typestore.serialize_cdr(msg, msgtype)
+                write(connection, time_ns, bytes(data))
                 counts[topic] = counts.get(topic, 0) + 1
 
     try:
@@ -301,11 +309,59 @@ def write_bag(
     return counts
 
 
+#: An MCAP message record's head: opcode 0x05, record length, channel id, sequence, log and
+#: publish time (little-endian, as rosbags' ``McapWriter.write`` writes them one by one).
+_MESSAGE_RECORD = struct.Struct('<BQHIQQ')
+_MESSAGE_FIELDS = 2 + 4 + 8 + 8
+
+
+class McapMessageWriter:
+    """``Writer.write`` for rosbags' uncompressed MCAP writer (rosbags 0.11.9), with its
+    bookkeeping and the record written in one piece: the same bytes and state
+    (``test_fast_encode``: bags written both ways are byte-equal).
+
+    ``for_writer`` gives this for an uncompressed MCAP writer and rosbags' own ``write`` for
+    anything else. Connections must be the writer's own (``add_connection``)."""
+
+    def __init__(self, writer: Writer) -> None:
+        self.writer, self.storage = writer, writer.storage
+
+    @classmethod
+    def for_writer(cls, writer: Writer) -> Callable[[Any, int, bytes], None]:
+        if writer.compression_mode == CompressionMode.NONE and type(writer.storage) is McapWriter:
+            return cls(writer)
+        return writer.write
+
+    def __call__(self, connection: Any, timestamp: int, data: bytes) -> None:
+        writer, storage = self.writer, self.storage
+        # McapWriter.write
+        storage.message_start_time = min(timestamp, storage.message_start_time)
+        storage.message_end_time = max(timestamp, storage.message_end_time)
+        storage.channel_stats[connection.id] += 1
+        chunk = storage.chunk
+        chunk.message_start_time = min(timestamp, chunk.message_start_time)
+        chunk.message_end_time = max(timestamp, chunk.message_end_time)
+        bio = chunk.bio
+        chunk.msgs[connection.id].append((timestamp, bio.tell()))
+        bio.write(_MESSAGE_RECORD.pack(0x05, _MESSAGE_FIELDS + len(data), connection.id, 0, timestamp,
+                                       timestamp))
+        bio.write(data)
+        if bio.tell() > 2**20:
+            storage.close_chunk()
+        # Writer.write's bookkeeping after the storage's write
+        writer.counts[connection.id] += 1
+        writer.min_timestamp = min(timestamp, writer.min_timestamp)
+        writer.max_timestamp = max(timestamp, writer.max_timestamp)
+
+
 class MessageFactory:
     """Builds rosbags messages of the typestore (headers stamped in ns)."""
 
     def __init__(self, typestore: Typestore) -> None:
-        self.types = typestore.types
+        self.types = t = typestore.types
+        # The classes ``command`` builds (looked up once; None in a store without srl_interfaces).
+        self._command, self._header = t.get('srl_interfaces/msg/SrlCommand'), t['std_msgs/msg/Header']
+        self._time, self._point = t['builtin_interfaces/msg/Time'], t['geometry_msgs/msg/Point']
 
     def time(self, time_ns: int) -> Any:
         sec, nanosec = divmod(int(time_ns), 1_000_000_000)
@@ -315,7 +371,25 @@ class MessageFactory:
         return self.types['std_msgs/msg/Header'](stamp=self.time(time_ns), frame_id=frame_id)
 
     def command(self, command: CommandOutput) -> Any:
-        """A rosbags ``SrlCommand`` holding ``command`` (what the live node publishes for it)."""
+        """A rosbags ``SrlCommand`` holding ``command`` (what the live node publishes for it):
+        the fields ``fill_command_message(..., numpy_sequences=True)`` writes, built at once
+        (one construction per message: an offline run builds one per input)."""
+        sec, nanosec = divmod(int(command.stamp_ns), 1_000_000_000)
+        target = command.target
+        point = self._point
+        return self._command(
+            header=self._header(stamp=self._time(sec=sec, nanosec=nanosec), frame_id=command.frame_id),
+            source=command.source, dof_names=list(command.dof_names),
+            dof_modes=np.array(command.dof_modes, dtype=np.uint8),
+            values=np.array(command.values, dtype=np.float64), valid=command.valid,
+            confidence=np.float32(command.confidence), has_target=target is not None,
+            target_id=command.target_id,
+            target=point(x=0.0, y=0.0, z=0.0) if target is None else point(
+                x=float(target[0]), y=float(target[1]), z=float(target[2])))
+
+    def command_by_filling(self, command: CommandOutput) -> Any:
+        """``command`` the long way: an empty message filled by ``fill_command_message``, as the
+        live node fills its message (``test_fast_encode`` holds ``command`` to it)."""
         t = self.types
         msg = t['srl_interfaces/msg/SrlCommand'](
             header=self.header(0), source='', dof_names=[], dof_modes=np.empty(0, np.uint8),

@@ -34,7 +34,6 @@ from __future__ import annotations
 
 import abc
 import math
-from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -45,9 +44,11 @@ from ikns_node.core.arm_model import ArmParameters, HumanArmModel
 from ikns_node.core.calibration import CalibrationError, CalibrationSettings
 from ikns_node.core.calibration_io import load_ekns, load_ikns, save_ekns, save_ikns
 from ikns_node.core.decoder import IknsDecoder
+from ikns_node.core.decoder import warm_up as warm_up_decoder
 from ikns_node.core.ekns import EknsCalibrationError, foot_signal
 from ikns_node.core.mappings import OutputMapping
 from ikns_node.core.samples import read_arm_sample
+from ikns_node.core.samples import warm_up as warm_up_samples
 from ikns_node.core.sessions import EknsSession, IknsSession
 from ikns_node.core.velocity import JointVelocityEstimator
 from srl_common.calibration_files import CalibrationFileError
@@ -60,9 +61,6 @@ from srl_common.conversions import (
     stamp_to_nanoseconds,
 )
 from srl_common.input_monitor import InputMonitor, check_stamp, time_jump_message
-
-#: Offline: hand positions whose interpolation weights are computed per batch.
-PREFETCH_HANDS = 512
 
 #: Diagnostic levels (``diagnostic_msgs/DiagnosticStatus``; srl_common.diagnostics needs rclpy).
 WARN, ERROR = 1, 2
@@ -150,6 +148,10 @@ class DecoderRunner(abc.ABC):
     def expected(self) -> dict[str, Any]:
         """What a calibration session must hold (the StartCalibration summary)."""
 
+    def warm_up(self) -> None:
+        """Compile (or load from numba's cache) the decoder's kernels: at configure, so that no
+        message callback pays for it."""
+
     def reset_stream(self) -> None:
         """Forget per-stream state (filters, the last hand pose)."""
 
@@ -160,6 +162,7 @@ class DecoderRunner(abc.ABC):
     def parameters_changed(self) -> None:
         """Re-derive what the writable parameters feed (the rest are read at use time)."""
         self.mapping = OutputMapping(self.params.output_mapping, self.params.orientation_range_fraction)
+        self._dof_names, self._dof_modes = (self.mapping.dof_name,), (int(self.mapping.mode),)
         self.monitor.timeout_ns = round(self.params.input_timeout * 1e9)
         estimator = getattr(self, 'estimator', None)
         if estimator is not None:  # the Kalman filter reads its noise at each update
@@ -191,10 +194,12 @@ class DecoderRunner(abc.ABC):
 
     # Commands ---------------------------------------------------------------------------
     def command(self, stamp_ns: int, control: float | None) -> CommandOutput:
+        """``CommandOutput.make(stamp_ns, mode, [dof_name], [dof mode], [value], valid)``, built
+        from the mapping's tuples at once (one command per joint state)."""
         valid = control is not None and math.isfinite(control)
         value = self.mapping.value(control) if valid else self.mapping.hold_value()
-        return CommandOutput.make(stamp_ns, self.mode, [self.mapping.dof_name], [self.mapping.mode],
-                                  [value], valid)
+        return CommandOutput(int(stamp_ns), self.mode, self._dof_names, self._dof_modes,
+                             np.array([value], dtype=np.float64), valid, 1.0 if valid else 0.0)
 
     def hold(self) -> CommandOutput:
         """The hold command (valid = false) at the last accepted stamp."""
@@ -353,10 +358,12 @@ class IknsRunner(DecoderRunner):
                                                params.hand_length))
         self.joint_map = JointNameMap(list(params.joint_names))
         self.decoder: IknsDecoder | None = None
-        #: Offline: the hand positions of the next n joint states (``ikns_node.offline``), whose
-        #: weights the decoder's interpolator prefetches (the same weights, in batches).
-        self.upcoming_hands: Callable[[int], np.ndarray] | None = None
         super().__init__(params, save_calibrations)
+
+    def warm_up(self) -> None:
+        self.estimator.warm_up()
+        warm_up_samples()
+        warm_up_decoder()
 
     def new_session(self) -> IknsSession:
         return IknsSession(tuple(self.params.joint_names), self.params.max_calibration_samples)
@@ -401,10 +408,6 @@ class IknsRunner(DecoderRunner):
 
     def decode(self, row: tuple) -> float:
         q, _, hand = row
-        if self.upcoming_hands is not None and not self.decoder.interpolator.prefetched(hand):
-            # Offline: the weights of the next hand positions in one batch (a new decoder, e.g.
-            # a calibration computed mid-run, prefetches only from here on).
-            self.decoder.interpolator.prefetch(self.upcoming_hands(PREFETCH_HANDS))
         decoded = self.decoder.decode(q, hand)
         self.clipped += decoded.clipped
         self.outside += decoded.outside_hull
