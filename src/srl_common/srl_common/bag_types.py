@@ -7,6 +7,7 @@ rosbags-based tool can read it without a ROS installation.
 
 from __future__ import annotations
 
+import functools
 import os
 from pathlib import Path
 
@@ -51,16 +52,31 @@ def interface_msg_dir() -> Path:
 
 
 def srl_typestore(msg_dir: Path | None = None) -> Typestore:
-    """A ROS 2 Jazzy typestore with every ``srl_interfaces/msg/*`` type registered."""
+    """A ROS 2 Jazzy typestore with every ``srl_interfaces/msg/*`` type registered (a new one per
+    call: a caller may register more types on it)."""
     directory = Path(msg_dir) if msg_dir is not None else interface_msg_dir()
-    typestore = get_typestore(Stores.ROS2_JAZZY)
-    types = {}
-    for path in sorted(directory.glob('*.msg')):
-        types.update(get_types_from_msg(path.read_text(), f'{PACKAGE}/msg/{path.stem}'))
+    files = sorted(directory.glob('*.msg'))
+    types = _parsed_definitions(tuple((str(path), *_stamp(path)) for path in files))
     if not types:
         raise TypesNotFound(f'no .msg files in {directory}')
-    typestore.register(types)
+    typestore = get_typestore(Stores.ROS2_JAZZY)
+    typestore.register(dict(types))
     return typestore
+
+
+def _stamp(path: Path) -> tuple[int, int]:
+    status = path.stat()
+    return status.st_mtime_ns, status.st_size
+
+
+@functools.lru_cache(maxsize=8)
+def _parsed_definitions(files: tuple[tuple[str, int, int], ...]) -> dict:
+    """The types of the ``.msg`` files ``(path, mtime_ns, size)``: parsed once per process and
+    version of the files (parsing takes ~30 ms, as long as the rest of an offline run's set-up)."""
+    types = {}
+    for path, _, _ in files:
+        types.update(get_types_from_msg(Path(path).read_text(), f'{PACKAGE}/msg/{Path(path).stem}'))
+    return types
 
 
 def srl_message_types(typestore: Typestore) -> list[str]:
