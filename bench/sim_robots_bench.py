@@ -45,11 +45,16 @@ def main() -> None:
         print(summary(f'panda step ({mode}: FK + RNEA + integration)', time_calls(sim.step, 3000),
                       PANDA_STEP_TARGET_S))
     # What any Cartesian step pays before its limits: the Jacobian, its SVD and the DLS solve,
-    # once per internal step (1 kHz); 1 ms over it is the best real-time factor that mode allows.
+    # once per internal step (1 kHz), here one kernel call from Python each (call overhead
+    # included); the steps of a control period run in one call (``advance``, below).
     sim = panda(arm, 'cartesian', small)
     floor = time_calls(sim._cartesian_velocity, 3000)
     print(summary('panda Cartesian floor (Jacobian + SVD + DLS)', floor, PANDA_STEP_TARGET_S))
     print(f'{"panda Cartesian real-time factor at that floor":<48} {sim.dt / np.median(floor):8.1f} x')
+    sim = panda(arm, 'cartesian', small)
+    periods = time_calls(lambda: sim.advance(0.01), 300)  # 10 internal steps per call, as the node
+    print(summary('panda Cartesian control period (10 steps)', periods, 10 * PANDA_STEP_TARGET_S))
+    print(f'{"panda real-time factor (cartesian, 10 ms calls)":<48} {0.01 / np.median(periods):8.1f} x')
     # A controlled stop (hold): the stop is held at speed by re-commanding between calls.
     sim = panda(arm, 'cartesian', small * 5)
     sim.advance(0.2)

@@ -10,7 +10,9 @@ gravity torques tau = RNEA(q, 0, 0). Three modes:
   ``move_duration`` s to the target (a move in progress finishes first, then the latest
   target is taken); a velocity command drives the joints directly;
 * ``cartesian``: a tool twist (linear, angular; base-frame axes) by damped least squares
-  with MoveIt Servo's singularity slow-down (``singularity``).
+  with MoveIt Servo's singularity slow-down (``singularity``), its steps compiled
+  (``cartesian_kernel``: the Jacobian from the model's joint placements, a Jacobi SVD, the
+  limits below), many internal steps per call.
 
 In every mode a joint brakes (at its max acceleration) to stop at ``joint_limit_margin``
 (0.1 rad, as MoveIt Servo) from a limit, a joint inside that margin and moving towards the
@@ -39,10 +41,25 @@ from dataclasses import dataclass, field
 import numpy as np
 import pinocchio as pin
 
+from sim_robots.core.cartesian_kernel import (
+    BLENDING,
+    CONDITION,
+    DAMPING_THRESHOLD,
+    DT,
+    HALT_CONDITION,
+    LOOK_AHEAD,
+    MAX_DAMPING,
+    SLOW_CONDITION,
+    SPEED_SCALE,
+    TWIST_SCALE,
+    KinematicChain,
+    cartesian_steps,
+    cartesian_velocity,
+)
 from sim_robots.core.command_map import AxisCommand
 from sim_robots.core.minimum_jerk import MinimumJerkMove
 from sim_robots.core.safety import rate_limit_whole
-from sim_robots.core.singularity import DlsParameters, dls_velocity, slow_down_scale
+from sim_robots.core.singularity import DlsParameters
 from srl_common.robot_models import ArmModel
 
 MODES = ('joint_velocity', 'planar', 'cartesian')
@@ -110,6 +127,7 @@ class PandaSimulator:
         self._move: MinimumJerkMove | None = None
         self._set_axes()
         self._joint_step_constants()
+        self._kernel_constants()
         self._kinematics_q: list[float] | None = None  # q of the tool pose and efforts computed
         self._effort = np.zeros(7)
         self.update_kinematics()
@@ -137,6 +155,26 @@ class PandaSimulator:
         free = dq_limit * (dq_limit + 2 * half_step) / (2 * accel) * 1.01 + 1e-6
         self._free_lower = (self.q_lower + margin + free).tolist()
         self._free_upper = (self.q_upper - margin - free).tolist()
+
+    def _kernel_constants(self) -> None:
+        """The Cartesian kernel's arrays (``cartesian_kernel``): the kinematic chain read from
+        the model, the per-joint limits (the values of ``_joint_step_constants``), the settings
+        and the state it leaves; in the Cartesian mode the kernel is compiled (or loaded from
+        numba's cache) here, at construction (the node's configure), not in a control step."""
+        p, dls = self.parameters, self.parameters.dls
+        self._chain = KinematicChain(self.model, self.tool_frame)
+        self._limits = np.array([self._q_lower_list, self._q_upper_list, self._lower_edge, self._upper_edge,
+                                 self._dq_limit_list, self._max_accel_list, self._accel_step], dtype=float)
+        settings = [0.0] * 6
+        settings[DT], settings[MAX_DAMPING], settings[DAMPING_THRESHOLD] = \
+            self.dt, dls.max_damping, dls.damping_threshold
+        settings[SLOW_CONDITION], settings[HALT_CONDITION], settings[LOOK_AHEAD] = \
+            dls.slow_condition, dls.halt_condition, dls.look_ahead
+        self._settings = np.array(settings)
+        self._state = np.array([self.condition, self.speed_scale, self.twist_scale, 0.0])
+        if p.mode == 'cartesian':  # zero steps: compiles every function the steps call
+            cartesian_steps(self.q.copy(), self.dq.copy(), self._twist, 0, *self._chain.arguments(),
+                            self._limits, self._settings, self._state.copy())
 
     def _set_axes(self) -> None:
         """Axes the command map addresses in this mode: names, ranges and max speeds."""
@@ -223,28 +261,12 @@ class PandaSimulator:
         return desired
 
     def _cartesian_velocity(self) -> np.ndarray:
-        if not self._twist.any():
-            self.speed_scale = 1.0
-            return np.zeros(7)
-        u, s, vt = self._svd(self.q)
-        self.condition = float(s[0] / s[-1]) if s[-1] > 0 else float('inf')
-        towards = False
-        dls = self.parameters.dls
-        if self.condition > dls.slow_condition:
-            toward_singularity = u[:, -1]
-            probe = self.q + vt[-1] * (dls.look_ahead / max(s[-1], 1e-9))
-            _, s_probe, _ = self._svd(probe)
-            if s_probe[0] / max(s_probe[-1], 1e-12) < self.condition:
-                toward_singularity = -toward_singularity
-            towards = float(toward_singularity @ self._twist) > 0.0
-        self.speed_scale = slow_down_scale(self.condition, towards, dls)
-        return dls_velocity(u, s, vt, self._twist * self.speed_scale, dls)
-
-    def _svd(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        jacobian = pin.computeFrameJacobian(self.model, self.data, q, self.tool_frame,
-                                            pin.LOCAL_WORLD_ALIGNED)
-        self._kinematics_q = None  # data now holds the kinematics of this q (maybe a probe)
-        return np.linalg.svd(jacobian, full_matrices=False)
+        """w = J^DLS v, the twist's joint velocity with the singularity slow-down (the
+        kernel's; ``condition`` and ``speed_scale`` updated)."""
+        w = np.empty(7)
+        cartesian_velocity(self.q, self._twist, *self._chain.arguments(), self._settings, self._state, w)
+        self.condition, self.speed_scale = float(self._state[CONDITION]), float(self._state[SPEED_SCALE])
+        return w
 
     def limit_velocity(self, desired: np.ndarray, braking: bool = True) -> np.ndarray:
         """Joint limits on a joint velocity: braking, the margin stop and the URDF speeds.
@@ -281,72 +303,18 @@ class PandaSimulator:
         accel = np.asarray(self.parameters.max_acceleration)
         return self.limit_velocity(rate_limit_whole(self.dq, self._zero, accel, self.dt))
 
-    def _cartesian_step(self) -> np.ndarray | list[float]:
-        """Next joint velocity for the twist: sigma w on the commanded line, else a blend.
-
-        w = J^DLS v (singularity slow-down included). sigma is the largest value in [0, 1]
-        with sigma w inside every joint's braking and URDF speed bounds and within
-        a_i dt of the current joint velocity; without one (the command changed direction)
-        the joint velocity moves as a whole towards the bounded sigma w. The braking curves
-        use each joint's deceleration in a whole-vector stop, a_i' = |w_i| / max_j(|w_j| / a_j)
-        (<= a_i), so the motion can always halt on its line before any joint's margin.
-
-        On Python floats: per joint the IEEE operations of the array form (``braking_bounds``
-        and the quotients, as they stood; the blend keeps the arrays), without numpy's per-call
-        cost on 7-element arrays; equal to the array form (tested; a zero may differ in sign).
-        """
-        w = self._cartesian_velocity().tolist()
-        q, dq = self.q.tolist(), self.dq.tolist()
-        max_accel, accel, dt = self._max_accel_list, self._accel_step, self.dt
-        lower_edge, upper_edge, limit = self._lower_edge, self._upper_edge, self._dq_limit_list
-        sqrt, inf = math.sqrt, math.inf
-        stop_time = max([abs(wi) / ai for wi, ai in zip(w, max_accel, strict=True)])  # per unit sigma
-        bound, feasible, moving_any = inf, True, False
-        firsts, seconds = [], []
-        for i in range(7):
-            wi, ai = w[i], max_accel[i]
-            acc = max(abs(wi) / stop_time if stop_time > 0 else ai, 1e-9)
-            half = acc * dt / 2
-            if wi > 0:
-                upper = min(sqrt(half * half + 2 * acc * max(upper_edge[i] - q[i], 0.0)) - half, limit[i])
-                bound = min(bound, upper / wi)  # overflows to infinity for a subnormal w: no bound
-            elif wi < 0:
-                lower = max(half - sqrt(half * half + 2 * acc * max(q[i] - lower_edge[i], 0.0)), -limit[i])
-                bound = min(bound, lower / wi)
-            if wi != 0:
-                moving_any = True
-                first, second = (dq[i] - accel[i]) / wi, (dq[i] + accel[i]) / wi
-                firsts.append(min(first, second))
-                seconds.append(max(first, second))
-            elif not abs(dq[i]) <= accel[i]:
-                feasible = False
-        sigma_max = min(max(bound, 0.0), 1.0)
-        low = max(0.0, max(firsts, default=0.0))
-        high = min(sigma_max, min(seconds, default=sigma_max))
-        # On line unless the command changed direction (no sigma within the accelerations).
-        self.blending = not (feasible and low <= high) or not (moving_any or not any(dq))
-        if not self.blending:
-            self.twist_scale = high * self.speed_scale
-            return [high * wi for wi in w]
-        self.twist_scale = sigma_max * self.speed_scale
-        accel_array = np.asarray(self.parameters.max_acceleration) * self.dt
-        return self.limit_velocity(rate_limit_whole(self.dq, sigma_max * np.array(w), accel_array / self.dt,
-                                                    self.dt))
-
-    def _cartesian_integration(self, dq: np.ndarray | list[float]) -> None:
-        """The safety net (``limit_velocity(braking=False)``) and the clipped integration of
-        ``step`` on floats, the same operations per joint."""
-        q, dq = self.q.tolist(), list(dq) if isinstance(dq, list) else dq.tolist()
-        lower_edge, upper_edge, limit = self._lower_edge, self._upper_edge, self._dq_limit_list
-        for i in range(7):
-            if (q[i] <= lower_edge[i] and dq[i] < 0) or (q[i] >= upper_edge[i] and dq[i] > 0):
-                dq[i] = 0.0
-        ratio = max([abs(v) / limit[i] for i, v in enumerate(dq)])
-        if ratio > 1.0:
-            dq = [v / ratio for v in dq]
-        dt, low, high = self.dt, self._q_lower_list, self._q_upper_list
-        self.dq = np.array(dq)
-        self.q = np.array([min(max(q[i] + dq[i] * dt, low[i]), high[i]) for i in range(7)])
+    def _cartesian_steps(self, count: int) -> None:
+        """``count`` Cartesian steps in the kernel (``cartesian_kernel.cartesian_steps``: the
+        Jacobian, its SVD, the DLS with the slow-down, sigma on the line or the blend, the safety
+        net and the integration), stopping early at a fixed point as ``advance`` does."""
+        q, dq = self.q.copy(), self.dq.copy()
+        cartesian_steps(q, dq, self._twist, count, *self._chain.arguments(), self._limits, self._settings,
+                        self._state)
+        self.q, self.dq = q, dq
+        state = self._state.tolist()
+        self.condition, self.speed_scale, self.twist_scale = state[CONDITION], state[SPEED_SCALE], \
+            state[TWIST_SCALE]
+        self.blending = state[BLENDING] != 0.0
 
     def step(self) -> None:
         """One internal step of 1 / rate s: command -> limits -> integration (the tool pose and
@@ -354,7 +322,7 @@ class PandaSimulator:
         if self.stopping:
             dq = self._stop_velocity()
         elif self.parameters.mode == 'cartesian':
-            self._cartesian_integration(self._cartesian_step())
+            self._cartesian_steps(1)
             return
         else:
             self._joint_steps(1)
@@ -608,7 +576,10 @@ class PandaSimulator:
         if not self.stopping and self.parameters.mode != 'cartesian':
             self._joint_steps(steps)  # the steps of ``step``, on floats throughout
             return steps
-        if self.stopping and self.dq.tobytes() == self._zero_bytes:
+        if not self.stopping:
+            self._cartesian_steps(steps)  # the kernel stops at a fixed point itself
+            return steps
+        if self.dq.tobytes() == self._zero_bytes:
             return steps  # stopped: a stop step from dq = +0.0 at rest gives dq = +0.0, q as it is
         for _ in range(steps):
             before = self.q.tobytes() + self.dq.tobytes()

@@ -9,7 +9,11 @@ singularities and bounds joint speeds near them. Defaults k_max = 0.05, eps = 0.
 Slow-down as in MoveIt Servo: with c = s_max / s_min the Jacobian's condition number, a
 command moving towards the singularity is scaled by 1 - (c - c_slow) / (c_halt - c_slow)
 for c_slow < c < c_halt and by 0 above c_halt (Servo's defaults 17 and 30). The direction
-towards the singularity is the last left singular vector, signed by a look-ahead step.
+towards the singularity is the last left singular vector u_min, signed by look-ahead steps
+q +- v_min look_ahead / s_min both ways (the side of the larger condition number), so that the
+sign an SVD gives the pair (u_min, v_min) does not decide it. The Panda's Cartesian steps run
+compiled (``cartesian_kernel``); ``dls_velocity`` and ``slow_down_scale`` are the reference
+forms its tests check it against.
 """
 
 from __future__ import annotations
@@ -25,7 +29,7 @@ class DlsParameters:
     damping_threshold: float = 0.05        # eps, on the smallest singular value
     slow_condition: float = 17.0           # MoveIt Servo lower_singularity_threshold
     halt_condition: float = 30.0           # MoveIt Servo hard_stop_singularity_threshold
-    look_ahead: float = 0.01               # twist units of the probe step towards the singularity
+    look_ahead: float = 0.01               # twist units of the probe steps along v_min
 
     def __post_init__(self) -> None:
         if not 0 < self.slow_condition < self.halt_condition:
