@@ -145,7 +145,7 @@ def bench_robots(typestore) -> None:
            lambda: run_cores(stretch, [PandaCore(typestore, initial_positions=centre, **panda_options)],
                              typestore, copy_inputs=False))
     # The other modes on the same commands (dof1, dof2 driving the last joint / the tool's x, z);
-    # the Cartesian mode (a Jacobian and an SVD per internal step) over 5 s of them.
+    # the Cartesian mode (a Jacobian and an SVD per internal step, compiled) over 5 s of them.
     report('panda (joint_velocity, the same 30 s)', seconds, 100.0,
            lambda: run_cores(stretch, [PandaCore(typestore, initial_positions=centre, mode='joint_velocity',
                                                  command_dofs=['dof1'], control_rate=100.0)],
@@ -155,6 +155,15 @@ def bench_robots(typestore) -> None:
            lambda: run_cores(short, [PandaCore(typestore, initial_positions=centre, mode='cartesian',
                                                command_dofs=['dof1', '', 'dof2', '', '', ''],
                                                control_rate=100.0)],
+                             typestore, copy_inputs=False))
+    # The whole 30 s as the other modes (compiled, it no longer needs a short window): the
+    # construction (the URDF published at the first tick) amortised as in real use, but the arm
+    # halts at a joint margin for ~17 % of it (fixed points: steps skipped), so the 5 s line
+    # above, every step computed, is the figure against the target.
+    report('panda (cartesian, the same 30 s)', seconds, 100.0,
+           lambda: run_cores(stretch, [PandaCore(typestore, initial_positions=centre, mode='cartesian',
+                                                 command_dofs=['dof1', '', 'dof2', '', '', ''],
+                                                 control_rate=100.0)],
                              typestore, copy_inputs=False))
     states, state_seconds = bag_messages(bag, ['/panda/joint_states', '/panda/end_effector'])
     states = [m for m in states if m[1] - states[0][1] <= 30e9]

@@ -282,3 +282,26 @@ def test_the_direction_towards_the_singularity_does_not_depend_on_the_svd_signs(
         assert flipped.speed_scale == reference.speed_scale
         decided[fast.speed_scale < 1.0] += 1
     assert decided[True] > 10 and decided[False] > 10  # towards and away both met
+
+
+def test_a_repeated_command_keeps_its_twist_and_a_hold_drops_it():
+    """``command`` takes a command with the values of the previous one without recomputing the
+    twist: the same twist as computing it; after a hold (twist zeroed) the same values are
+    taken again; values changed in place are a new command."""
+    sim = PandaSimulator(ARM, PandaParameters(mode='cartesian'))
+    command = AxisCommand.empty(6)
+    command.velocity[:3] = [0.05, 0.0, -0.02]
+    command.position[3] = 0.1  # a position-mode axis: mapped to a velocity already
+    expected = np.array([0.05, 0.0, -0.02, 0.1, 0.0, 0.0])
+    sim.command(command)
+    np.testing.assert_array_equal(sim._twist, expected)
+    sim.command(command)
+    np.testing.assert_array_equal(sim._twist, expected)
+    sim.hold()
+    assert not sim._twist.any() and sim.stopping
+    sim.command(command)
+    np.testing.assert_array_equal(sim._twist, expected)
+    assert not sim.stopping
+    command.velocity[1] = 0.03
+    sim.command(command)
+    np.testing.assert_array_equal(sim._twist, [0.05, 0.03, -0.02, 0.1, 0.0, 0.0])

@@ -78,14 +78,21 @@ def tool_jacobian(q, rotations, translations, axes, parents, tool_rotation, tool
     """Forward kinematics and the tool frame's Jacobian at q: ``jacobian`` (6 x n, linear rows
     first, base-frame axes at the tool's origin), ``tool_r`` (3 x 3) and ``tool_p`` (3) written."""
     n = q.shape[0]
-    world_r = np.empty((n, 3, 3))
-    world_p = np.empty((n, 3))
+    _forward(q, rotations, translations, axes, parents, tool_rotation, tool_translation, tool_joint,
+             jacobian, tool_r, tool_p, np.empty((n, 3, 3)), np.empty((n, 3)), np.empty((3, 3)))
+
+
+@kernel
+def _forward(q, rotations, translations, axes, parents, tool_rotation, tool_translation, tool_joint,
+             jacobian, tool_r, tool_p, world_r, world_p, local):
+    """``tool_jacobian`` with its work arrays given (joint rotations n x 3 x 3, positions n x 3,
+    one 3 x 3), so that a step allocates nothing."""
+    n = q.shape[0]
     for k in range(n):
         a = axes[k]
         b, d = (a + 1) % 3, (a + 2) % 3
         c, s = math.cos(q[k]), math.sin(q[k])
-        local = np.empty((3, 3))  # M_k R_axis(q_k): columns b, d turn by q_k about column a
-        for r in range(3):
+        for r in range(3):  # local = M_k R_axis(q_k): columns b, d turn by q_k about column a
             local[r, a] = rotations[k, r, a]
             local[r, b] = c * rotations[k, r, b] + s * rotations[k, r, d]
             local[r, d] = c * rotations[k, r, d] - s * rotations[k, r, b]
@@ -138,18 +145,32 @@ def jacobi_svd(jacobian, u, s, vt):
     is). Each rotation is exact in exact arithmetic; the singular values come out to a
     relative accuracy of a few eps times the condition number, as LAPACK's."""
     m, n = jacobian.shape
-    b = jacobian.copy()
-    w = np.eye(m)
+    _jacobi(jacobian, u, s, vt, np.empty((m, n)), np.empty((m, m)), np.empty(m))
+
+
+@kernel
+def _jacobi(jacobian, u, s, vt, b, w, squares):
+    """``jacobi_svd`` with its work arrays given (b m x n, w m x m, squares m)."""
+    m, n = jacobian.shape
+    for i in range(m):
+        for col in range(n):
+            b[i, col] = jacobian[i, col]
+        for r in range(m):
+            w[i, r] = 1.0 if i == r else 0.0
     tolerance = m * 2.220446049250313e-16
+    for i in range(m):  # |b_i|^2, updated by each rotation (exact in exact arithmetic)
+        total = 0.0
+        for col in range(n):
+            total += b[i, col] * b[i, col]
+        squares[i] = total
     for _ in range(60):
         rotated = False
         for i in range(m - 1):
             for k in range(i + 1, m):
-                alpha, beta, gamma = 0.0, 0.0, 0.0
+                gamma = 0.0
                 for col in range(n):
-                    alpha += b[i, col] * b[i, col]
-                    beta += b[k, col] * b[k, col]
                     gamma += b[i, col] * b[k, col]
+                alpha, beta = squares[i], squares[k]
                 if gamma == 0.0 or abs(gamma) <= tolerance * math.sqrt(alpha * beta):
                     continue
                 rotated = True
@@ -157,6 +178,8 @@ def jacobi_svd(jacobian, u, s, vt):
                 t = math.copysign(1.0, zeta) / (abs(zeta) + math.sqrt(1.0 + zeta * zeta))
                 c = 1.0 / math.sqrt(1.0 + t * t)
                 sn = c * t
+                # the rotated rows' squared norms: alpha - t gamma, beta + t gamma
+                squares[i], squares[k] = alpha - t * gamma, beta + t * gamma
                 for col in range(n):
                     bi, bk = b[i, col], b[k, col]
                     b[i, col] = c * bi - sn * bk
@@ -167,17 +190,20 @@ def jacobi_svd(jacobian, u, s, vt):
                     w[r, k] = sn * wi + c * wk
         if not rotated:
             break
-    norms = np.empty(m)
+    norms = squares  # now the rows' norms, recomputed
     for i in range(m):
         total = 0.0
         for col in range(n):
             total += b[i, col] * b[i, col]
         norms[i] = math.sqrt(total)
-    order = np.argsort(-norms)
-    for out in range(m):
-        i = order[out]
+    for out in range(m):  # in descending order (the first of equal ones first)
+        i = 0
+        for k in range(1, m):
+            if norms[k] > norms[i]:
+                i = k
         s[out] = norms[i]
-        scale = 1.0 / norms[i] if norms[i] > 0.0 else 1.0
+        norms[i] = -1.0
+        scale = 1.0 / s[out] if s[out] > 0.0 else 1.0
         for col in range(n):
             vt[out, col] = b[i, col] * scale
         for r in range(m):
@@ -203,21 +229,37 @@ def _same_bits(a, b):
 
 
 @kernel
+def _workspace(n):
+    """The work arrays of ``_velocity``, made once per call of ``cartesian_steps``: the Jacobian,
+    the tool pose, the SVD, and those of ``_forward`` and ``_jacobi``."""
+    return (np.empty((6, n)), np.empty((3, 3)), np.empty(3), np.empty((6, 6)), np.empty(6), np.empty((6, n)),
+            np.empty((n, 3, 3)), np.empty((n, 3)), np.empty((3, 3)), np.empty((6, n)), np.empty((6, 6)),
+            np.empty(6))
+
+
+@kernel
 def cartesian_velocity(q, twist, chain_r, chain_t, axes, parents, tool_r0, tool_t0, tool_joint,
                        settings, state, w):
     """``w`` = the DLS joint velocity of the twist with the singularity slow-down (steps 1-3);
     condition and speed scale written to ``state``. A zero twist: w = 0, speed scale 1, the
     condition left as it was (no Jacobian needed)."""
+    _velocity(q, twist, chain_r, chain_t, axes, parents, tool_r0, tool_t0, tool_joint, settings, state, w,
+              _workspace(q.shape[0]))
+
+
+@kernel
+def _velocity(q, twist, chain_r, chain_t, axes, parents, tool_r0, tool_t0, tool_joint, settings, state, w,
+              work):
+    """``cartesian_velocity`` in the work arrays ``work`` (``_workspace``)."""
     n = q.shape[0]
     if not np.any(twist != 0.0):
         state[SPEED_SCALE] = 1.0
         w[:] = 0.0
         return
-    jacobian = np.empty((6, n))
-    tool_r, tool_p = np.empty((3, 3)), np.empty(3)
-    u, s, vt = np.empty((6, 6)), np.empty(6), np.empty((6, n))
-    tool_jacobian(q, chain_r, chain_t, axes, parents, tool_r0, tool_t0, tool_joint, jacobian, tool_r, tool_p)
-    jacobi_svd(jacobian, u, s, vt)
+    jacobian, tool_r, tool_p, u, s, vt, world_r, world_p, local, b, rotations, squares = work
+    _forward(q, chain_r, chain_t, axes, parents, tool_r0, tool_t0, tool_joint, jacobian, tool_r, tool_p,
+             world_r, world_p, local)
+    _jacobi(jacobian, u, s, vt, b, rotations, squares)
     last = s[5]
     condition = s[0] / last if last > 0 else np.inf
     state[CONDITION] = condition
@@ -272,9 +314,10 @@ def cartesian_steps(q, dq, twist, count, chain_r, chain_t, axes, parents, tool_r
     max_accel, accel = limits[MAX_ACCEL], limits[ACCEL_STEP]
     dt = settings[DT]
     w, new = np.empty(n), np.empty(n)
+    work = _workspace(n)
     for done in range(count):
-        cartesian_velocity(q, twist, chain_r, chain_t, axes, parents, tool_r0, tool_t0, tool_joint,
-                           settings, state, w)
+        _velocity(q, twist, chain_r, chain_t, axes, parents, tool_r0, tool_t0, tool_joint, settings, state, w,
+                  work)
         stop_time = 0.0
         for i in range(n):
             stop_time = max(stop_time, abs(w[i]) / max_accel[i])

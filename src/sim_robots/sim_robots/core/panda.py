@@ -124,6 +124,7 @@ class PandaSimulator:
         self._target_position = np.full(7, np.nan)   # per joint, joint-space position targets
         self._joint_velocity = np.zeros(7)           # per joint, direct velocity commands
         self._twist = np.zeros(6)
+        self._command_values: bytes | None = None  # the command the twist was taken from
         self._move: MinimumJerkMove | None = None
         self._set_axes()
         self._joint_step_constants()
@@ -172,6 +173,7 @@ class PandaSimulator:
             dls.slow_condition, dls.halt_condition, dls.look_ahead
         self._settings = np.array(settings)
         self._state = np.array([self.condition, self.speed_scale, self.twist_scale, 0.0])
+        self._kernel_arguments = (*self._chain.arguments(), self._limits, self._settings, self._state)
         if p.mode == 'cartesian':  # zero steps: compiles every function the steps call
             cartesian_steps(self.q.copy(), self.dq.copy(), self._twist, 0, *self._chain.arguments(),
                             self._limits, self._settings, self._state.copy())
@@ -199,10 +201,16 @@ class PandaSimulator:
         """Take a mapped command; axes it leaves out hold (zero velocity)."""
         self.stopping = False
         if self.parameters.mode == 'cartesian':
+            # The runner gives the same command every control tick until a new one: the same
+            # values give the same twist (hold() zeroes the twist and forgets the values).
+            values = command.velocity.tobytes() + command.position.tobytes()
+            if values == self._command_values:
+                return
             # A Cartesian axis is a velocity: a position command p in [0, 1] was mapped
             # across [-max, max] by the command map, so both modes give a velocity.
             twist = np.where(np.isfinite(command.velocity), command.velocity, command.position)
             self._twist = np.where(np.isfinite(twist), twist, 0.0)
+            self._command_values = values
             return
         positions, velocities = command.position.tolist(), command.velocity.tolist()
         for axis, joint in enumerate(self.axis_joints):
@@ -221,6 +229,7 @@ class PandaSimulator:
         self._target_position[:] = np.nan
         self._joint_velocity[:] = 0.0
         self._twist[:] = 0.0
+        self._command_values = None
         self._move = None
         self.stopping = True
 
@@ -307,9 +316,8 @@ class PandaSimulator:
         """``count`` Cartesian steps in the kernel (``cartesian_kernel.cartesian_steps``: the
         Jacobian, its SVD, the DLS with the slow-down, sigma on the line or the blend, the safety
         net and the integration), stopping early at a fixed point as ``advance`` does."""
-        q, dq = self.q.copy(), self.dq.copy()
-        cartesian_steps(q, dq, self._twist, count, *self._chain.arguments(), self._limits, self._settings,
-                        self._state)
+        q, dq = self.q.copy(), self.dq.copy()  # new arrays, as every step made them
+        cartesian_steps(q, dq, self._twist, count, *self._kernel_arguments)
         self.q, self.dq = q, dq
         state = self._state.tolist()
         self.condition, self.speed_scale, self.twist_scale = state[CONDITION], state[SPEED_SCALE], \
