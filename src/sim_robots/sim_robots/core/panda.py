@@ -57,6 +57,7 @@ from sim_robots.core.cartesian_kernel import (
     cartesian_velocity,
 )
 from sim_robots.core.command_map import AxisCommand
+from sim_robots.core.joint_kernel import planar_free_moves, single_axis_free_steps
 from sim_robots.core.minimum_jerk import MinimumJerkMove
 from sim_robots.core.safety import rate_limit_whole
 from sim_robots.core.singularity import DlsParameters
@@ -160,8 +161,9 @@ class PandaSimulator:
     def _kernel_constants(self) -> None:
         """The Cartesian kernel's arrays (``cartesian_kernel``): the kinematic chain read from
         the model, the per-joint limits (the values of ``_joint_step_constants``), the settings
-        and the state it leaves; in the Cartesian mode the kernel is compiled (or loaded from
-        numba's cache) here, at construction (the node's configure), not in a control step."""
+        and the state it leaves. The mode's kernel (Cartesian steps, or the planar move's free
+        steps) is compiled (or loaded from numba's cache) here, at construction (the node's
+        configure), not in a control step."""
         p, dls = self.parameters, self.parameters.dls
         self._chain = KinematicChain(self.model, self.tool_frame)
         self._limits = np.array([self._q_lower_list, self._q_upper_list, self._lower_edge, self._upper_edge,
@@ -177,6 +179,10 @@ class PandaSimulator:
         if p.mode == 'cartesian':  # zero steps: compiles every function the steps call
             cartesian_steps(self.q.copy(), self.dq.copy(), self._twist, 0, *self._chain.arguments(),
                             self._limits, self._settings, self._state.copy())
+        elif p.mode == 'planar':
+            planar_free_moves(np.zeros(5), np.ones(19), 0, False)
+        else:
+            single_axis_free_steps(np.zeros(2), np.ones(11), 0)
 
     def _set_axes(self) -> None:
         """Axes the command map addresses in this mode: names, ranges and max speeds."""
@@ -481,40 +487,20 @@ class PandaSimulator:
         def free_moves(q: list[float], dq: list[float], count: int) -> int:
             """Up to ``count`` steps of the move in progress while both axes stay free (see
             ``_joint_steps``) and the other joints rest: ``minimum_jerk`` and the free step
-            written out for the two axes, the same operations. Returns how many ran (q, dq and
-            the move advanced by them); the step it stopped at is left to the general one."""
+            written out for the two axes, the same operations, compiled
+            (``joint_kernel.planar_free_moves``). Returns how many ran (q, dq and the move
+            advanced by them); the step it stopped at is left to the general one."""
             move = self._move
             if (move is None or (move.finished and move is not compared[0]) or not goal_fixed
                     or any(dq[j] != 0.0 or base[j] != 0.0 for j in others)):
                 return 0
             a1, a2 = move.start_values
             s1, s2 = move.span_values
-            q1, q2, v1, v2, elapsed = q[j1], q[j2], dq[j1], dq[j2], move.elapsed
-            done = 0
-            while done < count and (elapsed < duration or move is compared[0]):
-                # min(max(x, lo), hi) written as comparisons (the same value, signed zeros too)
-                t = elapsed + dt
-                s = t / duration
-                s = 0.0 if s < 0.0 else (1.0 if s > 1.0 else s)
-                shape = s**3 * (10.0 - 15.0 * s + 6.0 * s * s)
-                rate = 30.0 * s * s * (1.0 - s) ** 2 / duration
-                d1 = s1 * rate + gain * ((a1 + s1 * shape) - q1)
-                d2 = s2 * rate + gain * ((a2 + s2 * shape) - q2)
-                if not (lower1 < q1 < upper1 and lower2 < q2 < upper2 and -limit1 <= d1 <= limit1
-                        and -limit2 <= d2 <= limit2 and (d1 != 0.0 or v1 != 0.0)
-                        and (d2 != 0.0 or v2 != 0.0)):
-                    break
-                w1, w2 = d1 - v1, d2 - v2
-                w1 = v1 + (-step1 if w1 < -step1 else (step1 if w1 > step1 else w1))
-                w2 = v2 + (-step2 if w2 < -step2 else (step2 if w2 > step2 else w2))
-                if abs(w1) > limit1 or abs(w2) > limit2:
-                    break
-                v1, v2, elapsed = w1, w2, t
-                q1, q2 = q1 + w1 * dt, q2 + w2 * dt
-                q1 = low1 if q1 < low1 else (high1 if q1 > high1 else q1)
-                q2 = low2 if q2 < low2 else (high2 if q2 > high2 else q2)
-                done += 1
-            q[j1], q[j2], dq[j1], dq[j2], move.elapsed = q1, q2, v1, v2, elapsed
+            constants = [a1, a2, s1, s2, duration, dt, gain, lower1, lower2, upper1, upper2, limit1, limit2,
+                         step1, step2, low1, low2, high1, high2]
+            state = np.array([q[j1], q[j2], dq[j1], dq[j2], move.elapsed])
+            done = planar_free_moves(state, np.array(constants), count, move is compared[0])
+            q[j1], q[j2], dq[j1], dq[j2], move.elapsed = state.tolist()
             return done
         return minimum_jerk, (free_moves if len(joints) == 2 else None)
 
@@ -522,7 +508,8 @@ class PandaSimulator:
         """For one axis (``joint_velocity`` mode): the free steps of ``_joint_steps`` written
         out for the axis's joint while it stays free and the other joints rest, its desired
         velocity the commanded one (``target`` None) or the position tracking of
-        ``position_tracking``, the same operations. None with more than one axis."""
+        ``position_tracking``, the same operations, compiled
+        (``joint_kernel.single_axis_free_steps``). None with more than one axis."""
         if len(self.axis_joints) != 1:
             return None
         p, (j,), dt = self.parameters, self.axis_joints, self.dt
@@ -530,27 +517,16 @@ class PandaSimulator:
         lower, upper, limit = self._free_lower[j], self._free_upper[j], self._dq_limit_list[j]
         step, low, high = self._accel_step[j], self._q_lower_list[j], self._q_upper_list[j]
         speed, gain, velocity = p.single_joint_speed, p.position_gain, base[j]
+        # as ``joint_kernel.single_axis_free_steps`` reads them (a NaN target: velocity mode)
+        constants = np.array([velocity, math.nan if target is None else target, speed, gain, lower, upper,
+                              limit, step, dt, low, high])
 
         def free_steps(q: list[float], dq: list[float], count: int) -> int:
             if any(dq[i] != 0.0 or base[i] != 0.0 for i in others):
                 return 0
-            qj, vj, done = q[j], dq[j], 0
-            while done < count:
-                if target is None:
-                    d = velocity
-                else:  # min(max(x, lo), hi) written as comparisons (the same value)
-                    d = gain * (target - qj)
-                    d = -speed if d < -speed else (speed if d > speed else d)
-                if not (lower < qj < upper and -limit <= d <= limit and (d != 0.0 or vj != 0.0)):
-                    break
-                w = d - vj
-                w = vj + (-step if w < -step else (step if w > step else w))
-                if abs(w) > limit:
-                    break
-                vj, qj = w, qj + w * dt
-                qj = low if qj < low else (high if qj > high else qj)
-                done += 1
-            q[j], dq[j] = qj, vj
+            state = np.array([q[j], dq[j]])
+            done = single_axis_free_steps(state, constants, count)
+            q[j], dq[j] = state.tolist()
             return done
         return free_steps
 
