@@ -145,10 +145,42 @@ class RobotCore:
 
 
 class PandaCore(RobotCore):
-    """``panda`` offline (``PandaNode``: whole internal steps, the remainder carried over)."""
+    """``panda`` offline (``PandaNode``: whole internal steps, the remainder carried over).
+
+    Its state messages (``state_messages``, every control tick) are ``RobotCore``'s, field for
+    field (``test_sim_robots_panda_fast_messages``), built with the types looked up once, one
+    stamp for both headers and one list of joint names for every message (never written to
+    offline: the engine and the bag writer only read messages)."""
 
     name = node = 'panda'
     runner_class = PandaRunner
+
+    def __init__(self, typestore: Typestore, *args: Any, **kwargs: Any) -> None:
+        super().__init__(typestore, *args, **kwargs)
+        t = self.make.types
+        self._time, self._header = t['builtin_interfaces/msg/Time'], t['std_msgs/msg/Header']
+        self._joint_state = t['sensor_msgs/msg/JointState']
+        self._pose_stamped = t['geometry_msgs/msg/PoseStamped']
+        self._pose_type, self._point = t['geometry_msgs/msg/Pose'], t['geometry_msgs/msg/Point']
+        self._quaternion = t['geometry_msgs/msg/Quaternion']
+        self._names = list(self.runner.joint_names)
+
+    def state_messages(self, time_ns: int) -> list[Output]:
+        runner = self.runner
+        position, velocity, effort = runner.joint_arrays()
+        sec, nanosec = divmod(int(time_ns), 1_000_000_000)
+        stamp = self._time(sec=sec, nanosec=nanosec)
+        joints = self._joint_state(
+            header=self._header(stamp=stamp, frame_id=''), name=self._names,
+            position=np.array(position, dtype=float), velocity=np.array(velocity, dtype=float),
+            effort=np.array(effort, dtype=float))
+        translation, quaternion = runner.tool()
+        (x, y, z), (qx, qy, qz, qw) = translation.tolist(), quaternion.tolist()
+        pose = self._pose_stamped(
+            header=self._header(stamp=stamp, frame_id=self.params.frame_id),
+            pose=self._pose_type(position=self._point(x=x, y=y, z=z),
+                                 orientation=self._quaternion(x=qx, y=qy, z=qz, w=qw)))
+        return [(self.joint_topic, joints), (self.pose_topic, pose)]
 
     @staticmethod
     def specs(params_files: Sequence[str], overrides: dict[str, Any], node_name: str = 'panda'
