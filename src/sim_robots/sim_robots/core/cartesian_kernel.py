@@ -12,7 +12,8 @@ One step is what ``PandaSimulator`` documents for the Cartesian mode, as its Pyt
    (MoveIt Servo's step, both ways): towards the singularity is +-u_min on the side of the
    larger condition number, so the decision does not depend on the sign an SVD gives the
    pair (u_min, v_min) (a one-sided probe does, where the step is not small: near a singularity);
-3. the slow-down scale and dq = V diag(s_i / (s_i^2 + k^2)) U^T v (``singularity``, eq. 2.9);
+3. the slow-down scale and dq = V diag(s_i / (s_i^2 + k^2)) U^T v (``singularity``, eq. 2.9),
+   U^T v carried through the SVD's rotations (U itself is not formed: a step needs no more);
 4. sigma in [0, 1] on the commanded line within the braking, URDF speed and acceleration
    bounds, else the blend (``rate_limit_whole`` then ``limit_velocity``), then the safety net
    and the clipped integration q += dq dt.
@@ -145,18 +146,23 @@ def jacobi_svd(jacobian, u, s, vt):
     is). Each rotation is exact in exact arithmetic; the singular values come out to a
     relative accuracy of a few eps times the condition number, as LAPACK's."""
     m, n = jacobian.shape
-    _jacobi(jacobian, u, s, vt, np.empty((m, n)), np.empty((m, m)), np.empty(m))
+    rows = np.empty((m, m))
+    _jacobi(jacobian, s, vt, np.eye(m), rows, np.empty((m, n)), np.empty(m))
+    for out in range(m):
+        for r in range(m):
+            u[r, out] = rows[out, r]
 
 
 @kernel
-def _jacobi(jacobian, u, s, vt, b, w, squares):
-    """``jacobi_svd`` with its work arrays given (b m x n, w m x m, squares m)."""
+def _jacobi(jacobian, s, vt, carried, carried_out, b, squares):
+    """``jacobi_svd``'s s and vt, with its work arrays given (b m x n, squares m), and G X of an
+    m x p ``carried`` X (its rows rotated as those of B), rows in the order of s, in
+    ``carried_out``: X = I gives U^T; X = a twist v (m x 1) gives U^T v alone, without U."""
     m, n = jacobian.shape
+    p = carried.shape[1]
     for i in range(m):
         for col in range(n):
             b[i, col] = jacobian[i, col]
-        for r in range(m):
-            w[i, r] = 1.0 if i == r else 0.0
     tolerance = m * 2.220446049250313e-16
     for i in range(m):  # |b_i|^2, updated by each rotation (exact in exact arithmetic)
         total = 0.0
@@ -184,10 +190,10 @@ def _jacobi(jacobian, u, s, vt, b, w, squares):
                     bi, bk = b[i, col], b[k, col]
                     b[i, col] = c * bi - sn * bk
                     b[k, col] = sn * bi + c * bk
-                for r in range(m):
-                    wi, wk = w[r, i], w[r, k]
-                    w[r, i] = c * wi - sn * wk
-                    w[r, k] = sn * wi + c * wk
+                for r in range(p):
+                    xi, xk = carried[i, r], carried[k, r]
+                    carried[i, r] = c * xi - sn * xk
+                    carried[k, r] = sn * xi + c * xk
         if not rotated:
             break
     norms = squares  # now the rows' norms, recomputed
@@ -206,8 +212,8 @@ def _jacobi(jacobian, u, s, vt, b, w, squares):
         scale = 1.0 / s[out] if s[out] > 0.0 else 1.0
         for col in range(n):
             vt[out, col] = b[i, col] * scale
-        for r in range(m):
-            u[r, out] = w[r, i]
+        for r in range(p):
+            carried_out[out, r] = carried[i, r]
 
 
 @kernel
@@ -215,10 +221,10 @@ def _probe_condition(q, direction, step, chain_r, chain_t, axes, parents, tool_r
     """s_max / max(s_min, 1e-12) of the Jacobian at q + step direction (the look-ahead probe)."""
     n = q.shape[0]
     jacobian, tool_r, tool_p = np.empty((6, n)), np.empty((3, 3)), np.empty(3)
-    u, s, vt = np.empty((6, 6)), np.empty(6), np.empty((6, n))
+    s, vt = np.empty(6), np.empty((6, n))
     tool_jacobian(q + direction * step, chain_r, chain_t, axes, parents, tool_r0, tool_t0, tool_joint,
                   jacobian, tool_r, tool_p)
-    jacobi_svd(jacobian, u, s, vt)
+    _jacobi(jacobian, s, vt, np.zeros((6, 1)), np.empty((6, 1)), np.empty((6, n)), np.empty(6))
     return s[0] / max(s[5], 1e-12)
 
 
@@ -232,8 +238,8 @@ def _same_bits(a, b):
 def _workspace(n):
     """The work arrays of ``_velocity``, made once per call of ``cartesian_steps``: the Jacobian,
     the tool pose, the SVD, and those of ``_forward`` and ``_jacobi``."""
-    return (np.empty((6, n)), np.empty((3, 3)), np.empty(3), np.empty((6, 6)), np.empty(6), np.empty((6, n)),
-            np.empty((n, 3, 3)), np.empty((n, 3)), np.empty((3, 3)), np.empty((6, n)), np.empty((6, 6)),
+    return (np.empty((6, n)), np.empty((3, 3)), np.empty(3), np.empty((6, 1)), np.empty(6), np.empty((6, n)),
+            np.empty((n, 3, 3)), np.empty((n, 3)), np.empty((3, 3)), np.empty((6, n)), np.empty((6, 1)),
             np.empty(6))
 
 
@@ -256,10 +262,12 @@ def _velocity(q, twist, chain_r, chain_t, axes, parents, tool_r0, tool_t0, tool_
         state[SPEED_SCALE] = 1.0
         w[:] = 0.0
         return
-    jacobian, tool_r, tool_p, u, s, vt, world_r, world_p, local, b, rotations, squares = work
+    jacobian, tool_r, tool_p, projected, s, vt, world_r, world_p, local, b, carried, squares = work
     _forward(q, chain_r, chain_t, axes, parents, tool_r0, tool_t0, tool_joint, jacobian, tool_r, tool_p,
              world_r, world_p, local)
-    _jacobi(jacobian, u, s, vt, b, rotations, squares)
+    for r in range(6):
+        carried[r, 0] = twist[r]
+    _jacobi(jacobian, s, vt, carried, projected, b, squares)  # projected = U^T v
     last = s[5]
     condition = s[0] / last if last > 0 else np.inf
     state[CONDITION] = condition
@@ -271,9 +279,7 @@ def _velocity(q, twist, chain_r, chain_t, axes, parents, tool_r0, tool_t0, tool_
         plus = _probe_condition(q, vt[5], step, chain_r, chain_t, axes, parents, tool_r0, tool_t0, tool_joint)
         minus = _probe_condition(q, vt[5], -step, chain_r, chain_t, axes, parents, tool_r0, tool_t0,
                                  tool_joint)
-        dot = 0.0
-        for r in range(6):
-            dot += u[r, 5] * twist[r]
+        dot = projected[5, 0]  # u_min . v
         towards = dot > 0.0 if plus > minus else (dot < 0.0 if minus > plus else False)
     slow, halt = settings[SLOW_CONDITION], settings[HALT_CONDITION]
     if not towards or condition <= slow:
@@ -287,11 +293,8 @@ def _velocity(q, twist, chain_r, chain_t, axes, parents, tool_r0, tool_t0, tool_
     damping = (1.0 - (last / eps) ** 2) * k_max**2 if last < eps else 0.0
     for col in range(n):
         w[col] = 0.0
-    for i in range(6):
-        projected = 0.0
-        for r in range(6):
-            projected += u[r, i] * (twist[r] * scale)
-        gain = (s[i] / (s[i] * s[i] + damping)) * projected
+    for i in range(6):  # (u_i . v) scale = u_i . (scale v), to rounding
+        gain = (s[i] / (s[i] * s[i] + damping)) * (projected[i, 0] * scale)
         for col in range(n):
             w[col] += vt[i, col] * gain
 
