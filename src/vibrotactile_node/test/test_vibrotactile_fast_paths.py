@@ -1,6 +1,7 @@
 """The feedback's float paths (``VibrotactileFeedback`` wanted duty cycles and update,
-``ViProEncoder.encode_values`` / ``duty_values``, ``OutputStage.step_values``, the tactor's
-step) against the array code they replace, kept verbatim below: the feedback core's every
+``ViProEncoder.encode_values`` / ``duty_values``, ``OutputStage.step_values`` / ``step_floats``, the
+tactor's step, the runner's end-effector path on floats and its tick) against the array code they
+replace, kept verbatim below: the feedback core's every
 message over the bundled ViPro session (its first 20 s), in the kinematic and the dynamic
 encoding, with catch trials, ``stop_when_still``, a dead band, stale gaps and NaN poses, equal
 field by field (values, dtypes, stamps) and in CDR bytes; the public array methods equal the
@@ -14,10 +15,20 @@ import pytest
 
 from srl_common.bag_types import srl_typestore
 from srl_common.bags import SessionBag
+from srl_common.conversions import InvalidMessage
 from srl_common.message_compare import assert_built_alike
 from srl_common.offline import run_cores
 from vibrotactile_node.core.feedback import HapticDisplay, VibrotactileFeedback
+from vibrotactile_node.core.haptic_display import normalised_distance
 from vibrotactile_node.core.output_stage import OutputStage
+from vibrotactile_node.core.robot_state import PLAUSIBLE_POSITION_M, end_effector_position
+from vibrotactile_node.core.runner import (
+    END_EFFECTOR,
+    FeedbackRunner,
+    FeedbackTick,
+    HapticDisplayOutput,
+    VibrotactileOutput,
+)
 from vibrotactile_node.core.vipro import EncodingRanges, ViProEncoder
 from vibrotactile_node.offline import FeedbackCore
 
@@ -101,6 +112,71 @@ def reference_display_update(self, now_ns, ramp_start_ns):
     return tactor_angle(distance, self.angle_min_rad, self.angle_max_rad), left, right
 
 
+def reference_end_effector_position(pose_stamped):
+    point = pose_stamped.pose.position
+    position = np.array([point.x, point.y, point.z], dtype=np.float64)
+    if not np.isfinite(position).all():
+        raise InvalidMessage('non_finite_pose', 'end-effector pose contains NaN or infinity')
+    if float(np.abs(position).max()) > PLAUSIBLE_POSITION_M:
+        raise InvalidMessage('implausible', f'end-effector position {position.tolist()} m is beyond the '
+                             f'plausible {PLAUSIBLE_POSITION_M:g} m from its frame\'s origin: dropped')
+    return position
+
+
+def reference_set_position(self, position_m):
+    position = np.asarray(position_m, dtype=np.float64)
+    valid = position.shape == (3,) and bool(np.isfinite(position).all())
+    if valid:
+        if self.rest_position_m is None:
+            self.rest_position_m = position.copy()
+        self._distance = normalised_distance(position, self.rest_position_m,
+                                             self.range_of_motion_m)
+    return valid
+
+
+def reference_runner_end_effector(self, msg, now_ns):
+    self.received[END_EFFECTOR] += 1
+    stamp_ns, warnings = self._check_stamp(END_EFFECTOR, msg, now_ns)
+    try:
+        position = reference_end_effector_position(msg)
+    except InvalidMessage:
+        self.streams[END_EFFECTOR].refused(now_ns)
+        raise
+    if self._tactor_joint is None:
+        reference_set_position(self.display, position)
+    if self.motion is not None:
+        self.motion.update(position, stamp_ns)
+    if self.kinematic:
+        self._take(END_EFFECTOR, position[self._axes], now_ns, stamp_ns)
+    elif self.streams[END_EFFECTOR].accepted(now_ns, stamp_ns):
+        self._recovered.append(END_EFFECTOR)
+    return warnings
+
+
+def reference_take(self, stream, quantities, now_ns, stamp_ns):
+    self.feedback.set_quantities(quantities)
+    if self.streams[stream].accepted(now_ns, stamp_ns):
+        self._recovered.append(stream)
+    if self.calibrator is not None:
+        self.calibrator.add(quantities)
+
+
+def reference_tick(self, now_ns):
+    p = self.params
+    if self._catch_pending:
+        self._catch_pending = False
+        self.feedback.start_catch_trial(now_ns)
+    went_stale = tuple(name for name, stream in self.streams.items() if stream.monitor.check(now_ns))
+    recovered, self._recovered = tuple(self._recovered), []
+    duty = self.feedback.update(now_ns, self._encoded.ramp_start(now_ns), self.robot_still)
+    angle, left, right = self.display.update(now_ns, self._displayed.ramp_start(now_ns))
+    return FeedbackTick(
+        VibrotactileOutput(now_ns, tuple(p.motor_ids), duty, float(p.pwm_period), float(p.supply_voltage),
+                           self.feedback.catch_trial is not None),
+        HapticDisplayOutput(now_ns, angle, left, right, tuple(self.display.pulses.take_started())),
+        went_stale, recovered)
+
+
 @pytest.fixture
 def reference(monkeypatch):
     """Within the fixture's scope the classes run the reference code."""
@@ -114,6 +190,10 @@ def reference(monkeypatch):
         monkeypatch.setattr(VibrotactileFeedback, 'wanted', reference_wanted)
         monkeypatch.setattr(VibrotactileFeedback, 'update', reference_update)
         monkeypatch.setattr(HapticDisplay, 'update', reference_display_update)
+        monkeypatch.setattr(HapticDisplay, 'set_position', reference_set_position)
+        monkeypatch.setattr(FeedbackRunner, 'end_effector', reference_runner_end_effector)
+        monkeypatch.setattr(FeedbackRunner, '_take', reference_take)
+        monkeypatch.setattr(FeedbackRunner, 'tick', reference_tick)
     return install
 
 
@@ -190,7 +270,39 @@ def test_array_methods_equal_the_reference():
     now = 0
     for _ in range(2000):
         now += int(rng.choice([10e6, 10e6, 0, -5e6, 300e6]))
-        wanted = rng.choice([rng.uniform(-0.5, 1.5), 0.0, 1.0], size=4)
+        wanted = rng.choice([rng.uniform(-0.5, 1.5), 0.0, 1.0, -0.0, np.nan], size=4)
         ramp = None if rng.random() < 0.8 else int(now - rng.integers(0, 1e9))
         assert_built_alike(new.step(wanted, now, ramp), reference_step(old, wanted, now, ramp))
         assert_built_alike(new.output, old.output)
+
+
+def test_pose_checks_equal_the_reference():
+    """``end_effector_position`` (floats inside) against the array checks: the same values, the
+    same refusals with the same texts."""
+    rng = np.random.default_rng(1)
+    point, pose = STORE.types['geometry_msgs/msg/Point'], STORE.types['geometry_msgs/msg/Pose']
+    stamped, header = STORE.types['geometry_msgs/msg/PoseStamped'], STORE.types['std_msgs/msg/Header']
+    time = STORE.types['builtin_interfaces/msg/Time']
+    specials = [np.nan, np.inf, -np.inf, 1000.0, -1000.0, 1000.0000000000001, 0.0, -0.0, 1e300]
+    for _ in range(2000):
+        xyz = [float(rng.choice(specials)) if rng.random() < 0.2 else float(rng.uniform(-2, 2))
+               for _ in range(3)]
+        msg = stamped(header=header(stamp=time(sec=0, nanosec=0), frame_id=''),
+                      pose=pose(position=point(x=xyz[0], y=xyz[1], z=xyz[2]),
+                                orientation=STORE.types['geometry_msgs/msg/Quaternion'](x=0, y=0, z=0, w=1)))
+        try:
+            expected = reference_end_effector_position(msg)
+        except InvalidMessage as error:
+            with pytest.raises(InvalidMessage) as raised:
+                end_effector_position(msg)
+            assert (raised.value.cause, str(raised.value)) == (error.cause, str(error))
+        else:
+            assert_built_alike(end_effector_position(msg), expected)
+    display = HapticDisplay(0.4, None, 0.1, 1.4, None, OutputStage(1, 0.0, 1.0, 5.0, 0.5))
+    old = HapticDisplay(0.4, None, 0.1, 1.4, None, OutputStage(1, 0.0, 1.0, 5.0, 0.5))
+    for _ in range(2000):
+        xyz = rng.uniform(-1.0, 1.0, 3) * rng.choice([1e-3, 0.1, 1.0])
+        display.set_position_values(xyz.tolist())
+        reference_set_position(old, xyz)
+        assert display._distance == old._distance
+        assert_built_alike(display.rest_position_m, old.rest_position_m)

@@ -77,19 +77,19 @@ class FeedbackCore:
         return self.messages(self.runner.tick(time_ns))
 
     def messages(self, tick: FeedbackTick) -> list[Output]:
-        """The messages the node publishes for ``tick`` (both stamped at the tick: one stamp
-        serves the two headers; messages are only read offline)."""
+        """The messages the node publishes for ``tick`` (both stamped at the tick: one header
+        serves the two; messages are only read offline)."""
         t = self.make.types
         time, header = t['builtin_interfaces/msg/Time'], t['std_msgs/msg/Header']
-        stamp = time_message(time, tick.display.stamp_ns)
+        stamped = header(stamp=time_message(time, tick.display.stamp_ns), frame_id='')
         display = t['srl_interfaces/msg/HapticDisplayCommand'](
-            header=header(stamp=stamp, frame_id=''),
+            header=stamped,
             **display_fields(tick.display, t['srl_interfaces/msg/VibrationEvent'], time))
         if not self.params.publish_vipro:
             return [(self.display_topic, display)]
         if tick.vibrotactile.stamp_ns != tick.display.stamp_ns:
-            stamp = time_message(time, tick.vibrotactile.stamp_ns)
+            stamped = header(stamp=time_message(time, tick.vibrotactile.stamp_ns), frame_id='')
         vibrotactile = t['srl_interfaces/msg/VibrotactileCommand'](
-            header=header(stamp=stamp, frame_id=''),
+            header=stamped,
             **vibrotactile_fields(tick.vibrotactile, numpy_sequences=True))
         return [(self.vibrotactile_topic, vibrotactile), (self.display_topic, display)]

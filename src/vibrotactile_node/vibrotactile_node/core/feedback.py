@@ -9,6 +9,8 @@ the node's clock; whether the input is usable (``ramp_start_ns``) is decided by 
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from vibrotactile_node.core.catch_trials import CatchTrialPattern
@@ -41,6 +43,14 @@ class VibrotactileFeedback:
         if valid:
             np.copyto(self._quantities, values)
             self._quantity_values = self._quantities.tolist()
+        return valid
+
+    def set_quantity_values(self, quantities: list[float]) -> bool:
+        """``set_quantities`` of Python floats (the runner's checked end-effector axes)."""
+        valid = len(quantities) == self._quantities.size and all(math.isfinite(q) for q in quantities)
+        if valid:
+            self._quantities[:] = quantities
+            self._quantity_values = list(quantities)
         return valid
 
     def start_catch_trial(self, now_ns: int) -> int:
@@ -109,6 +119,14 @@ class HapticDisplay:
                                                  self.range_of_motion_m)
         return valid
 
+    def set_position_values(self, position_m: list[float]) -> None:
+        """``set_position`` of three finite Python floats (m; checked by the runner)."""
+        if self.rest_position_m is None:
+            self.rest_position_m = np.array(position_m)
+        # ``normalised_distance``'s operations: the offset array and norm's sqrt(x . x).
+        offset = np.array(position_m) - self.rest_position_m
+        self._distance = min(max(float(np.sqrt(offset.dot(offset))) / self.range_of_motion_m, 0.0), 1.0)
+
     def set_joint_offset(self, offset: float) -> bool:
         """Take a joint's distance from its rest position (m or rad, e.g. the planar XRA's
         extension) instead of the end effector's; False (kept out) if not finite."""
@@ -120,6 +138,6 @@ class HapticDisplay:
     def update(self, now_ns: int, ramp_start_ns: int | None) -> tuple[float, float, float]:
         """(tactor angle in rad, left intensity, right intensity) at ``now_ns``; the tactor
         ramps to rest since ``ramp_start_ns`` when the pose is unusable."""
-        distance = float(self.output.step_values([float(self._distance)], now_ns, ramp_start_ns)[0])
+        distance = self.output.step_floats([float(self._distance)], now_ns, ramp_start_ns)[0]
         left, right = self.pulses.intensities(now_ns)
         return tactor_angle(distance, self.angle_min_rad, self.angle_max_rad), left, right

@@ -35,6 +35,7 @@ class OutputStage:
         self.rate_limit = float(rate_limit)
         self.ramp_time_ns = round(ramp_time_s * 1e9)
         self.output = np.full(size, self.lower)
+        self._values = self.output.tolist()  # ``output`` as Python floats (kept equal to it)
         self._time_ns: int | None = None
         self._ramp_start_ns: int | None = None
         self._ramp_from = self.output.copy()
@@ -46,6 +47,11 @@ class OutputStage:
 
     def step_values(self, wanted: list[float], now_ns: int, ramp_start_ns: int | None) -> np.ndarray:
         """``step`` of ``wanted`` given as Python floats (the feedback's own float path)."""
+        return np.array(self.step_floats(wanted, now_ns, ramp_start_ns))
+
+    def step_floats(self, wanted: list[float], now_ns: int, ramp_start_ns: int | None) -> list[float]:
+        """``step_values`` with the outputs as a new list of Python floats (no array built: the
+        tactor's one value is read as a float)."""
         dt = 0.0 if self._time_ns is None or now_ns < self._time_ns else (now_ns - self._time_ns) * 1e-9
         self._time_ns = now_ns
         if ramp_start_ns is not None:
@@ -56,13 +62,23 @@ class OutputStage:
             elapsed = now_ns - ramp_start_ns
             fraction = 1.0 if elapsed >= self.ramp_time_ns else max(elapsed / self.ramp_time_ns, 0.0)
             np.copyto(self.output, self._ramp_from + (self.lower - self._ramp_from) * fraction)
-            return self.output.copy()
+            self._values = self.output.tolist()
+            return list(self._values)
         self._ramp_start_ns = None
         step = self.rate_limit * dt
         # On floats, element by element as np.clip does (a handful of outputs: numpy's per-call
-        # cost would be most of the work).
+        # cost would be most of the work); the array ``output`` is written once from the list.
+        # min(max(min(max(w, lower), upper), o - step), o + step), each max / min written out as
+        # the builtin decides it (max(a, b) is b only if b > a; min(a, b) is b only if b < a):
+        # the same comparisons in the same order, NaN included, without four calls an element.
         lower, upper = self.lower, self.upper
-        limited = np.array([min(max(min(max(w, lower), upper), o - step), o + step)
-                            for w, o in zip(wanted, self.output.tolist(), strict=True)])
+        limited = []
+        for w, o in zip(wanted, self._values, strict=True):
+            value = lower if lower > w else w
+            value = upper if upper < value else value
+            low, high = o - step, o + step
+            value = low if low > value else value
+            limited.append(high if high < value else value)
+        self._values = limited
         self.output[:] = limited
-        return limited.copy()
+        return list(limited)

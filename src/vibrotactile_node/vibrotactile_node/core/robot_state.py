@@ -11,6 +11,7 @@ beyond 100 rad/s (``srl_common.conversions``).
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 from typing import Any
 
@@ -32,14 +33,20 @@ PLAUSIBLE_EFFORT_NM = 10_000.0
 
 def end_effector_position(pose_stamped: Any) -> np.ndarray:
     """Position (m) of a ``PoseStamped``; ``InvalidMessage`` (``non_finite``) on NaN."""
+    return np.array(end_effector_values(pose_stamped))
+
+
+def end_effector_values(pose_stamped: Any) -> list[float]:
+    """``end_effector_position`` as three Python floats (the checks on floats: numpy's per-call
+    cost would be most of the work on three values; ``math.isfinite`` and ``abs`` are exact)."""
     point = pose_stamped.pose.position
-    position = np.array([point.x, point.y, point.z], dtype=np.float64)
-    if not np.isfinite(position).all():
+    x, y, z = float(point.x), float(point.y), float(point.z)
+    if not (math.isfinite(x) and math.isfinite(y) and math.isfinite(z)):
         raise InvalidMessage('non_finite_pose', 'end-effector pose contains NaN or infinity')
-    if float(np.abs(position).max()) > PLAUSIBLE_POSITION_M:
-        raise InvalidMessage('implausible', f'end-effector position {position.tolist()} m is beyond the '
+    if max(abs(x), abs(y), abs(z)) > PLAUSIBLE_POSITION_M:
+        raise InvalidMessage('implausible', f'end-effector position {[x, y, z]} m is beyond the '
                              f'plausible {PLAUSIBLE_POSITION_M:g} m from its frame\'s origin: dropped')
-    return position
+    return [x, y, z]
 
 
 def axis_indices(axes: Sequence[str]) -> np.ndarray:

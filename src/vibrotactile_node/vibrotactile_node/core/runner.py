@@ -44,7 +44,7 @@ from vibrotactile_node.core.haptic_display import ContactPulses, Pulse
 from vibrotactile_node.core.motion import StillDetector
 from vibrotactile_node.core.output_stage import LONG_AGO_NS, OutputStage
 from vibrotactile_node.core.range_calibration import RangeCalibrator, load_ranges, save_ranges
-from vibrotactile_node.core.robot_state import JointEfforts, axis_indices, end_effector_position
+from vibrotactile_node.core.robot_state import JointEfforts, axis_indices, end_effector_values
 from vibrotactile_node.core.settings import check_settings, encoded_quantities, parameter_ranges
 from vibrotactile_node.core.vipro import EncodingRanges, ViProEncoder
 
@@ -139,6 +139,7 @@ class FeedbackRunner:
             ContactPulses(p.make_intensity, p.break_intensity, p.pulse_duration),
             OutputStage(1, 0.0, 1.0, p.tactor_rate_limit, p.stale_ramp_time))
         self._axes = axis_indices(p.kinematic_axes)
+        self._axis_list = self._axes.tolist()
         self._efforts = JointEfforts(p.dynamic_joints)
         self._tactor_joint = JointNameMap([p.tactor_joint]) if p.tactor_joint else None
         self.motion = StillDetector(p.still_distance, p.still_time) if p.stop_when_still else None
@@ -147,6 +148,9 @@ class FeedbackRunner:
             self.streams[JOINT_STATES] = InputFreshness(p.input_timeout)
         self._encoded = self.streams[END_EFFECTOR if self.kinematic else JOINT_STATES]
         self._displayed = self.streams[END_EFFECTOR if self._tactor_joint is None else JOINT_STATES]
+        self._monitors = [(name, stream.monitor) for name, stream in self.streams.items()]
+        # Read-only parameters, as the command carries them (once, not per tick).
+        self._command_fields = (tuple(p.motor_ids), float(p.pwm_period), float(p.supply_voltage))
         self._last_stamp_ns: dict[str, int] = {}
         self._recovered: list[str] = []
         self._catch_pending = bool(p.catch_trial)
@@ -195,16 +199,16 @@ class FeedbackRunner:
         self.received[END_EFFECTOR] += 1
         stamp_ns, warnings = self._check_stamp(END_EFFECTOR, msg, now_ns)
         try:
-            position = end_effector_position(msg)
+            values = end_effector_values(msg)  # three checked floats (the rest works on them)
         except InvalidMessage:
             self.streams[END_EFFECTOR].refused(now_ns)
             raise
         if self._tactor_joint is None:
-            self.display.set_position(position)
+            self.display.set_position_values(values)
         if self.motion is not None:
-            self.motion.update(position, stamp_ns)
+            self.motion.update(np.array(values), stamp_ns)
         if self.kinematic:
-            self._take(END_EFFECTOR, position[self._axes], now_ns, stamp_ns)
+            self._take_values(END_EFFECTOR, [values[i] for i in self._axis_list], now_ns, stamp_ns)
         elif self.streams[END_EFFECTOR].accepted(now_ns, stamp_ns):
             self._recovered.append(END_EFFECTOR)
         return warnings
@@ -239,6 +243,14 @@ class FeedbackRunner:
         if self.calibrator is not None:
             self.calibrator.add(quantities)
 
+    def _take_values(self, stream: str, quantities: list[float], now_ns: int, stamp_ns: int) -> None:
+        """``_take`` of Python floats."""
+        self.feedback.set_quantity_values(quantities)
+        if self.streams[stream].accepted(now_ns, stamp_ns):
+            self._recovered.append(stream)
+        if self.calibrator is not None:
+            self.calibrator.add(np.array(quantities))
+
     def request_catch_trial(self, on: bool) -> int | None:
         """``catch_trial`` set: True plays the next catch trial from the next tick (returns
         its index; None if one is already playing), False returns to the encoding."""
@@ -259,16 +271,16 @@ class FeedbackRunner:
     # Timer ------------------------------------------------------------------------------
     def tick(self, now_ns: int) -> FeedbackTick:
         """Both commands at ``now_ns`` (stamped ``now_ns``)."""
-        p = self.params
         if self._catch_pending:
             self._catch_pending = False
             self.feedback.start_catch_trial(now_ns)
-        went_stale = tuple(name for name, stream in self.streams.items() if stream.monitor.check(now_ns))
+        went_stale = tuple([name for name, monitor in self._monitors if monitor.check(now_ns)])
         recovered, self._recovered = tuple(self._recovered), []
         duty = self.feedback.update(now_ns, self._encoded.ramp_start(now_ns), self.robot_still)
         angle, left, right = self.display.update(now_ns, self._displayed.ramp_start(now_ns))
+        motor_ids, pwm_period, supply_voltage = self._command_fields
         return FeedbackTick(
-            VibrotactileOutput(now_ns, tuple(p.motor_ids), duty, float(p.pwm_period), float(p.supply_voltage),
+            VibrotactileOutput(now_ns, motor_ids, duty, pwm_period, supply_voltage,
                                self.feedback.catch_trial is not None),
             HapticDisplayOutput(now_ns, angle, left, right, tuple(self.display.pulses.take_started())),
             went_stale, recovered)

@@ -128,7 +128,10 @@ class ViProEncoder:
         for value, centre, upper, lower in zip(quantities, self._centre, self._upper_values,
                                                self._lower_values, strict=True):
             offset = value - centre
-            out.append(min(max(offset / (upper if offset >= 0.0 else lower), -1.0), 1.0))
+            # min(max(x, -1.0), 1.0) as the builtins decide it (see ``OutputStage.step_floats``).
+            x = offset / (upper if offset >= 0.0 else lower)
+            x = -1.0 if x < -1.0 else x
+            out.append(1.0 if x > 1.0 else x)
         return out
 
     def duty_cycles_from_normalised(self, normalised: np.ndarray) -> np.ndarray:
