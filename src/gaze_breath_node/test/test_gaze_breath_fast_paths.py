@@ -1,8 +1,9 @@
 """The decoder's fast paths equal, bit for bit, the references kept verbatim below: the voluntary
-criterion's per-sample loop on Python floats (``VoluntaryCriterion.classify``, against the loop as it
-was on numpy arrays), compared over held steps, sighs, tugs, deep breaths, drifts, noise and several
+criterion's per-sample state machine, compiled (``VoluntaryCriterion.classify`` through
+``core.voluntary_kernel``, against the Python loop as it was on numpy arrays, with its event
+methods), compared over held steps, sighs, tugs, deep breaths, drifts, noise and several
 chunk sizes, on every output and on the criterion's whole state (events, rejections, activations);
-its sliding windows; the runner's end-effector pose check on floats."""
+the runner's end-effector pose check on floats; the gaze ray's distances."""
 
 from types import SimpleNamespace
 
@@ -10,7 +11,8 @@ import numpy as np
 import pytest
 from numpy.lib.stride_tricks import sliding_window_view
 
-from gaze_breath_node.core import voluntary
+from gaze_breath_node.core import voluntary, voluntary_kernel
+from gaze_breath_node.core.gaze_selection import GazeSelector, Target, ray_distances
 from gaze_breath_node.core.respiration import RespirationConfig, RespirationDecoder
 from gaze_breath_node.core.runner import GazeBreathRunner, InvalidMessage, Outputs
 from gaze_breath_node.core.voluntary import (
@@ -147,6 +149,34 @@ class ReferenceCriterion(VoluntaryCriterion):
                           and k - self._excursion <= self._max_hold_n) or k < self._refractory_until)
         return states, frozen
 
+    def _arm(self, k: int, fast: bool, reached: float) -> None:
+        """An excursion begins (or a new step on a rejected one): a candidate, ``reached`` its
+        fastest way out so far."""
+        self._crossing, self.phase, self._learn, self._calm = k, CANDIDATE, False, False
+        self._fastest = reached
+        self._note('candidate')
+        if fast:
+            self._reject('artifact', artifact=True)
+
+    def _reject(self, reason: str, artifact: bool = False) -> None:
+        self.phase = REJECTED
+        self.rejections[reason] = self.rejections.get(reason, 0) + 1
+        self._note(reason)
+        if artifact:
+            self.artifact = self.artifact_seen = True
+            self.artifacts += 1
+
+    def _note(self, event: str) -> None:
+        if self.trace is not None:
+            self.trace.append((self._k, f'{"+" if self.direction > 0 else "-"} {event}'))
+
+    def _end(self, k: int) -> None:
+        self._note('end')
+        if self._was_active:
+            self._ended = (self.direction, k)
+        if self.phase == ACTIVE:
+            self._refractory_until = k + self._refractory_n
+        self.phase, self.artifact, self._learn = IDLE, False, False
 
 
 def raised(x):
@@ -173,10 +203,12 @@ def session(seed):
     return 5.0 + x
 
 
-def decode(decoder, belt, chunk):
+def decode(decoder, belt, chunk, resets=()):
     decoder.voluntary.trace = []
     outs = []
     for start in range(0, belt.size, chunk):
+        if any(start <= round(t * FS) < start + chunk for t in resets):
+            decoder.reset_stream()  # the tails are NaN again mid-stream (a time jump)
         mask = np.arange(start, min(start + chunk, belt.size)) / FS < BASELINE_S
         outs.append(decoder.process(belt[start:start + chunk], mask))
         if decoder.baseline is None and (start + chunk) / FS >= BASELINE_S:
@@ -184,9 +216,12 @@ def decode(decoder, belt, chunk):
     return outs
 
 
-@pytest.mark.parametrize('chunk', [1, 32, 77, 512])
+RESETS = (25.3, 34.0, 50.1)  # s: mid-manoeuvre and mid-sigh
+
+
+@pytest.mark.parametrize(('chunk', 'resets'), [(1, ()), (32, ()), (77, ()), (512, ()), (32, RESETS)])
 @pytest.mark.parametrize('seed', range(4))
-def test_classify_equals_the_reference_loop(seed, chunk, monkeypatch):
+def test_classify_equals_the_reference_loop(seed, chunk, resets, monkeypatch):
     belt = session(seed)[:round(60.0 * FS)] if chunk == 1 else session(seed)
     fast = RespirationDecoder(RespirationConfig(require_baseline=seed != 3))
     with monkeypatch.context() as patch:
@@ -195,7 +230,7 @@ def test_classify_equals_the_reference_loop(seed, chunk, monkeypatch):
         patch.setattr(respiration, 'VoluntaryCriterion', ReferenceCriterion)
         reference = RespirationDecoder(RespirationConfig(require_baseline=seed != 3))
     assert type(reference.voluntary) is ReferenceCriterion and type(fast.voluntary) is VoluntaryCriterion
-    got, expected = decode(fast, belt, chunk), decode(reference, belt, chunk)
+    got, expected = decode(fast, belt, chunk, resets), decode(reference, belt, chunk, resets)
     for a, b in zip(got, expected, strict=True):
         for name in ('filtered', 'upper', 'lower', 'states'):
             assert np.array_equal(getattr(a, name), getattr(b, name), equal_nan=True)
@@ -203,25 +238,16 @@ def test_classify_equals_the_reference_loop(seed, chunk, monkeypatch):
             b.quality, b.breathing_rate, b.tidal_amplitude)
     f, r = fast.voluntary, reference.voluntary
     assert f.trace == r.trace and f.rejections == r.rejections
-    assert (f.activations, f.artifacts, f.phase, f.direction) == (
-        r.activations, r.artifacts, r.phase, r.direction)
+    state = ('activations', 'artifacts', 'phase', 'direction', 'artifact', 'artifact_seen', '_excursion',
+             '_crossing', '_learn', '_calm', '_fastest', '_was_active', '_activated', '_activation_level',
+             '_ended', '_refractory_until', '_last_fast', '_k', 'samples_seen')
+    assert [getattr(f, name) for name in state] == [getattr(r, name) for name in state]
+    # Counters, phases, flags and samples are Python ints and bools, as the loop kept them (the
+    # reference holds numpy scalars for its float state).
+    exact = [name for name in state if name not in ('_fastest', '_activation_level')]
+    assert [type(getattr(f, name)) for name in exact] == [type(getattr(r, name)) for name in exact]
     # The signals exercise the loop: steps detected and excursions rejected for several reasons.
     assert f.activations >= 2 and len(f.rejections) >= 2
-
-
-@pytest.mark.parametrize('size', [1, 2, 33, 97, 300])
-def test_windows_is_the_sliding_window_view(size):
-    rng = np.random.default_rng(size)
-    base = rng.standard_normal(size + 20)
-    base[::7] = np.nan
-    reversed_ = base[::-1][:size]  # not contiguous: copied first
-    for values in (base[:size], base[5:5 + size], reversed_, np.where(base[:size] > 0, base[:size], -np.inf)):
-        for n in range(1, size + 1, max(1, size // 6)):
-            got, expected = voluntary._windows(values, n), sliding_window_view(values, n)
-            assert got.shape == expected.shape and not got.flags.writeable
-            assert np.array_equal(got, expected, equal_nan=True)
-            assert np.array_equal(got.max(axis=1), expected.max(axis=1), equal_nan=True)
-            assert np.array_equal(got.min(axis=1), expected.min(axis=1), equal_nan=True)
 
 
 def reference_end_effector(self, msg, now_ns):
@@ -275,3 +301,63 @@ def test_end_effector_equals_the_reference():
             assert a.dtype == b.dtype and np.array_equal(a, b)
             assert np.array_equal(np.signbit(a), np.signbit(b))
     assert {'', 'end_effector.non_finite', 'end_effector.frame', 'end_effector.stale'} <= seen
+
+
+def reference_ray_distances(origin, direction, centres):
+    """``gaze_selection.ray_distances`` as it was (``numpy.linalg.norm``)."""
+    unit = direction / np.linalg.norm(direction)
+    offsets = centres - origin
+    depth = offsets @ unit
+    perpendicular = offsets - depth[:, None] * unit
+    return np.linalg.norm(perpendicular, axis=1), depth
+
+
+def reference_ray_checks(origin, direction, stamp_s):
+    """The refusals of ``GazeSelector.update`` as they were (numpy checks); None: accepted."""
+    origin, direction = np.asarray(origin, dtype=float), np.asarray(direction, dtype=float)
+    if not (np.isfinite(origin).all() and np.isfinite(direction).all() and np.isfinite(stamp_s)):
+        return 'non_finite'
+    if not np.linalg.norm(direction) > 1e-9:
+        return 'zero_direction'
+    return None
+
+
+def test_ray_distances_equal_the_reference():
+    """The gaze ray's distances and depths bit for bit (so the same hits and selections), and the
+    same refusals, over random rays and target sets (huge, tiny, subnormal, NaN components)."""
+    rng = np.random.default_rng(7)
+    specials = [0.0, -0.0, 1e-300, 5e-324, 1e-10, 1e150, np.nan, np.inf, -np.inf]
+    for _ in range(3000):
+        centres = rng.normal(scale=rng.choice([0.01, 1.0, 100.0]), size=(int(rng.integers(1, 8)), 3))
+        origin = rng.normal(size=3) * rng.choice([0.0, 0.1, 10.0])
+        direction = rng.normal(size=3) * rng.choice([1e-12, 1e-6, 1.0, 1e6])
+        if rng.random() < 0.2:
+            (origin if rng.random() < 0.5 else direction)[rng.integers(0, 3)] = rng.choice(specials)
+        stamp = float(rng.choice([1.0, np.nan])) if rng.random() < 0.05 else 1.0
+        cause = reference_ray_checks(origin, direction, stamp)
+        selector = GazeSelector()
+        selector.set_targets([Target(f't{i}', c, 0.05) for i, c in enumerate(centres)])
+        if cause is not None:
+            with pytest.raises(InvalidMessage) as error:
+                selector.update(stamp, origin, direction)
+            assert error.value.cause == cause
+            continue
+        selector.update(stamp, origin, direction)
+        for got, expected in zip(ray_distances(origin, direction, centres),
+                                 reference_ray_distances(origin, direction, centres), strict=True):
+            assert got.dtype == expected.dtype and np.array_equal(got, expected, equal_nan=True)
+            assert np.array_equal(np.signbit(got), np.signbit(expected))
+
+
+def test_kernel_extremes_are_numpys():
+    """The kernel's window maximum and minimum are numpy's ``max`` / ``min``: NaN as soon as one
+    element is NaN, infinities and signed zeros kept."""
+    rng = np.random.default_rng(11)
+    for _ in range(2000):
+        values = rng.choice([rng.normal(), np.nan, np.inf, -np.inf, 0.0, -0.0], size=int(rng.integers(1, 12)),
+                            p=[0.7, 0.1, 0.05, 0.05, 0.05, 0.05])
+        begin = int(rng.integers(0, values.size))
+        end = int(rng.integers(begin + 1, values.size + 1))
+        for got, expected in ((voluntary_kernel._maximum(values, begin, end), values[begin:end].max()),
+                              (voluntary_kernel._minimum(values, begin, end), values[begin:end].min())):
+            assert got == expected or (np.isnan(got) and np.isnan(expected))

@@ -17,6 +17,7 @@ running, so a target still fixated once the movement stops is selected at once.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 
@@ -63,12 +64,20 @@ def ray_distances(origin: np.ndarray, direction: np.ndarray,
     """Perpendicular distance (m) of each centre (N x 3) from the ray, and its depth along it.
 
     ``direction`` must be non-zero; it is normalised here. Depth < 0: behind the eye.
+
+    The norms are ``numpy.linalg.norm``'s own arithmetic without its dispatch: a 1-D real
+    vector's norm is ``sqrt(x . x)``, a row norm ``sqrt(add.reduce(x * x, axis=1))``.
     """
-    unit = direction / np.linalg.norm(direction)
+    unit = direction / _length(direction)
     offsets = centres - origin
     depth = offsets @ unit
     perpendicular = offsets - depth[:, None] * unit
-    return np.linalg.norm(perpendicular, axis=1), depth
+    return np.sqrt(np.add.reduce(perpendicular * perpendicular, axis=1)), depth
+
+
+def _length(vector: np.ndarray) -> np.float64:
+    """``numpy.linalg.norm(vector)`` of a 1-D float64 vector (the same ``sqrt(x . x)``)."""
+    return np.sqrt(vector.dot(vector))
 
 
 class GazeSelector:
@@ -143,9 +152,11 @@ class GazeSelector:
         """
         origin = np.asarray(origin, dtype=float)
         direction = np.asarray(direction, dtype=float)
-        if not (np.isfinite(origin).all() and np.isfinite(direction).all() and np.isfinite(stamp_s)):
+        # On floats (six values: numpy's per-call cost would be most of the check).
+        if not (all(map(math.isfinite, origin.tolist())) and all(map(math.isfinite, direction.tolist()))
+                and math.isfinite(stamp_s)):
             raise InvalidMessage('non_finite', 'gaze ray contains NaN or infinity')
-        if not np.linalg.norm(direction) > 1e-9:
+        if not _length(direction) > 1e-9:
             raise InvalidMessage('zero_direction', 'gaze ray direction has zero length')
         if self._last_stamp is not None and stamp_s < self._last_stamp:
             raise InvalidMessage('time_backwards', f'gaze sample at {stamp_s:.6f} s is older than '

@@ -49,6 +49,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from gaze_breath_node.core import voluntary_kernel
 from srl_common.signal_filters import StreamingSosFilter, butterworth_sos
 
 #: Breathing states (mirror srl_interfaces/msg/BreathingState.msg).
@@ -157,6 +158,9 @@ class VoluntaryCriterion:
         #: Set to a list to record ``(sample, event)`` of every excursion (tests, tuning).
         self.trace: list[tuple[int, str]] | None = None
         self._k = 0
+        self._int_state = np.zeros(voluntary_kernel.INT_SIZE, dtype=np.int64)
+        self._float_state = np.zeros(voluntary_kernel.FLOAT_SIZE)
+        voluntary_kernel.warm_up()  # compiled (or loaded) here, at configure, not in a callback
 
     @property
     def ready(self) -> bool:
@@ -236,146 +240,46 @@ class VoluntaryCriterion:
         if not self.ready:
             return states, frozen
         tidal, c = self.tidal_amplitude, self.config
-        upper, lower = self.upper, self.lower
-        too_fast = np.abs(filtered - lagged[:size]) * (self.fs / self._slew_lag) > c.slew_limit * tidal
-        if self.phase == IDLE and not (smooth.max() > upper or smooth.min() < lower):
-            # Rest breathing (most segments): only the slew memory and the refractory period.
-            if too_fast.any():
-                self._last_fast = start + int(np.flatnonzero(too_fast)[-1])
-            if self._refractory_until > start:
-                frozen[:] = start + np.arange(size) < self._refractory_until
-            return states, frozen
-        index = start + np.arange(size)
-        last_fast = np.maximum.accumulate(np.where(too_fast, index, self._last_fast))
-        self._last_fast = int(last_fast[-1])
-        fast = index - last_fast <= self._holdoff_n
-        windows = _windows(extended[-(size + self._plateau_n - 1):], self._plateau_n)
-        flat = windows.max(axis=1) - windows.min(axis=1) <= c.plateau_band * tidal  # NaN: not flat
-        lag, quick = self._step_lag, self._quick_n
-        speeds = (extended[lag:] - extended[:-lag]) * (self.fs / lag)
-        speed = speeds[-size:]
-        # Only the way out counts: moving away from the centre on its far side (the release
-        # of an expansion falls fast too, but above the centre).
-        side = extended[lag:][-(size + quick - 1):] - self.centre
-        recent = speeds[-(size + quick - 1):]
-        rising = _windows(np.where(side > 0, recent, -np.inf), quick).max(axis=1)
-        falling = _windows(np.where(side < 0, recent, np.inf), quick).min(axis=1)
+        upper, lower, centre = self.upper, self.lower, self.centre
+        # The per-sample tests and the excursion state machine, compiled (``core.voluntary_kernel``:
+        # numpy's expressions element by element and the loop's operations in the loop's order).
+        # Each constant is the product or sum the Python code formed; its events become the
+        # counters and the trace.
+        vk = voluntary_kernel
         step = c.step_speed * tidal
-        release_up = self.centre + c.release * (upper - self.centre)
-        release_down = self.centre - c.release * (self.centre - lower)
-        # The per-sample state machine on Python floats and bools (tolist is exact): indexing
-        # numpy arrays and comparing numpy scalars costs several times more, the operations and
-        # their order are the same. States and frozen flags are gathered, then stored at once.
-        smooth_v, rising_v, falling_v = smooth.tolist(), rising.tolist(), falling.tolist()
-        fast_v, flat_v, speed_v = fast.tolist(), flat.tolist(), speed.tolist()
-        state_v, frozen_v = [0] * size, [False] * size
-        for i in range(size):
-            value, k = smooth_v[i], start + i
-            self._k = k
-            reached = rising_v[i] if self.direction > 0 else -falling_v[i]
-            if self.phase == IDLE:
-                self.direction = 1 if value > upper else -1 if value < lower else 0
-                if self.direction:
-                    self._excursion, self._was_active = k, False
-                    reached = rising_v[i] if self.direction > 0 else -falling_v[i]
-                    self._arm(k, fast_v[i], reached)
-                    if self._ended[0] == -self.direction and k - self._ended[1] <= self._rebound_n:
-                        self._reject('rebound')
-            elif self.phase == CANDIDATE:
-                beyond = value > upper if self.direction > 0 else value < lower
-                self._fastest = max(self._fastest, reached)
-                moving = self.direction * speed_v[i]
-                if moving < 0.5 * step:
-                    self._calm = True
-                elif self._calm and moving >= REARM * step:
-                    # A new step from a pause of the excursion (a breath's top): its own clock.
-                    self._crossing, self._calm, self._fastest = k, False, max(self._fastest, step)
-                if not beyond:
-                    self._end(k)
-                elif fast_v[i]:
-                    self._reject('artifact', artifact=True)
-                elif flat_v[i] or k - self._crossing > self._settle_n:
-                    if self._fastest < step:
-                        # Reached slowly: a deep breath or a drift, which the rest level follows.
-                        self._reject('slow')
-                        self._learn = True
-                    elif not flat_v[i]:
-                        self._reject('no plateau')
-                    else:
-                        self.phase, self._was_active = ACTIVE, True
-                        self._activated, self._activation_level = k, value
-                        self.activations += 1
-                        self._note('active')
-            else:
-                inside = value < release_up if self.direction > 0 else value > release_down
-                beyond = value > upper if self.direction > 0 else value < lower
-                if inside:
-                    self._end(k)
-                elif self.phase == ACTIVE and -self.direction * speed_v[i] >= step:
-                    # On its way back as fast as a step: released; REST (frozen) until back inside.
-                    self.phase = REJECTED
-                    self._note('released')
-                elif self.phase == ACTIVE:
-                    if k - self._activated <= self._confirm_n and (
-                            self.direction * (value - self._activation_level) < -HOLD_DROP * tidal
-                            or self.direction * speed_v[i] < -HOLD_SPEED * tidal):
-                        self._reject('not held')
-                    elif k - self._excursion > self._max_hold_n:
-                        self._reject('held too long')  # a new belt level: learnt below
-                elif not self.artifact:
-                    # A new deliberate step on top of a rejected excursion (a breath's top): the
-                    # excursion first stops rising, then moves fast again (a sigh never stops).
-                    moving = self.direction * speed_v[i]
-                    if moving < 0.5 * step:
-                        self._calm = True
-                    elif beyond and self._calm and moving >= REARM * step and not fast_v[i]:
-                        self._arm(k, False, step)
-            if self.phase == ACTIVE:
-                state_v[i] = STATE_FORWARD if self.direction > 0 else STATE_BACKWARD
-            # A candidate is not frozen yet: most are the tops of deep breaths, rejected as slow.
-            frozen_v[i] = ((self.phase in (ACTIVE, REJECTED) and not self._learn
-                            and k - self._excursion <= self._max_hold_n) or k < self._refractory_until)
-        states[:], frozen[:] = state_v, frozen_v
+        constants = np.array((
+            upper, lower, step, tidal, centre + c.release * (upper - centre),
+            centre - c.release * (centre - lower), REARM, HOLD_DROP, HOLD_SPEED, self.fs / self._slew_lag,
+            c.slew_limit * tidal, self.fs / self._step_lag, centre, c.plateau_band * tidal))
+        limits = np.array((
+            start, self._rebound_n, self._settle_n, self._confirm_n, self._max_hold_n, self._refractory_n,
+            self._holdoff_n, self._plateau_n, self._step_lag, self._quick_n), dtype=np.int64)
+        ints = self._int_state
+        ints[:] = (
+            self.phase, self.direction, self._excursion, self._was_active, self._crossing, self._learn,
+            self._calm, self._activated, self.activations, self._ended[0], self._ended[1],
+            self._refractory_until, self.artifact, self.artifact_seen, self.artifacts, self._k,
+            self._last_fast)
+        floats = self._float_state
+        floats[:] = (self._fastest, self._activation_level)
+        events = np.empty((vk.EVENTS_PER_SAMPLE * size, 3), dtype=np.int64)
+        count = vk.classify_segment(filtered, lagged, extended, constants, limits, ints, floats, states,
+                                    frozen, events)
+        (phase, direction, self._excursion, was_active, self._crossing, learn, calm, self._activated,
+         self.activations, ended_direction, ended_sample, self._refractory_until, artifact, artifact_seen,
+         self.artifacts, self._k, self._last_fast) = ints.tolist()
+        self.phase, self.direction = phase, direction
+        self._was_active, self._learn, self._calm = bool(was_active), bool(learn), bool(calm)
+        self.artifact, self.artifact_seen = bool(artifact), bool(artifact_seen)
+        self._ended = (ended_direction, ended_sample)
+        self._fastest, self._activation_level = floats.tolist()
+        for k, code, sign in events[:count].tolist():
+            name = vk.EVENTS[code]
+            if code >= vk.FIRST_REASON:
+                self.rejections[name] = self.rejections.get(name, 0) + 1
+            if self.trace is not None:
+                self.trace.append((k, f'{"+" if sign > 0 else "-"} {name}'))
         return states, frozen
-
-    def _arm(self, k: int, fast: bool, reached: float) -> None:
-        """An excursion begins (or a new step on a rejected one): a candidate, ``reached`` its
-        fastest way out so far."""
-        self._crossing, self.phase, self._learn, self._calm = k, CANDIDATE, False, False
-        self._fastest = reached
-        self._note('candidate')
-        if fast:
-            self._reject('artifact', artifact=True)
-
-    def _reject(self, reason: str, artifact: bool = False) -> None:
-        self.phase = REJECTED
-        self.rejections[reason] = self.rejections.get(reason, 0) + 1
-        self._note(reason)
-        if artifact:
-            self.artifact = self.artifact_seen = True
-            self.artifacts += 1
-
-    def _note(self, event: str) -> None:
-        if self.trace is not None:
-            self.trace.append((self._k, f'{"+" if self.direction > 0 else "-"} {event}'))
-
-    def _end(self, k: int) -> None:
-        self._note('end')
-        if self._was_active:
-            self._ended = (self.direction, k)
-        if self.phase == ACTIVE:
-            self._refractory_until = k + self._refractory_n
-        self.phase, self.artifact, self._learn = IDLE, False, False
-
-
-def _windows(values: np.ndarray, n: int) -> np.ndarray:
-    """``numpy.lib.stride_tricks.sliding_window_view(values, n)`` of a 1-D array (read-only): the
-    same strided view, built directly (the library's checks cost ~10x the view on a segment)."""
-    values = np.ascontiguousarray(values)
-    step = values.strides[0]
-    view = np.ndarray((values.size - n + 1, n), values.dtype, values, 0, (step, step))
-    view.flags.writeable = False
-    return view
 
 
 class _Window:
