@@ -21,6 +21,7 @@ median of the samples it does not depend on how long breaths pause at the top or
 
 from __future__ import annotations
 
+import math
 from collections import deque
 
 import numpy as np
@@ -68,7 +69,7 @@ class BreathTracker:
         self._peak, self._trough = -np.inf, np.inf
 
     def process(self, filtered: np.ndarray, centre: np.ndarray | float, frozen: np.ndarray) -> None:
-        if not np.isfinite(self.hysteresis):
+        if not math.isfinite(self.hysteresis):
             self.samples_seen += filtered.size
             return
         offset = filtered - centre

@@ -46,6 +46,7 @@ Choices of the seed criterion where the seed is silent:
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -221,7 +222,7 @@ class RespirationDecoder:
 
     @property
     def thresholds_ready(self) -> bool:
-        return bool(np.isfinite(self.upper))
+        return math.isfinite(self.upper)
 
     @property
     def rest_level(self) -> float:
@@ -283,10 +284,10 @@ class RespirationDecoder:
         quality = self.quality.process(raw)
         filtered = self._filter.process(raw[:, None])[:, 0]
         size = filtered.size
-        settled = np.arange(self.samples_seen, self.samples_seen + size) >= self._settle_samples
         if baseline_mask is not None:
             marked = np.asarray(baseline_mask, dtype=bool)
             if marked.any():
+                settled = np.arange(self.samples_seen, self.samples_seen + size) >= self._settle_samples
                 self._baseline_samples.append(filtered[marked & settled])
                 self._baseline_raw += int(np.count_nonzero(marked))
                 self._baseline_clipped += int(np.count_nonzero(marked & self.quality.last_clipped))
@@ -300,7 +301,9 @@ class RespirationDecoder:
         while position < size:
             segment = min(size - position, self._update_samples - self.samples_seen % self._update_samples)
             end = position + segment
-            levels[:, position:end] = np.array([[self.rest_level], [self.upper], [self.lower]])
+            levels[0, position:end] = self.rest_level
+            levels[1, position:end] = self.upper
+            levels[2, position:end] = self.lower
             usable = max(position, self._settle_samples - self.samples_seen + position)
             if self.voluntary is not None:
                 states[position:end], frozen[position:end] = self.voluntary.classify(
@@ -331,9 +334,9 @@ class RespirationDecoder:
     def _update_thresholds(self, push: bool = True) -> None:
         if self.voluntary is not None:
             midline = depth = float('nan')
-            if self.baseline is not None and np.isfinite(self.baseline.half_span):
+            if self.baseline is not None and math.isfinite(self.baseline.half_span):
                 depth = self.tracker.recent_depth
-                scale = depth / self.baseline.tidal_amplitude if np.isfinite(depth) else 1.0
+                scale = depth / self.baseline.tidal_amplitude if math.isfinite(depth) else 1.0
                 midline = self.tracker.end_expiratory_level + self.baseline.half_span * scale
             self.voluntary.update(midline, depth, push)
             v = self.voluntary

@@ -329,7 +329,7 @@ class GazeBreathRunner:
         self.last_block_size = result.times_ns.size
         decoded = result.output
         # The thresholds that applied to the newest sample (none yet: 0, not calibrated).
-        ready = bool(np.isfinite(decoded.upper[-1]) and np.isfinite(decoded.lower[-1]))
+        ready = math.isfinite(decoded.upper[-1]) and math.isfinite(decoded.lower[-1])
         self._quality(out, decoded.quality)
         state = BreathingStateOutput(
             result.last_ns, str(msg.header.frame_id), float(decoded.filtered[-1]),

@@ -45,6 +45,7 @@ the thresholds exist are REST and frozen nowhere.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -164,7 +165,7 @@ class VoluntaryCriterion:
 
     @property
     def ready(self) -> bool:
-        return bool(np.isfinite(self.upper))
+        return math.isfinite(self.upper)
 
     # -- thresholds --------------------------------------------------------------------
 
@@ -191,11 +192,11 @@ class VoluntaryCriterion:
         values = self.window.view()
         # The breath cutter's reference moves slowly: its median once every REFERENCE_UPDATES.
         self._updates += 1
-        if self._updates % REFERENCE_UPDATES == 1 or not np.isfinite(self.reference) or not push:
+        if self._updates % REFERENCE_UPDATES == 1 or not math.isfinite(self.reference) or not push:
             self.reference = float(np.median(values))
         if self.scale is not None:
             tidal, offset = self.scale
-            if np.isfinite(depth):
+            if math.isfinite(depth):
                 tidal = float(np.clip(depth, tidal * DEPTH_RANGE[0], tidal * DEPTH_RANGE[1]))
         elif not self.self_scale:
             return
@@ -206,7 +207,7 @@ class VoluntaryCriterion:
             if values.size < 20 or not tidal > 0.0:
                 return
         self.tidal_amplitude = tidal
-        self.centre = midline if np.isfinite(midline) else self.reference + offset
+        self.centre = midline if math.isfinite(midline) else self.reference + offset
         self.upper = self.centre + self.config.margin * tidal
         self.lower = self.centre - self.config.margin * tidal
 
