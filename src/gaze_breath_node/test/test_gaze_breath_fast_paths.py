@@ -12,6 +12,7 @@ import pytest
 from numpy.lib.stride_tricks import sliding_window_view
 
 from gaze_breath_node.core import voluntary, voluntary_kernel
+from gaze_breath_node.core.breath_tracker import BreathTracker
 from gaze_breath_node.core.gaze_selection import GazeSelector, Target, ray_distances
 from gaze_breath_node.core.respiration import RespirationConfig, RespirationDecoder
 from gaze_breath_node.core.runner import GazeBreathRunner, InvalidMessage, Outputs
@@ -179,6 +180,49 @@ class ReferenceCriterion(VoluntaryCriterion):
         self.phase, self.artifact, self._learn = IDLE, False, False
 
 
+class ReferenceTracker(BreathTracker):
+    """``process`` and ``_account`` as they were (numpy per chunk)."""
+
+    def process(self, filtered, centre, frozen):
+        if not np.isfinite(self.hysteresis):
+            self.samples_seen += filtered.size
+            return
+        offset = filtered - centre
+        low, high = offset < -self.hysteresis, offset > self.hysteresis
+        events = np.flatnonzero(low | high)
+        begin = 0
+        if events.size:
+            above = high[events]
+            # A breath starts at the first sample above after one below (carried across chunks).
+            previous = np.concatenate(([not self._armed], above[:-1]))
+            for index in events[above & ~previous]:
+                self._account(filtered[begin:index], frozen[begin:index])
+                begin = int(index)
+                self._cross(self.samples_seen + begin)
+            self._armed = not bool(above[-1])
+        self._account(filtered[begin:], frozen[begin:])
+        self.samples_seen += filtered.size
+
+    def _account(self, filtered, frozen):
+        if filtered.size:
+            self._peak = max(self._peak, float(filtered.max()))
+            self._trough = min(self._trough, float(filtered.min()))
+            self._clean &= not bool(frozen.any())
+
+
+TRACKER_STATE = ('_periods', '_amplitudes', '_troughs', '_depths', '_armed', '_start', '_peak', '_trough',
+                 '_clean', '_last_breath', 'samples_seen', 'breaths', 'rate_per_min', 'tidal_amplitude',
+                 'recent_depth', 'end_expiratory_level')
+
+
+def tracker_state(tracker):
+    """The tracker's state and outputs; NaN as None (== compares them; signed zeros compare equal:
+    a chunk extreme's sign of zero reaches no output)."""
+    return [[None if isinstance(v, float) and np.isnan(v) else v for v in value] if hasattr(value, 'maxlen')
+            else None if isinstance(value, float) and np.isnan(value) else value
+            for value in (getattr(tracker, name) for name in TRACKER_STATE)]
+
+
 def raised(x):
     return 0.5 * (1 - np.cos(np.pi * np.clip(x, 0.0, 1.0)))
 
@@ -228,8 +272,10 @@ def test_classify_equals_the_reference_loop(seed, chunk, resets, monkeypatch):
         patch.setattr(voluntary, 'VoluntaryCriterion', ReferenceCriterion)
         import gaze_breath_node.core.respiration as respiration
         patch.setattr(respiration, 'VoluntaryCriterion', ReferenceCriterion)
+        patch.setattr(respiration, 'BreathTracker', ReferenceTracker)
         reference = RespirationDecoder(RespirationConfig(require_baseline=seed != 3))
     assert type(reference.voluntary) is ReferenceCriterion and type(fast.voluntary) is VoluntaryCriterion
+    assert type(reference.tracker) is ReferenceTracker and type(fast.tracker) is BreathTracker
     got, expected = decode(fast, belt, chunk, resets), decode(reference, belt, chunk, resets)
     for a, b in zip(got, expected, strict=True):
         for name in ('filtered', 'upper', 'lower', 'states'):
@@ -246,8 +292,41 @@ def test_classify_equals_the_reference_loop(seed, chunk, resets, monkeypatch):
     # reference holds numpy scalars for its float state).
     exact = [name for name in state if name not in ('_fastest', '_activation_level')]
     assert [type(getattr(f, name)) for name in exact] == [type(getattr(r, name)) for name in exact]
-    # The signals exercise the loop: steps detected and excursions rejected for several reasons.
-    assert f.activations >= 2 and len(f.rejections) >= 2
+    assert tracker_state(fast.tracker) == tracker_state(reference.tracker)
+    # The signals exercise the loop: steps detected and excursions rejected for several reasons;
+    # breaths cut.
+    assert f.activations >= 2 and len(f.rejections) >= 2 and fast.tracker.breaths >= 3
+
+
+@pytest.mark.parametrize('chunk', [1, 32, 77])
+def test_tracker_equals_the_reference_with_the_seed_criterion(chunk, monkeypatch):
+    """The breath cutter with the seed criterion's per-sample rest level (an array), NaN belt
+    samples at the end (chunk extremes NaN: left out, as numpy's max made them) and a time jump."""
+    belt = session(5)
+    belt[round(76.0 * FS):round(76.0 * FS) + 3] = np.nan  # the filter stays NaN from here on
+    fast = RespirationDecoder(RespirationConfig(criterion='seed'))
+    with monkeypatch.context() as patch:
+        import gaze_breath_node.core.respiration as respiration
+        patch.setattr(respiration, 'BreathTracker', ReferenceTracker)
+        reference = RespirationDecoder(RespirationConfig(criterion='seed'))
+    assert fast.voluntary is None and reference.voluntary is None
+    got = decode_seed(fast, belt, chunk)
+    expected = decode_seed(reference, belt, chunk)
+    for a, b in zip(got, expected, strict=True):
+        assert (a.breathing_rate, a.tidal_amplitude) == (b.breathing_rate, b.tidal_amplitude)
+    assert tracker_state(fast.tracker) == tracker_state(reference.tracker) and fast.tracker.breaths >= 3
+
+
+def decode_seed(decoder, belt, chunk):
+    outs = []
+    for start in range(0, belt.size, chunk):
+        if start <= round(30.0 * FS) < start + chunk:
+            decoder.reset_stream()
+        mask = np.arange(start, min(start + chunk, belt.size)) / FS < BASELINE_S
+        outs.append(decoder.process(belt[start:start + chunk], mask))
+        if decoder.baseline is None and (start + chunk) / FS >= BASELINE_S:
+            decoder.finish_baseline()
+    return outs
 
 
 def reference_end_effector(self, msg, now_ns):

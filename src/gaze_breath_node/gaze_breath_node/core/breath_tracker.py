@@ -17,6 +17,12 @@ both 0 (unknown) until a breath has been measured, or after ``STALE_S`` without 
 which the voluntary criterion's rest level is set from (NaN until two breaths): the lungs
 return to about the same volume at the end of each breath whatever its depth, and unlike the
 median of the samples it does not depend on how long breaths pause at the top or bottom.
+
+The per-sample cut runs compiled (``cut_breaths``): numpy's tests element by element, the chunk
+extremes as numpy's max / min give them (NaN propagated; of equal zeros of both signs it may keep
+the other one, which no output can tell: extremes only enter comparisons and peak - trough of a
+crossing breath), the running peak and trough as the builtin max / min keep them; equal to the
+numpy code it replaces (kept in ``test/test_gaze_breath_fast_paths.py``).
 """
 
 from __future__ import annotations
@@ -25,6 +31,8 @@ import math
 from collections import deque
 
 import numpy as np
+
+from srl_common.compiled import kernel
 
 #: Breaths the rate and depth are the median of.
 BREATHS = 3
@@ -52,8 +60,10 @@ class BreathTracker:
         self._clean = True
         self._last_breath: int | None = None
         self._cache: tuple[float, float, float, float] | None = None
+        self._carried = np.zeros(4)  # peak, trough, armed, clean: the kernel's carried state
         self.samples_seen = 0
         self.breaths = 0
+        warm_up()  # compiled (or loaded) here, at configure, not in a callback
 
     def seed_breaths(self, troughs: tuple[float, ...], tidal_amplitude: float) -> None:
         """Start the end-expiratory level and the depth from the baseline's last breaths."""
@@ -72,27 +82,24 @@ class BreathTracker:
         if not math.isfinite(self.hysteresis):
             self.samples_seen += filtered.size
             return
-        offset = filtered - centre
-        low, high = offset < -self.hysteresis, offset > self.hysteresis
-        events = np.flatnonzero(low | high)
-        begin = 0
-        if events.size:
-            above = high[events]
-            # A breath starts at the first sample above after one below (carried across chunks).
-            previous = np.concatenate(([not self._armed], above[:-1]))
-            for index in events[above & ~previous]:
-                self._account(filtered[begin:index], frozen[begin:index])
-                begin = int(index)
-                self._cross(self.samples_seen + begin)
-            self._armed = not bool(above[-1])
-        self._account(filtered[begin:], frozen[begin:])
-        self.samples_seen += filtered.size
-
-    def _account(self, filtered: np.ndarray, frozen: np.ndarray) -> None:
-        if filtered.size:
-            self._peak = max(self._peak, float(filtered.max()))
-            self._trough = min(self._trough, float(filtered.min()))
-            self._clean &= not bool(frozen.any())
+        size = filtered.size
+        centres = np.full(size, centre) if np.ndim(centre) == 0 else np.ascontiguousarray(centre, dtype=float)
+        crossings, extremes = np.empty(size, dtype=np.int64), np.empty((size, 2))
+        cleans = np.empty(size, dtype=np.bool_)
+        carried = self._carried
+        carried[:] = self._peak, self._trough, self._armed, self._clean
+        count = cut_breaths(np.ascontiguousarray(filtered), centres,
+                            np.ascontiguousarray(frozen, dtype=np.bool_), self.hysteresis, carried, crossings,
+                            extremes, cleans)
+        # Each breath start with the peak, trough and cleanliness of the breath it ends (rare: one
+        # every few seconds), then the breath under way.
+        for index, (peak, trough), clean in zip(crossings[:count].tolist(), extremes[:count].tolist(),
+                                                cleans[:count].tolist(), strict=True):
+            self._peak, self._trough, self._clean = peak, trough, clean
+            self._cross(self.samples_seen + index)
+        peak, trough, armed, clean = carried.tolist()
+        self._peak, self._trough, self._armed, self._clean = peak, trough, bool(armed), bool(clean)
+        self.samples_seen += size
 
     def _cross(self, sample: int) -> None:
         if self._start is not None and self._clean:
@@ -137,3 +144,70 @@ class BreathTracker:
     @property
     def tidal_amplitude(self) -> float:
         return self._medians()[1] if self._fresh() else 0.0
+
+
+@kernel
+def _extreme(values, begin, end, largest):
+    """``values[begin:end].max()`` (``largest``) or ``.min()`` as numpy gives it: NaN if any is."""
+    best = values[begin]
+    for j in range(begin, end):
+        value = values[j]
+        if value != value:
+            return value
+        if (value > best) if largest else (value < best):
+            best = value
+    return best
+
+
+@kernel
+def _account(filtered, frozen, begin, end, carried):
+    """``BreathTracker._account`` of ``filtered[begin:end]``: the builtin max / min of the running
+    peak / trough and numpy's max / min of the chunk (a NaN chunk extreme leaves it unchanged)."""
+    if end > begin:
+        high = _extreme(filtered, begin, end, True)
+        low = _extreme(filtered, begin, end, False)
+        if high > carried[0]:
+            carried[0] = high
+        if low < carried[1]:
+            carried[1] = low
+        for j in range(begin, end):
+            if frozen[j]:
+                carried[3] = 0.0
+                break
+
+
+@kernel
+def cut_breaths(filtered, centre, frozen, hysteresis, carried, crossings, extremes, cleans):
+    """The breath starts of a chunk (upward crossings of ``centre + h`` after the signal was below
+    ``centre - h``, the state carried in ``carried``: peak, trough, armed, clean), each with the
+    extremes and cleanliness of the breath it ends; returns how many. The tests are numpy's
+    ``offset < -h`` and ``offset > h`` of ``offset = filtered - centre``, element by element."""
+    count = 0
+    begin = 0
+    previous = carried[2] == 0.0  # a sample above counts once one below came first (armed)
+    for i in range(filtered.size):
+        offset = filtered[i] - centre[i]
+        high = offset > hysteresis
+        if offset < -hysteresis or high:
+            if high and not previous:
+                _account(filtered, frozen, begin, i, carried)
+                crossings[count] = i
+                extremes[count, 0] = carried[0]
+                extremes[count, 1] = carried[1]
+                cleans[count] = carried[3] != 0.0
+                count += 1
+                begin = i
+                carried[0] = -np.inf
+                carried[1] = np.inf
+                carried[3] = 1.0
+            previous = high
+    carried[2] = 0.0 if previous else 1.0
+    _account(filtered, frozen, begin, filtered.size, carried)
+    return count
+
+
+def warm_up() -> None:
+    """Compile (or load from the cache) the kernel for its one signature, outside any callback."""
+    n = 2
+    cut_breaths(np.zeros(n), np.zeros(n), np.zeros(n, dtype=np.bool_), 1.0, np.zeros(4),
+                np.zeros(n, dtype=np.int64), np.zeros((n, 2)), np.zeros(n, dtype=np.bool_))
