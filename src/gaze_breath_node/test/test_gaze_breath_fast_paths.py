@@ -440,3 +440,39 @@ def test_kernel_extremes_are_numpys():
         for got, expected in ((voluntary_kernel._maximum(values, begin, end), values[begin:end].max()),
                               (voluntary_kernel._minimum(values, begin, end), values[begin:end].min())):
             assert got == expected or (np.isnan(got) and np.isnan(expected))
+
+
+def test_belt_block_checks_equal_the_reference():
+    """The belt block's finiteness and plausibility from its two extremes refuse exactly the blocks
+    the per-sample checks refused (``np.isfinite(block).all()``, then ``(abs(block) <= limit).all()``),
+    with the same cause, and decode the others."""
+    from gaze_breath_node.core.belt_stream import PLAUSIBLE_MAGNITUDE, BeltStream
+
+    rng = np.random.default_rng(3)
+    specials = [np.nan, np.inf, -np.inf, PLAUSIBLE_MAGNITUDE, -PLAUSIBLE_MAGNITUDE, 1.0000001e12,
+                -1.0000001e12, 1.7976931348623157e308, -0.0]
+    stream = BeltStream(RespirationConfig())
+    ns = 10**9
+    causes = set()
+    for _ in range(600):
+        block = rng.normal(size=32)
+        for _ in range(int(rng.integers(0, 3))):
+            block[rng.integers(0, 32)] = rng.choice(specials)
+        if not np.isfinite(block).all():
+            expected = 'non_finite'
+        elif not (np.abs(block) <= PLAUSIBLE_MAGNITUDE).all():
+            expected = 'implausible'
+        else:
+            expected = None
+        stamp = SimpleNamespace(sec=ns // 10**9, nanosec=ns % 10**9)
+        msg = SimpleNamespace(header=SimpleNamespace(stamp=stamp, frame_id='belt'), channel_count=1,
+                              sample_count=32, sample_rate=FS, data=block.tolist())
+        try:
+            stream.process(msg)
+            cause = None
+            ns += round(32 * 1e9 / FS)
+        except InvalidMessage as error:
+            cause = error.cause
+        assert cause == expected
+        causes.add(cause)
+    assert causes == {None, 'non_finite', 'implausible'}

@@ -19,6 +19,7 @@ goes on; a clock that steps never locks the stream.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -75,6 +76,7 @@ class BeltStream:
         self._stray: tuple[int, int] | None = None  # (first ns, next ns) of the last refused block
         self.lost_blocks = 0
         self.resets = 0
+        self._offsets: dict[tuple[int, float], np.ndarray] = {}
 
     def add_marker(self, msg: Any) -> bool:
         """Add a ``CalibrationPhase`` marker; True if it began or ended a baseline phase.
@@ -109,8 +111,13 @@ class BeltStream:
         malformed blocks, NaN, a wrong rate field or time that jumps (see the module docstring)."""
         rate = self.config.sample_rate_hz
         block = sample_block_to_array(msg, expected_channels=1, expected_rate=rate,
-                                      rate_tolerance=self.rate_tolerance)
-        if not (np.abs(block) <= PLAUSIBLE_MAGNITUDE).all():
+                                      rate_tolerance=self.rate_tolerance, finite=False)
+        # Both checks from the block's two extremes: every sample is finite exactly when both are
+        # (a NaN makes both NaN), and within the limit exactly when both are.
+        high, low = float(block.max()), float(block.min())
+        if not (math.isfinite(high) and math.isfinite(low)):
+            raise InvalidMessage('non_finite', 'sample block contains NaN or infinite samples')
+        if not (high <= PLAUSIBLE_MAGNITUDE and low >= -PLAUSIBLE_MAGNITUDE):
             raise InvalidMessage('implausible', (
                 f'belt sample of magnitude {float(np.abs(block).max()):.3g} (beyond '
                 f'{PLAUSIBLE_MAGNITUDE:g}): not a breathing signal, check the belt and its scaling'))
@@ -131,10 +138,20 @@ class BeltStream:
             jumped = (self._stray[0] - self._next_ns) * 1e-9
             abandoned = self._reset()
         self._stray = None
-        times_ns = first_ns + (np.arange(block.shape[0]) * period_ns).astype(np.int64)
+        times_ns = first_ns + self._offsets_ns(block.shape[0], period_ns)
         output = self.decoder.process(block[:, 0], self._baseline_mask(times_ns))
         self._next_ns = next_ns
         return BlockResult(output, times_ns, self._finish_baselines(int(times_ns[-1])), jumped, abandoned)
+
+    def _offsets_ns(self, size: int, period_ns: float) -> np.ndarray:
+        """``(arange(size) * period_ns).astype(int64)``, kept per block size and rate (read-only)."""
+        key = (size, period_ns)
+        offsets = self._offsets.get(key)
+        if offsets is None:
+            offsets = (np.arange(size) * period_ns).astype(np.int64)
+            offsets.flags.writeable = False
+            self._offsets = {key: offsets}  # one block size and rate at a time
+        return offsets
 
     @staticmethod
     def _continues(first_ns: int, next_ns: int, period_ns: float) -> bool:

@@ -83,7 +83,8 @@ class BreathTracker:
             self.samples_seen += filtered.size
             return
         size = filtered.size
-        centres = np.full(size, centre) if np.ndim(centre) == 0 else np.ascontiguousarray(centre, dtype=float)
+        centres = (np.ascontiguousarray(centre, dtype=float) if isinstance(centre, np.ndarray)
+                   else np.full(size, centre))
         crossings, extremes = np.empty(size, dtype=np.int64), np.empty((size, 2))
         cleans = np.empty(size, dtype=np.bool_)
         carried = self._carried
