@@ -12,6 +12,13 @@ import pytest
 from numpy.lib.stride_tricks import sliding_window_view
 
 from gaze_breath_node.core import voluntary, voluntary_kernel
+from gaze_breath_node.core.belt_quality import (
+    QUALITY_CLIPPED,
+    QUALITY_FLAT,
+    QUALITY_SATURATED,
+    BeltQuality,
+    QualityConfig,
+)
 from gaze_breath_node.core.breath_tracker import BreathTracker
 from gaze_breath_node.core.gaze_selection import GazeSelector, Target, ray_distances
 from gaze_breath_node.core.respiration import RespirationConfig, RespirationDecoder
@@ -476,3 +483,67 @@ def test_belt_block_checks_equal_the_reference():
         assert cause == expected
         causes.add(cause)
     assert causes == {None, 'non_finite', 'implausible'}
+
+
+class ReferenceQuality(BeltQuality):
+    """``process`` and ``_is_flat`` as they were (each chunk's extremes taken twice)."""
+
+    def process(self, raw):
+        c = self.config
+        clipped = self.last_clipped = self.clipped_mask(raw)
+        self.clipped_samples += int(np.count_nonzero(clipped))
+        self.clipped_share = self._clipped.push(raw.size, int(np.count_nonzero(clipped)))
+        flags = QUALITY_CLIPPED if self.clipped_share > c.max_fraction else 0
+        if c.limits is not None:
+            beyond = int(np.count_nonzero((raw <= c.limits[0]) | (raw >= c.limits[1])))
+            self.saturated_share = self._saturated.push(raw.size, beyond)
+            flags |= QUALITY_SATURATED if self.saturated_share > c.max_fraction else 0
+        if self._is_flat(raw):
+            flags |= QUALITY_FLAT
+        self.flags = flags
+        return flags
+
+    def _is_flat(self, raw):
+        index = self._chunks_seen
+        self._chunks_seen += 1
+        self._flat_blocks.append((index, raw.size))
+        self._flat_samples += raw.size
+        blocks = self._flat_blocks
+        while len(blocks) > 1 and self._flat_samples - blocks[0][1] >= self._flat_length:
+            self._flat_samples -= self._flat_blocks.popleft()[1]
+        oldest = self._flat_blocks[0][0]
+        for extremes, value, keep in ((self._highs, float(raw.max()), float.__gt__),
+                                      (self._lows, float(raw.min()), float.__lt__)):
+            while extremes and not keep(extremes[-1][1], value):
+                extremes.pop()
+            extremes.append((index, value))
+            while extremes[0][0] < oldest:
+                extremes.popleft()
+        if self._flat_samples < self._flat_length:
+            return False
+        return self._highs[0][1] - self._lows[0][1] <= self.flat_level
+
+
+@pytest.mark.parametrize('limits', [None, (-0.5, 3.5)])
+def test_quality_equals_the_reference(limits):
+    """Flags and the whole state, chunk by chunk, over breathing that clips, saturates, goes flat and
+    comes back, in chunks of varied sizes."""
+    rng = np.random.default_rng(9)
+    t = np.arange(round(60 * FS)) / FS
+    belt = np.sin(2 * np.pi * 0.25 * t) * np.where((t > 20) & (t < 32), 0.001, 1.0) + 1.5
+    belt = np.clip(np.round(belt * 200) / 200, 0.0, 3.2)  # quantised, a rail at 0 and 3.2
+    belt[(t > 40) & (t < 45)] = 3.2
+    config = QualityConfig(limits=limits)
+    new, old = BeltQuality(config), ReferenceQuality(config)
+    new.flat_level = old.flat_level = 0.05
+    start, flags = 0, set()
+    while start < belt.size:
+        size = int(rng.choice([1, 7, 32, 77, 512]))
+        chunk = belt[start:start + size]
+        got, expected = new.process(chunk), old.process(chunk)
+        assert got == expected and np.array_equal(new.last_clipped, old.last_clipped)
+        assert (list(new._highs), list(new._lows), list(new._flat_blocks), new._flat_samples) == (
+            list(old._highs), list(old._lows), list(old._flat_blocks), old._flat_samples)
+        flags.add(got)
+        start += size
+    assert {QUALITY_FLAT, QUALITY_CLIPPED} <= {bit for f in flags for bit in (1, 2, 4) if f & bit}

@@ -93,12 +93,12 @@ class BeltQuality:
         self.last_clipped = np.zeros(0, dtype=bool)
         self.flags = 0
 
-    def clipped_mask(self, raw: np.ndarray) -> np.ndarray:
+    def clipped_mask(self, raw: np.ndarray, extremes: tuple[float, float] | None = None) -> np.ndarray:
         """Samples of ``raw`` that are at least the ``clip_run``-th of a run of equal values at
         the running maximum or minimum, once that extreme has stood for ``RAIL_S`` (a rail is hit
         again and again at the same code; a quantised breath that sets a new extreme is not).
         Extremes, their ages and the open run carry across chunks: any chunking, one mask."""
-        low, high = float(raw.min()), float(raw.max())
+        low, high = (float(raw.min()), float(raw.max())) if extremes is None else extremes
         if self._minimum < low and high < self._maximum:
             # Strictly inside the extremes seen: nothing here is at a rail, nor can it become one
             # (the extremes only widen), so the open run does not matter either.
@@ -130,7 +130,8 @@ class BeltQuality:
 
     def process(self, raw: np.ndarray) -> int:
         c = self.config
-        clipped = self.last_clipped = self.clipped_mask(raw)
+        extremes = float(raw.min()), float(raw.max())  # once for the clipping and the flat tests
+        clipped = self.last_clipped = self.clipped_mask(raw, extremes)
         self.clipped_samples += int(np.count_nonzero(clipped))
         self.clipped_share = self._clipped.push(raw.size, int(np.count_nonzero(clipped)))
         flags = QUALITY_CLIPPED if self.clipped_share > c.max_fraction else 0
@@ -138,29 +139,34 @@ class BeltQuality:
             beyond = int(np.count_nonzero((raw <= c.limits[0]) | (raw >= c.limits[1])))
             self.saturated_share = self._saturated.push(raw.size, beyond)
             flags |= QUALITY_SATURATED if self.saturated_share > c.max_fraction else 0
-        if self._is_flat(raw):
+        if self._is_flat(raw.size, *extremes):
             flags |= QUALITY_FLAT
         self.flags = flags
         return flags
 
-    def _is_flat(self, raw: np.ndarray) -> bool:
+    def _is_flat(self, size: int, low: float, high: float) -> bool:
         """Peak-to-peak over the last ``flat_window_s`` (whole chunks) at most ``flat_level``;
-        sliding maximum and minimum of the chunks' extremes kept in monotonic deques."""
+        sliding maximum and minimum of the chunks' extremes (this chunk: ``size`` samples between
+        ``low`` and ``high``) kept in monotonic deques."""
         index = self._chunks_seen
         self._chunks_seen += 1
-        self._flat_blocks.append((index, raw.size))
-        self._flat_samples += raw.size
+        self._flat_blocks.append((index, size))
+        self._flat_samples += size
         blocks = self._flat_blocks
         while len(blocks) > 1 and self._flat_samples - blocks[0][1] >= self._flat_length:
             self._flat_samples -= self._flat_blocks.popleft()[1]
         oldest = self._flat_blocks[0][0]
-        for extremes, value, keep in ((self._highs, float(raw.max()), float.__gt__),
-                                      (self._lows, float(raw.min()), float.__lt__)):
-            while extremes and not keep(extremes[-1][1], value):
-                extremes.pop()
-            extremes.append((index, value))
-            while extremes[0][0] < oldest:
-                extremes.popleft()
+        highs, lows = self._highs, self._lows
+        while highs and not highs[-1][1] > high:
+            highs.pop()
+        highs.append((index, high))
+        while highs[0][0] < oldest:
+            highs.popleft()
+        while lows and not lows[-1][1] < low:
+            lows.pop()
+        lows.append((index, low))
+        while lows[0][0] < oldest:
+            lows.popleft()
         if self._flat_samples < self._flat_length:
             return False
         return self._highs[0][1] - self._lows[0][1] <= self.flat_level
