@@ -1,8 +1,9 @@
 """The decoder's fast paths equal, bit for bit, the references kept verbatim below: the voluntary
-criterion's per-sample loop on Python floats (``VoluntaryCriterion.classify``, against the loop as it
-was on numpy arrays), compared over held steps, sighs, tugs, deep breaths, drifts, noise and several
+criterion's per-sample state machine, compiled (``VoluntaryCriterion.classify`` through
+``core.voluntary_kernel``, against the Python loop as it was on numpy arrays, with its event
+methods), compared over held steps, sighs, tugs, deep breaths, drifts, noise and several
 chunk sizes, on every output and on the criterion's whole state (events, rejections, activations);
-its sliding windows; the runner's end-effector pose check on floats."""
+the runner's end-effector pose check on floats; the gaze ray's distances."""
 
 from types import SimpleNamespace
 
@@ -10,7 +11,16 @@ import numpy as np
 import pytest
 from numpy.lib.stride_tricks import sliding_window_view
 
-from gaze_breath_node.core import voluntary
+from gaze_breath_node.core import voluntary, voluntary_kernel
+from gaze_breath_node.core.belt_quality import (
+    QUALITY_CLIPPED,
+    QUALITY_FLAT,
+    QUALITY_SATURATED,
+    BeltQuality,
+    QualityConfig,
+)
+from gaze_breath_node.core.breath_tracker import BreathTracker
+from gaze_breath_node.core.gaze_selection import GazeSelector, Target, ray_distances
 from gaze_breath_node.core.respiration import RespirationConfig, RespirationDecoder
 from gaze_breath_node.core.runner import GazeBreathRunner, InvalidMessage, Outputs
 from gaze_breath_node.core.voluntary import (
@@ -147,6 +157,77 @@ class ReferenceCriterion(VoluntaryCriterion):
                           and k - self._excursion <= self._max_hold_n) or k < self._refractory_until)
         return states, frozen
 
+    def _arm(self, k: int, fast: bool, reached: float) -> None:
+        """An excursion begins (or a new step on a rejected one): a candidate, ``reached`` its
+        fastest way out so far."""
+        self._crossing, self.phase, self._learn, self._calm = k, CANDIDATE, False, False
+        self._fastest = reached
+        self._note('candidate')
+        if fast:
+            self._reject('artifact', artifact=True)
+
+    def _reject(self, reason: str, artifact: bool = False) -> None:
+        self.phase = REJECTED
+        self.rejections[reason] = self.rejections.get(reason, 0) + 1
+        self._note(reason)
+        if artifact:
+            self.artifact = self.artifact_seen = True
+            self.artifacts += 1
+
+    def _note(self, event: str) -> None:
+        if self.trace is not None:
+            self.trace.append((self._k, f'{"+" if self.direction > 0 else "-"} {event}'))
+
+    def _end(self, k: int) -> None:
+        self._note('end')
+        if self._was_active:
+            self._ended = (self.direction, k)
+        if self.phase == ACTIVE:
+            self._refractory_until = k + self._refractory_n
+        self.phase, self.artifact, self._learn = IDLE, False, False
+
+
+class ReferenceTracker(BreathTracker):
+    """``process`` and ``_account`` as they were (numpy per chunk)."""
+
+    def process(self, filtered, centre, frozen):
+        if not np.isfinite(self.hysteresis):
+            self.samples_seen += filtered.size
+            return
+        offset = filtered - centre
+        low, high = offset < -self.hysteresis, offset > self.hysteresis
+        events = np.flatnonzero(low | high)
+        begin = 0
+        if events.size:
+            above = high[events]
+            # A breath starts at the first sample above after one below (carried across chunks).
+            previous = np.concatenate(([not self._armed], above[:-1]))
+            for index in events[above & ~previous]:
+                self._account(filtered[begin:index], frozen[begin:index])
+                begin = int(index)
+                self._cross(self.samples_seen + begin)
+            self._armed = not bool(above[-1])
+        self._account(filtered[begin:], frozen[begin:])
+        self.samples_seen += filtered.size
+
+    def _account(self, filtered, frozen):
+        if filtered.size:
+            self._peak = max(self._peak, float(filtered.max()))
+            self._trough = min(self._trough, float(filtered.min()))
+            self._clean &= not bool(frozen.any())
+
+
+TRACKER_STATE = ('_periods', '_amplitudes', '_troughs', '_depths', '_armed', '_start', '_peak', '_trough',
+                 '_clean', '_last_breath', 'samples_seen', 'breaths', 'rate_per_min', 'tidal_amplitude',
+                 'recent_depth', 'end_expiratory_level')
+
+
+def tracker_state(tracker):
+    """The tracker's state and outputs; NaN as None (== compares them; signed zeros compare equal:
+    a chunk extreme's sign of zero reaches no output)."""
+    return [[None if isinstance(v, float) and np.isnan(v) else v for v in value] if hasattr(value, 'maxlen')
+            else None if isinstance(value, float) and np.isnan(value) else value
+            for value in (getattr(tracker, name) for name in TRACKER_STATE)]
 
 
 def raised(x):
@@ -173,10 +254,12 @@ def session(seed):
     return 5.0 + x
 
 
-def decode(decoder, belt, chunk):
+def decode(decoder, belt, chunk, resets=()):
     decoder.voluntary.trace = []
     outs = []
     for start in range(0, belt.size, chunk):
+        if any(start <= round(t * FS) < start + chunk for t in resets):
+            decoder.reset_stream()  # the tails are NaN again mid-stream (a time jump)
         mask = np.arange(start, min(start + chunk, belt.size)) / FS < BASELINE_S
         outs.append(decoder.process(belt[start:start + chunk], mask))
         if decoder.baseline is None and (start + chunk) / FS >= BASELINE_S:
@@ -184,18 +267,23 @@ def decode(decoder, belt, chunk):
     return outs
 
 
-@pytest.mark.parametrize('chunk', [1, 32, 77, 512])
+RESETS = (25.3, 34.0, 50.1)  # s: mid-manoeuvre and mid-sigh
+
+
+@pytest.mark.parametrize(('chunk', 'resets'), [(1, ()), (32, ()), (77, ()), (512, ()), (32, RESETS)])
 @pytest.mark.parametrize('seed', range(4))
-def test_classify_equals_the_reference_loop(seed, chunk, monkeypatch):
+def test_classify_equals_the_reference_loop(seed, chunk, resets, monkeypatch):
     belt = session(seed)[:round(60.0 * FS)] if chunk == 1 else session(seed)
     fast = RespirationDecoder(RespirationConfig(require_baseline=seed != 3))
     with monkeypatch.context() as patch:
         patch.setattr(voluntary, 'VoluntaryCriterion', ReferenceCriterion)
         import gaze_breath_node.core.respiration as respiration
         patch.setattr(respiration, 'VoluntaryCriterion', ReferenceCriterion)
+        patch.setattr(respiration, 'BreathTracker', ReferenceTracker)
         reference = RespirationDecoder(RespirationConfig(require_baseline=seed != 3))
     assert type(reference.voluntary) is ReferenceCriterion and type(fast.voluntary) is VoluntaryCriterion
-    got, expected = decode(fast, belt, chunk), decode(reference, belt, chunk)
+    assert type(reference.tracker) is ReferenceTracker and type(fast.tracker) is BreathTracker
+    got, expected = decode(fast, belt, chunk, resets), decode(reference, belt, chunk, resets)
     for a, b in zip(got, expected, strict=True):
         for name in ('filtered', 'upper', 'lower', 'states'):
             assert np.array_equal(getattr(a, name), getattr(b, name), equal_nan=True)
@@ -203,25 +291,49 @@ def test_classify_equals_the_reference_loop(seed, chunk, monkeypatch):
             b.quality, b.breathing_rate, b.tidal_amplitude)
     f, r = fast.voluntary, reference.voluntary
     assert f.trace == r.trace and f.rejections == r.rejections
-    assert (f.activations, f.artifacts, f.phase, f.direction) == (
-        r.activations, r.artifacts, r.phase, r.direction)
-    # The signals exercise the loop: steps detected and excursions rejected for several reasons.
-    assert f.activations >= 2 and len(f.rejections) >= 2
+    state = ('activations', 'artifacts', 'phase', 'direction', 'artifact', 'artifact_seen', '_excursion',
+             '_crossing', '_learn', '_calm', '_fastest', '_was_active', '_activated', '_activation_level',
+             '_ended', '_refractory_until', '_last_fast', '_k', 'samples_seen')
+    assert [getattr(f, name) for name in state] == [getattr(r, name) for name in state]
+    # Counters, phases, flags and samples are Python ints and bools, as the loop kept them (the
+    # reference holds numpy scalars for its float state).
+    exact = [name for name in state if name not in ('_fastest', '_activation_level')]
+    assert [type(getattr(f, name)) for name in exact] == [type(getattr(r, name)) for name in exact]
+    assert tracker_state(fast.tracker) == tracker_state(reference.tracker)
+    # The signals exercise the loop: steps detected and excursions rejected for several reasons;
+    # breaths cut.
+    assert f.activations >= 2 and len(f.rejections) >= 2 and fast.tracker.breaths >= 3
 
 
-@pytest.mark.parametrize('size', [1, 2, 33, 97, 300])
-def test_windows_is_the_sliding_window_view(size):
-    rng = np.random.default_rng(size)
-    base = rng.standard_normal(size + 20)
-    base[::7] = np.nan
-    reversed_ = base[::-1][:size]  # not contiguous: copied first
-    for values in (base[:size], base[5:5 + size], reversed_, np.where(base[:size] > 0, base[:size], -np.inf)):
-        for n in range(1, size + 1, max(1, size // 6)):
-            got, expected = voluntary._windows(values, n), sliding_window_view(values, n)
-            assert got.shape == expected.shape and not got.flags.writeable
-            assert np.array_equal(got, expected, equal_nan=True)
-            assert np.array_equal(got.max(axis=1), expected.max(axis=1), equal_nan=True)
-            assert np.array_equal(got.min(axis=1), expected.min(axis=1), equal_nan=True)
+@pytest.mark.parametrize('chunk', [1, 32, 77])
+def test_tracker_equals_the_reference_with_the_seed_criterion(chunk, monkeypatch):
+    """The breath cutter with the seed criterion's per-sample rest level (an array), NaN belt
+    samples at the end (chunk extremes NaN: left out, as numpy's max made them) and a time jump."""
+    belt = session(5)
+    belt[round(76.0 * FS):round(76.0 * FS) + 3] = np.nan  # the filter stays NaN from here on
+    fast = RespirationDecoder(RespirationConfig(criterion='seed'))
+    with monkeypatch.context() as patch:
+        import gaze_breath_node.core.respiration as respiration
+        patch.setattr(respiration, 'BreathTracker', ReferenceTracker)
+        reference = RespirationDecoder(RespirationConfig(criterion='seed'))
+    assert fast.voluntary is None and reference.voluntary is None
+    got = decode_seed(fast, belt, chunk)
+    expected = decode_seed(reference, belt, chunk)
+    for a, b in zip(got, expected, strict=True):
+        assert (a.breathing_rate, a.tidal_amplitude) == (b.breathing_rate, b.tidal_amplitude)
+    assert tracker_state(fast.tracker) == tracker_state(reference.tracker) and fast.tracker.breaths >= 3
+
+
+def decode_seed(decoder, belt, chunk):
+    outs = []
+    for start in range(0, belt.size, chunk):
+        if start <= round(30.0 * FS) < start + chunk:
+            decoder.reset_stream()
+        mask = np.arange(start, min(start + chunk, belt.size)) / FS < BASELINE_S
+        outs.append(decoder.process(belt[start:start + chunk], mask))
+        if decoder.baseline is None and (start + chunk) / FS >= BASELINE_S:
+            decoder.finish_baseline()
+    return outs
 
 
 def reference_end_effector(self, msg, now_ns):
@@ -275,3 +387,163 @@ def test_end_effector_equals_the_reference():
             assert a.dtype == b.dtype and np.array_equal(a, b)
             assert np.array_equal(np.signbit(a), np.signbit(b))
     assert {'', 'end_effector.non_finite', 'end_effector.frame', 'end_effector.stale'} <= seen
+
+
+def reference_ray_distances(origin, direction, centres):
+    """``gaze_selection.ray_distances`` as it was (``numpy.linalg.norm``)."""
+    unit = direction / np.linalg.norm(direction)
+    offsets = centres - origin
+    depth = offsets @ unit
+    perpendicular = offsets - depth[:, None] * unit
+    return np.linalg.norm(perpendicular, axis=1), depth
+
+
+def reference_ray_checks(origin, direction, stamp_s):
+    """The refusals of ``GazeSelector.update`` as they were (numpy checks); None: accepted."""
+    origin, direction = np.asarray(origin, dtype=float), np.asarray(direction, dtype=float)
+    if not (np.isfinite(origin).all() and np.isfinite(direction).all() and np.isfinite(stamp_s)):
+        return 'non_finite'
+    if not np.linalg.norm(direction) > 1e-9:
+        return 'zero_direction'
+    return None
+
+
+def test_ray_distances_equal_the_reference():
+    """The gaze ray's distances and depths bit for bit (so the same hits and selections), and the
+    same refusals, over random rays and target sets (huge, tiny, subnormal, NaN components)."""
+    rng = np.random.default_rng(7)
+    specials = [0.0, -0.0, 1e-300, 5e-324, 1e-10, 1e150, np.nan, np.inf, -np.inf]
+    for _ in range(3000):
+        centres = rng.normal(scale=rng.choice([0.01, 1.0, 100.0]), size=(int(rng.integers(1, 8)), 3))
+        origin = rng.normal(size=3) * rng.choice([0.0, 0.1, 10.0])
+        direction = rng.normal(size=3) * rng.choice([1e-12, 1e-6, 1.0, 1e6])
+        if rng.random() < 0.2:
+            (origin if rng.random() < 0.5 else direction)[rng.integers(0, 3)] = rng.choice(specials)
+        stamp = float(rng.choice([1.0, np.nan])) if rng.random() < 0.05 else 1.0
+        cause = reference_ray_checks(origin, direction, stamp)
+        selector = GazeSelector()
+        selector.set_targets([Target(f't{i}', c, 0.05) for i, c in enumerate(centres)])
+        if cause is not None:
+            with pytest.raises(InvalidMessage) as error:
+                selector.update(stamp, origin, direction)
+            assert error.value.cause == cause
+            continue
+        selector.update(stamp, origin, direction)
+        for got, expected in zip(ray_distances(origin, direction, centres),
+                                 reference_ray_distances(origin, direction, centres), strict=True):
+            assert got.dtype == expected.dtype and np.array_equal(got, expected, equal_nan=True)
+            assert np.array_equal(np.signbit(got), np.signbit(expected))
+
+
+def test_kernel_extremes_are_numpys():
+    """The kernel's window maximum and minimum are numpy's ``max`` / ``min``: NaN as soon as one
+    element is NaN, infinities and signed zeros kept."""
+    rng = np.random.default_rng(11)
+    for _ in range(2000):
+        values = rng.choice([rng.normal(), np.nan, np.inf, -np.inf, 0.0, -0.0], size=int(rng.integers(1, 12)),
+                            p=[0.7, 0.1, 0.05, 0.05, 0.05, 0.05])
+        begin = int(rng.integers(0, values.size))
+        end = int(rng.integers(begin + 1, values.size + 1))
+        for got, expected in ((voluntary_kernel._maximum(values, begin, end), values[begin:end].max()),
+                              (voluntary_kernel._minimum(values, begin, end), values[begin:end].min())):
+            assert got == expected or (np.isnan(got) and np.isnan(expected))
+
+
+def test_belt_block_checks_equal_the_reference():
+    """The belt block's finiteness and plausibility from its two extremes refuse exactly the blocks
+    the per-sample checks refused (``np.isfinite(block).all()``, then ``(abs(block) <= limit).all()``),
+    with the same cause, and decode the others."""
+    from gaze_breath_node.core.belt_stream import PLAUSIBLE_MAGNITUDE, BeltStream
+
+    rng = np.random.default_rng(3)
+    specials = [np.nan, np.inf, -np.inf, PLAUSIBLE_MAGNITUDE, -PLAUSIBLE_MAGNITUDE, 1.0000001e12,
+                -1.0000001e12, 1.7976931348623157e308, -0.0]
+    stream = BeltStream(RespirationConfig())
+    ns = 10**9
+    causes = set()
+    for _ in range(600):
+        block = rng.normal(size=32)
+        for _ in range(int(rng.integers(0, 3))):
+            block[rng.integers(0, 32)] = rng.choice(specials)
+        if not np.isfinite(block).all():
+            expected = 'non_finite'
+        elif not (np.abs(block) <= PLAUSIBLE_MAGNITUDE).all():
+            expected = 'implausible'
+        else:
+            expected = None
+        stamp = SimpleNamespace(sec=ns // 10**9, nanosec=ns % 10**9)
+        msg = SimpleNamespace(header=SimpleNamespace(stamp=stamp, frame_id='belt'), channel_count=1,
+                              sample_count=32, sample_rate=FS, data=block.tolist())
+        try:
+            stream.process(msg)
+            cause = None
+            ns += round(32 * 1e9 / FS)
+        except InvalidMessage as error:
+            cause = error.cause
+        assert cause == expected
+        causes.add(cause)
+    assert causes == {None, 'non_finite', 'implausible'}
+
+
+class ReferenceQuality(BeltQuality):
+    """``process`` and ``_is_flat`` as they were (each chunk's extremes taken twice)."""
+
+    def process(self, raw):
+        c = self.config
+        clipped = self.last_clipped = self.clipped_mask(raw)
+        self.clipped_samples += int(np.count_nonzero(clipped))
+        self.clipped_share = self._clipped.push(raw.size, int(np.count_nonzero(clipped)))
+        flags = QUALITY_CLIPPED if self.clipped_share > c.max_fraction else 0
+        if c.limits is not None:
+            beyond = int(np.count_nonzero((raw <= c.limits[0]) | (raw >= c.limits[1])))
+            self.saturated_share = self._saturated.push(raw.size, beyond)
+            flags |= QUALITY_SATURATED if self.saturated_share > c.max_fraction else 0
+        if self._is_flat(raw):
+            flags |= QUALITY_FLAT
+        self.flags = flags
+        return flags
+
+    def _is_flat(self, raw):
+        index = self._chunks_seen
+        self._chunks_seen += 1
+        self._flat_blocks.append((index, raw.size))
+        self._flat_samples += raw.size
+        blocks = self._flat_blocks
+        while len(blocks) > 1 and self._flat_samples - blocks[0][1] >= self._flat_length:
+            self._flat_samples -= self._flat_blocks.popleft()[1]
+        oldest = self._flat_blocks[0][0]
+        for extremes, value, keep in ((self._highs, float(raw.max()), float.__gt__),
+                                      (self._lows, float(raw.min()), float.__lt__)):
+            while extremes and not keep(extremes[-1][1], value):
+                extremes.pop()
+            extremes.append((index, value))
+            while extremes[0][0] < oldest:
+                extremes.popleft()
+        if self._flat_samples < self._flat_length:
+            return False
+        return self._highs[0][1] - self._lows[0][1] <= self.flat_level
+
+
+@pytest.mark.parametrize('limits', [None, (-0.5, 3.5)])
+def test_quality_equals_the_reference(limits):
+    """Flags and the whole state, chunk by chunk, over breathing that clips, saturates, goes flat and
+    comes back, in chunks of varied sizes."""
+    rng = np.random.default_rng(9)
+    t = np.arange(round(60 * FS)) / FS
+    belt = np.sin(2 * np.pi * 0.25 * t) * np.where((t > 20) & (t < 32), 0.001, 1.0) + 1.5
+    belt = np.clip(np.round(belt * 200) / 200, 0.0, 3.2)  # quantised, a rail at 0 and 3.2
+    belt[(t > 40) & (t < 45)] = 3.2
+    config = QualityConfig(limits=limits)
+    new, old = BeltQuality(config), ReferenceQuality(config)
+    new.flat_level = old.flat_level = 0.05
+    start, flags = 0, set()
+    while start < belt.size:
+        size = int(rng.choice([1, 7, 32, 77, 512]))
+        chunk = belt[start:start + size]
+        got, expected = new.process(chunk), old.process(chunk)
+        assert got == expected and np.array_equal(new.last_clipped, old.last_clipped)
+        assert (list(new._highs), list(new._lows), list(new._flat_blocks), new._flat_samples) == (
+            list(old._highs), list(old._lows), list(old._flat_blocks), old._flat_samples)
+        flags.add(got)
+        start += size
+    assert {QUALITY_FLAT, QUALITY_CLIPPED} <= {bit for f in flags for bit in (1, 2, 4) if f & bit}
