@@ -76,13 +76,16 @@ class DecoderNode(ManagedNode):
         if self.configure_failure is not None:
             self.configure_failure.destroy()
             self.configure_failure = None
+        # The kernels compiled (or loaded from numba's cache: seconds after a rebuild) before the
+        # subscriptions exist, so a publisher that sees them matched is not read by a node still
+        # compiling.
+        self.runner.warm_up()
         self.diagnostics = self.own(DiagnosticsReporter(self))
         self.command_publisher = self.own(
             self.create_lifecycle_publisher(SrlCommand, 'srl/command', qos.COMMAND))
         for entity in [*self.input_subscriptions(), *create_calibration_services(self, self)]:
             self.own(entity)
         self.tick_timer = self.own(self.create_timer(self.runner.tick_period_ns * 1e-9, self._on_tick))
-        self.runner.warm_up()
         try:
             self._apply(self.runner.load_configured())
         except ValueError as error:
