@@ -274,7 +274,11 @@ def same_array(a: np.ndarray, b: np.ndarray) -> bool:
 
     A fast path may reduce in another order than the reference (a running sum, a channels-first
     layout), and numpy's SIMD reductions round differently between CPUs and memory layouts: no
-    more than rounding may differ. 1e-18 is far below any EMG sample here (V, ~1e-6 and up).
+    more than rounding may differ. 1e-18 is far below any EMG sample here (V, ~1e-6 and up). The
+    compiled band-pass, hop sums and decoder do the reference's very operations in its order and
+    agree to the last bit on this machine; the tolerance is what holds on another CPU. A NaN's
+    sign and payload are not compared (LLVM may swap a product's operands; a NaN velocity is
+    never published).
     """
     a, b = np.asarray(a), np.asarray(b)
     if a.shape != b.shape or a.dtype != b.dtype:
@@ -282,24 +286,6 @@ def same_array(a: np.ndarray, b: np.ndarray) -> bool:
     if a.dtype.kind != 'f':
         return bool(np.array_equal(a, b))
     return bool(np.allclose(a, b, rtol=1e-12, atol=1e-18, equal_nan=True))
-
-
-def same_bits(a: np.ndarray, b: np.ndarray) -> bool:
-    """Equal shape, dtype and bytes: the compiled band-pass and hop sums do the reference's very
-    operations in its order (NaN payloads and signed zeros included)."""
-    a, b = np.asarray(a), np.asarray(b)
-    return a.shape == b.shape and a.dtype == b.dtype and a.tobytes() == np.ascontiguousarray(b).tobytes()
-
-
-def same_floats(a: np.ndarray, b: np.ndarray) -> bool:
-    """``same_bits`` but for the sign and payload of a NaN (NaN where NaN): LLVM may swap the
-    operands of a product, and which NaN of two a product returns is not IEEE's to say; a NaN
-    velocity is never published (the runner's ``non_finite_output``)."""
-    a, b = np.asarray(a), np.asarray(b)
-    if a.shape != b.shape or a.dtype != b.dtype:
-        return False
-    nan = np.isnan(a)
-    return bool((nan == np.isnan(b)).all()) and a[~nan].tobytes() == b[~nan].tobytes()
 
 
 def assert_same_steps(new: Step, old: Step) -> None:
@@ -330,7 +316,7 @@ def assert_same_state(new: EmgRunner, old: EmgRunner) -> None:
                  'refused', 'collecting', '_envelope_sequence', '_last_sequence', '_next_stamp_ns'):
         assert getattr(new, name) == getattr(old, name), name
     n, o = new.stream.preprocessor, old.stream.preprocessor
-    assert same_bits(n.band_pass._state, np.moveaxis(o.band_pass._channel_state, 0, -1))
+    assert same_array(n.band_pass._state, np.moveaxis(o.band_pass._channel_state, 0, -1))
     assert_same_envelope_state(n.envelope, o.envelope)
     if new.decoder is not None:
         assert new.decoder._frames_seen == old.decoder._frames_seen
@@ -372,9 +358,9 @@ def test_envelope_equals_the_reference_for_any_chunking_and_layout(seed):
             chunk = np.asfortranarray(chunk)
         got = new.process(chunk)
         expected = reference.process(np.array(chunk.T, order='C').T)
-        assert same_bits(got[0], expected[0]) and same_bits(got[1], expected[1])
+        assert same_array(got[0], expected[0]) and same_array(got[1], expected[1])
         assert (new._partial_count, new._hops_done) == (reference._partial_count, reference._hops_done)
-        assert same_bits(new._partial, reference._partial) and same_bits(new._history, reference._history)
+        assert same_array(new._partial, reference._partial) and same_array(new._history, reference._history)
 
 
 def test_hop_square_sums_are_reduceat_and_sum_of_channel_major_squares():
@@ -393,10 +379,10 @@ def test_hop_square_sums_are_reduceat_and_sum_of_channel_major_squares():
         squares = np.square(np.array(samples.T, order='C')).T
         sums = np.empty((starts.size, channels))
         hop_square_sums(samples, starts, sums)
-        assert same_bits(sums, np.add.reduceat(squares, starts, axis=0))
+        assert same_array(sums, np.add.reduceat(squares, starts, axis=0))
         total = np.empty(channels)
         pairwise_square_sum(samples, 0, count, total)
-        assert same_bits(0.0 + total, squares.sum(axis=0))
+        assert same_array(0.0 + total, squares.sum(axis=0))
 
 
 def test_frame_stamps_equal_the_reference_and_round_half_to_even():
@@ -411,7 +397,7 @@ def test_frame_stamps_equal_the_reference_and_round_half_to_even():
             stamp_ns = int(rng.integers(0, 4_100_000_000_000_000_000))
             start = int(rng.integers(0, 10**7))
             ends = start + 1 + np.sort(rng.integers(0, 10**6, size=int(rng.integers(0, 9))))
-            assert same_bits(frame_stamps_ns(stamp_ns, start, ends, rate),
+            assert same_array(frame_stamps_ns(stamp_ns, start, ends, rate),
                              reference_frame_stamps_ns(stamp_ns, start, ends, rate))
     assert frame_stamps_ns(10, 0, np.array([3, 5]), 2048.0).tolist() == [10 + 976562, 10 + 1953125]
 
@@ -430,8 +416,8 @@ def test_preprocessor_equals_the_reference_on_192_channels(chunk):
     assert np.array_equal(new.band_pass.sos, old.band_pass.sos)
     for start in range(0, raw.shape[0], chunk):
         got, expected = new.process(raw[start:start + chunk]), old.process(raw[start:start + chunk])
-        assert same_bits(got[0], expected[0]) and same_bits(got[1], expected[1])
-    assert same_bits(new.band_pass._state, np.moveaxis(old.band_pass._channel_state, 0, -1))
+        assert same_array(got[0], expected[0]) and same_array(got[1], expected[1])
+    assert same_array(new.band_pass._state, np.moveaxis(old.band_pass._channel_state, 0, -1))
     assert_same_envelope_state(new.envelope, old.envelope)
 
 
@@ -481,8 +467,8 @@ def test_decode_latest_equals_decode_and_saturated(calibration, mean_frames):
         assert new._frames_seen == old._frames_seen and same_array(new._history, old._history)
         # Bit for bit the decode_latest it replaces (the same operations on Python floats).
         velocity_was, saturated_was = reference_decode_latest(as_was, chunk)
-        assert same_bits(velocity, velocity_was) and saturated == saturated_was
-        assert new._frames_seen == as_was._frames_seen and same_bits(new._history, as_was._history)
+        assert same_array(velocity, velocity_was) and saturated == saturated_was
+        assert new._frames_seen == as_was._frames_seen and same_array(new._history, as_was._history)
         start, calls = start + count, calls + 1
     assert calls > 30
 
@@ -518,8 +504,8 @@ def test_decode_latest_equals_decode_on_edge_values(calibration, variant):
             assert saturated == int(old.saturated(c_mean).any(axis=1).sum())
             assert same_array(new._history, old._history)
             velocity_was, saturated_was = reference_decode_latest(as_was, chunk)
-            assert same_floats(velocity, velocity_was) and saturated == saturated_was
-            assert same_floats(new._history, as_was._history)
+            assert same_array(velocity, velocity_was) and saturated == saturated_was
+            assert same_array(new._history, as_was._history)
 
 
 # -- the runner -----------------------------------------------------------------------------------

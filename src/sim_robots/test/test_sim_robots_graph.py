@@ -43,7 +43,7 @@ def test_one_hmi_stream_drives_each_robot_through_the_mux_after_a_remap(ros_node
         return all(states[name][-1].position[axis] - start[name] > 0.02
                    for name, (_, axis) in ROBOTS.items())
 
-    deadline = time.monotonic() + 60.0   # a wait for four processes on a loaded machine, not a bound
+    deadline = time.monotonic() + 60.0   # a deadline for broken processes, not a bound on speed
     while time.monotonic() < deadline and not moved():
         msg = SrlCommand()
         fill_command(msg, source='emg', dof_names=['dof1', 'dof2'], dof_modes=[MODE_VELOCITY] * 2,

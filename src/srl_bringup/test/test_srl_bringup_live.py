@@ -286,7 +286,7 @@ def test_record_closes_the_bag_on_sigint_with_every_message(ros_node, tmp_path):
         publisher.publish(msg)
     assert publisher.wait_for_all_acked(Duration(seconds=60.0))
     # Taken and written through (the periodic flush) before the SIGINT: what the close must keep,
-    # however slowly a loaded machine runs the recorder.
+    # however long the recorder takes to write it (the deadline below bounds a broken recorder).
     mcap = output / 'recorded.mcap'
     deadline = time.monotonic() + 60.0
     while (len(read_intact(mcap)[0]) if mcap.is_file() else 0) < 200 and time.monotonic() < deadline:
@@ -334,7 +334,7 @@ def test_a_remap_in_the_graph_file_swaps_the_source_driving_the_robot(ros_node, 
     graph = write_graph(tmp_path / 'graph.yaml', source)
     with GraphRunner(graph, tmp_path / 'logs') as runner:
         assert ros_node.spin_until(lambda: bool(states), timeout=60), runner.processes[0][1].output()
-        deadline = time.monotonic() + 60.0   # a wait for a process on a loaded machine, not a bound
+        deadline = time.monotonic() + 60.0   # a deadline for a broken process, not a bound on speed
         # The finger's joint is its flexion, closure x pi/2 rad.
         while time.monotonic() < deadline and not (
                 states and abs(states[-1].position[0] / (math.pi / 2) - closure) < 0.01):
